@@ -1,0 +1,1 @@
+"""The world: simulator backends, robots with their frozen low-level controllers, objects, tasks."""

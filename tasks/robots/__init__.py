@@ -1,0 +1,1 @@
+"""Robot models built from the asset packs, each with its constants in one module."""

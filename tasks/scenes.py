@@ -1,0 +1,63 @@
+"""Compiled scenes of a robot and an object, each with a `home` keyframe.
+
+The benchmark and backend-agreement tests use these; the paper tasks build on them.
+`home` stands the robot on its feet in the stance pose with position targets equal to
+that pose, and rests the object on the floor in front of it.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+import mujoco
+import numpy as np
+
+from tasks import objects
+from tasks.robots import spot
+
+FOOT_RADIUS = 0.036
+
+
+def _spot_home(spec: mujoco.MjSpec) -> mujoco.MjModel:
+    """Compile with a `home` keyframe whose feet touch the floor."""
+    model = spec.compile()
+    data = mujoco.MjData(model)
+    joints = spot.home_joint_positions()
+    data.qpos[7 : 7 + joints.size] = joints
+    mujoco.mj_kinematics(model, data)
+    foot_heights = [data.site(name).xpos[2] for name in spot.FOOT_SITES]
+    qpos = data.qpos.copy()
+    qpos[2] -= min(foot_heights) - FOOT_RADIUS
+    spec.add_key(name="home", qpos=qpos.tolist(), ctrl=joints.tolist())
+    return spec.compile()
+
+
+def spot_box_scene(box_distance: float = 1.5) -> mujoco.MjModel:
+    spec = spot.spot_spec()
+    spot.add_base_sensors(spec)
+    objects.add_box(spec, (box_distance, 0.0))
+    return _spot_home(spec)
+
+
+def spot_tire_scene(tire_distance: float = 1.5, upright: bool = False) -> mujoco.MjModel:
+    spec = spot.spot_spec()
+    spot.add_base_sensors(spec)
+    objects.add_tire(spec, (tire_distance, 0.0), upright=upright)
+    return _spot_home(spec)
+
+
+SCENES: dict[str, Callable[[], mujoco.MjModel]] = {
+    "spot_box": spot_box_scene,
+    "spot_tire": spot_tire_scene,
+}
+
+
+def build_scene(name: str) -> mujoco.MjModel:
+    try:
+        return SCENES[name]()
+    except KeyError:
+        raise ValueError(f"scene={name!r} must be one of {', '.join(SCENES)}") from None
+
+
+def home_controls(model: mujoco.MjModel) -> np.ndarray:
+    return model.key("home").ctrl.copy()

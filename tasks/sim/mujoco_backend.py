@@ -1,0 +1,87 @@
+"""Classic MuJoCo on the CPU: the embedded default backend.
+
+Built on `mujoco.batch.Batch` (MuJoCo 4), which keeps each world as one
+`mjSTATE_INTEGRATION` row and steps the rows on a thread pool, bit-identical to a
+loop over `mj_step`. It is the thread-pooled successor of `mujoco.rollout` and suits
+this seam better: rollouts restart each call from a state without the solver warm
+start (so stepping in chunks would change the trajectory), while a Batch row carries
+the warm start and the controls, and its fields bind as live arrays. The torch
+tensors below are zero-copy views of those arrays.
+"""
+
+from __future__ import annotations
+
+import os
+import warnings
+
+import mujoco
+import numpy as np
+import torch
+from mujoco import batch as mjbatch
+
+from tasks.sim.base import Simulator, Worlds
+
+_OVERFLOW_WARNINGS = (mujoco.mjtWarning.mjWARN_CONTACTFULL, mujoco.mjtWarning.mjWARN_CNSTRFULL)
+
+
+def _view(array: np.ndarray) -> torch.Tensor:
+    """A torch view of a bound Batch field; output fields are flagged read-only."""
+    if not array.flags.writeable:
+        array.flags.writeable = True  # torch needs it; we never write outputs through it
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", UserWarning)
+        return torch.from_numpy(array)
+
+
+class MujocoSimulator(Simulator):
+    backend = "mujoco"
+
+    def __init__(self, model: mujoco.MjModel, nworld: int, nthread: int | None = None) -> None:
+        super().__init__(model, nworld)
+        if nthread is None:
+            nthread = os.cpu_count() or 1
+        if nthread < 1:
+            raise ValueError(f"nthread={nthread} must be >= 1")
+        self.nthread = nthread
+        self.device = torch.device("cpu")
+        self.dtype = torch.float64
+        self._batch = mjbatch.Batch(model, nworld, nthread=nthread)
+        self._state = _view(self._batch.state)
+        self.time = _view(self._batch.bind("time"))
+        self.qpos = _view(self._batch.bind("qpos"))
+        self.qvel = _view(self._batch.bind("qvel"))
+        self.ctrl = _view(self._batch.bind("ctrl"))
+        self.sensordata = _view(self._batch.bind("sensordata"))
+        self._overflowed = torch.zeros(nworld, dtype=torch.bool)
+        self.reset()
+
+    def get_state(self, worlds: Worlds = None) -> torch.Tensor:
+        return self._state[self.indices(worlds)].clone()
+
+    def set_state(self, states: torch.Tensor, worlds: Worlds = None) -> None:
+        index = self.indices(worlds)
+        states = torch.as_tensor(states, dtype=self.dtype).reshape(index.numel(), self.layout.size)
+        self._state[index] = states
+
+    def step(self, nsubsteps: int = 1) -> None:
+        if nsubsteps < 1:
+            raise ValueError(f"nsubsteps={nsubsteps} must be >= 1")
+        self._batch.step(nstep=nsubsteps)
+        self._note_overflow()
+
+    def forward(self) -> None:
+        self._batch.forward()
+        self._note_overflow()
+
+    def _note_overflow(self) -> None:
+        counts = self._batch.warning[:, [int(w) for w in _OVERFLOW_WARNINGS], 1]
+        self._overflowed |= torch.from_numpy(counts.sum(axis=1) > 0)
+
+    def overflow(self) -> torch.Tensor:
+        return self._overflowed.clone()
+
+    def clear_overflow(self, worlds: Worlds = None) -> None:
+        self._overflowed[self.indices(worlds)] = False
+
+    def _overflow_hint(self) -> str:
+        return "MuJoCo's arena is full: raise the model's <size memory=...>"

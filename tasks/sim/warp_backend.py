@@ -1,0 +1,146 @@
+"""mujoco_warp: the fast path, on CUDA (or warp's CPU device, for tests).
+
+Warp arrays are exposed to torch with `wp.to_torch`, which shares memory, so torch code
+reads and writes the simulation state in place. `step(n)` replays a captured graph of
+n `mjw.step` calls (one graph per n, captured on first use), on torch's current CUDA
+stream, so torch work queued before and after it is ordered with it and can later be
+captured into the same graph.
+"""
+
+from __future__ import annotations
+
+from contextlib import AbstractContextManager, nullcontext
+
+import mujoco
+import torch
+import warp as wp
+
+import mujoco_warp as mjw
+from tasks.sim.base import Simulator, Worlds
+from tasks.sim.buffers import BufferSizes, buffer_sizes
+
+# Overflow bits that mean dropped contacts or constraints; solver iteration limits
+# (ITERATIONS, LS_ITERATIONS) are not buffer overflows and are not reported here.
+_BUFFER_OVERFLOW_MASK = int(mjw.OverflowType.ALL) & ~int(
+    mjw.OverflowType.ITERATIONS | mjw.OverflowType.LS_ITERATIONS
+)
+_UNSUPPORTED = ("history", "plugin_state", "plastic")
+
+
+def default_device() -> str:
+    return "cuda:0" if wp.is_cuda_available() else "cpu"
+
+
+class WarpSimulator(Simulator):
+    backend = "warp"
+
+    def __init__(
+        self,
+        model: mujoco.MjModel,
+        nworld: int,
+        device: str | None = None,
+        sizes: BufferSizes | None = None,
+    ) -> None:
+        super().__init__(model, nworld)
+        for name in _UNSUPPORTED:
+            if self.layout.width(name):
+                raise ValueError(f"warp backend: scenes with {name} state are not supported")
+        wp.init()
+        self._wp_device = wp.get_device(device or default_device())
+        cuda = self._wp_device.is_cuda
+        self.device = torch.device(f"cuda:{self._wp_device.ordinal}" if cuda else "cpu")
+        self.dtype = torch.float32
+        self.sizes = sizes or buffer_sizes(model)
+        data = mujoco.MjData(model)
+        mujoco.mj_forward(model, data)
+        with wp.ScopedDevice(self._wp_device):
+            self._m = mjw.put_model(model)
+            self._m.opt.warn_overflow = 0  # we report overflows ourselves, per world
+            self._d = mjw.put_data(
+                model, data, nworld=nworld, nconmax=self.sizes.nconmax, njmax=self.sizes.njmax
+            )
+        self._fields = {
+            name: self._torch_view(name) for name, _ in self.layout.slices.items() if self.layout.width(name)
+        }
+        self.time = wp.to_torch(self._d.time)
+        self.qpos = wp.to_torch(self._d.qpos)
+        self.qvel = wp.to_torch(self._d.qvel)
+        self.ctrl = wp.to_torch(self._d.ctrl)
+        self.sensordata = wp.to_torch(self._d.sensordata)
+        self._overflow_flags = wp.to_torch(self._d.overflow)
+        self._graphs: dict[int, wp.Graph] = {}
+        self.reset()
+
+    def _torch_view(self, name: str) -> torch.Tensor:
+        """(nworld, width) torch view of one state component (eq_active stays bool)."""
+        return wp.to_torch(getattr(self._d, name)).reshape(self.nworld, -1)
+
+    def _stream(self) -> AbstractContextManager:
+        if not self._wp_device.is_cuda:
+            return nullcontext()
+        return wp.ScopedStream(wp.stream_from_torch(torch.cuda.current_stream(self.device)))
+
+    def get_state(self, worlds: Worlds = None) -> torch.Tensor:
+        index = self.indices(worlds)
+        row = torch.zeros(index.numel(), self.layout.size, dtype=self.dtype, device=self.device)
+        for name, view in self._fields.items():
+            row[:, self.layout.slices[name]] = view[index].to(self.dtype)
+        return row
+
+    def set_state(self, states: torch.Tensor, worlds: Worlds = None) -> None:
+        index = self.indices(worlds)
+        states = torch.as_tensor(states, device=self.device).reshape(index.numel(), self.layout.size)
+        for name, view in self._fields.items():
+            view[index] = states[:, self.layout.slices[name]].to(view.dtype)
+
+    def broadcast(self, source: Worlds, destination: Worlds) -> None:
+        # Component by component on the device: no state row is assembled.
+        src = self.indices(source)
+        dst = self.indices(destination)
+        if src.numel() == 1:
+            src = src.expand(dst.numel())
+        if src.numel() != dst.numel():
+            raise ValueError(f"broadcast needs 1 or {dst.numel()} source worlds, got {src.numel()}")
+        for view in self._fields.values():
+            view[dst] = view[src]
+
+    def _launch_steps(self, nsubsteps: int) -> None:
+        for _ in range(nsubsteps):
+            mjw.step(self._m, self._d)
+
+    def _graph(self, nsubsteps: int) -> wp.Graph:
+        if nsubsteps not in self._graphs:
+            # The first launch compiles mujoco_warp's kernels, which cannot happen inside
+            # a capture; run it on a scratch copy of the state and put the state back.
+            saved = self.get_state()
+            self._launch_steps(1)
+            self.set_state(saved)
+            with wp.ScopedCapture(device=self._wp_device) as capture:
+                self._launch_steps(nsubsteps)
+            self._graphs[nsubsteps] = capture.graph
+        return self._graphs[nsubsteps]
+
+    def step(self, nsubsteps: int = 1) -> None:
+        if nsubsteps < 1:
+            raise ValueError(f"nsubsteps={nsubsteps} must be >= 1")
+        with wp.ScopedDevice(self._wp_device), self._stream():
+            wp.capture_launch(self._graph(nsubsteps))
+
+    def forward(self) -> None:
+        with wp.ScopedDevice(self._wp_device), self._stream():
+            mjw.forward(self._m, self._d)
+
+    def synchronize(self) -> None:
+        wp.synchronize_device(self._wp_device)
+
+    def overflow(self) -> torch.Tensor:
+        return (self._overflow_flags & _BUFFER_OVERFLOW_MASK) != 0
+
+    def clear_overflow(self, worlds: Worlds = None) -> None:
+        self._overflow_flags[self.indices(worlds)] = 0
+
+    def _overflow_hint(self) -> str:
+        return (
+            f"buffers hold nconmax={self.sizes.nconmax} contacts and njmax={self.sizes.njmax} rows "
+            "per world; pass larger BufferSizes"
+        )

@@ -1,0 +1,129 @@
+"""The `smpc2rl` command: one entry point, one subcommand per job.
+
+Subcommands validate their flags at this boundary and pass plain values down. Jobs
+the web UI will launch in the background are these same subcommands.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from pathlib import Path
+
+from tasks import assets
+from tasks.scenes import SCENES
+from tasks.sim import BACKENDS
+
+
+def _positive_ints(text: str) -> list[int]:
+    try:
+        values = [int(part) for part in text.split(",") if part]
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a comma-separated list of integers") from None
+    if not values or min(values) < 1:
+        raise argparse.ArgumentTypeError(f"{text!r}: every value must be >= 1")
+    return values
+
+
+def _positive_int(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not an integer") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"{text}: must be >= 1")
+    return value
+
+
+def _seconds(text: str) -> float:
+    value = float(text)
+    if not 0 < value <= 3600:
+        raise argparse.ArgumentTypeError(f"{text}: must lie in (0, 3600] seconds")
+    return value
+
+
+def cmd_assets(args: argparse.Namespace) -> int:
+    names = args.packs or list(assets.PACKS)
+    for name in names:
+        if args.action == "fetch":
+            root = assets.fetch(name, wheel_dir=args.wheel_dir, force=args.force)
+            print(f"{assets.PACKS[name].requirement}: ok ({root})")
+        else:
+            root = assets.verify(name)
+            print(f"{assets.PACKS[name].requirement}: verified ({root})")
+    return 0
+
+
+def cmd_demo(args: argparse.Namespace) -> int:
+    from workbench.demo import run_demo
+
+    run_demo(scene=args.scene, backend=args.backend, seconds=args.seconds)
+    return 0
+
+
+def cmd_bench(args: argparse.Namespace) -> int:
+    from workbench import bench_sim
+
+    bench_sim.run(
+        scenes=args.scenes,
+        backends=args.backends,
+        worlds=args.worlds,
+        calls=args.calls,
+        nsubsteps=args.substeps,
+        out=args.out,
+    )
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="smpc2rl", description=__doc__)
+    sub = parser.add_subparsers(dest="command", required=True)
+
+    pack = sub.add_parser("assets", help="fetch or verify the pinned robot asset packs")
+    pack.add_argument("action", choices=("fetch", "verify"))
+    pack.add_argument("packs", nargs="*", help=f"default: all of {', '.join(assets.PACKS)}")
+    pack.add_argument("--force", action="store_true", help="fetch again even if cached")
+    pack.add_argument("--wheel-dir", type=Path, help="take wheels from this folder instead of pip")
+    pack.set_defaults(run=cmd_assets)
+
+    demo = sub.add_parser("demo", help="headless simulator run on a Spot scene, printing what it did")
+    demo.add_argument("--scene", choices=list(SCENES), default="spot_box")
+    demo.add_argument("--backend", choices=BACKENDS, default="mujoco")
+    demo.add_argument("--seconds", type=_seconds, default=5.0)
+    demo.set_defaults(run=cmd_demo)
+
+    bench = sub.add_parser("bench", help="benchmarks (results go to docs/BENCHMARKS.md)")
+    bench_sub = bench.add_subparsers(dest="bench", required=True)
+    sim = bench_sub.add_parser("sim", help="physics steps/s per backend, scene and world count")
+    sim.add_argument("--scenes", type=lambda s: s.split(","), default=list(SCENES))
+    sim.add_argument("--backends", type=lambda s: s.split(","), default=["mujoco"])
+    sim.add_argument("--worlds", type=_positive_ints, default=[1, 8, 64, 256])
+    sim.add_argument("--calls", type=_positive_int, default=50, help="timed step() calls")
+    sim.add_argument("--substeps", type=_positive_int, default=2, help="physics steps per call")
+    sim.add_argument("--out", help="append JSON lines here")
+    sim.set_defaults(run=cmd_bench)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    checks = {"bench": (("scenes", SCENES), ("backends", BACKENDS)), "assets": (("packs", assets.PACKS),)}
+    for field, allowed in checks.get(args.command, ()):
+        bad = [value for value in getattr(args, field) if value not in allowed]
+        if bad:
+            parser.error(f"{field}: {bad} not in {', '.join(allowed)}")
+    started = time.perf_counter()
+    try:
+        code = args.run(args)
+    except assets.AssetError as error:
+        print(f"error: {error}", file=sys.stderr)
+        return 2
+    if args.command != "assets":
+        print(f"done in {time.perf_counter() - started:.1f} s", file=sys.stderr)
+    return code
+
+
+if __name__ == "__main__":
+    sys.exit(main())
