@@ -212,8 +212,7 @@ def verify(name: str) -> Path:
         files: dict[str, str] = manifest["files"]
     except (json.JSONDecodeError, KeyError) as error:
         raise AssetCorrupt(
-            f"pack {pack.requirement}: unreadable manifest {manifest_path} ({error}); "
-            f"{FETCH_HINT} --force"
+            f"pack {pack.requirement}: unreadable manifest {manifest_path} ({error}); {FETCH_HINT} --force"
         ) from None
     if manifest.get("wheel_sha256") != pack.sha256:
         raise AssetCorrupt(

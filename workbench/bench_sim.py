@@ -83,7 +83,8 @@ def run(
             for nworld in worlds:
                 row = bench_one(scene, backend, nworld, calls, nsubsteps)
                 rows.append(row)
-                print(f"| {row.backend} | {row.device} | {row.scene} | {row.nworld} | {row.steps_per_second:,.0f} |")
+                cells = (row.backend, row.device, row.scene, row.nworld, f"{row.steps_per_second:,.0f}")
+                print("| " + " | ".join(map(str, cells)) + " |")
                 if out:
                     with open(out, "a") as stream:
                         stream.write(json.dumps({"date": stamp, **asdict(row)}) + "\n")

@@ -42,4 +42,5 @@ def run_demo(scene: str, backend: Backend, seconds: float) -> None:
     wall = time.perf_counter() - start
     sim.check_overflow()
     simulated = float(sim.time[0])
-    print(f"simulated {simulated:.2f} s in {wall:.2f} s wall ({simulated / wall:.1f}x real time), no overflow")
+    speed = simulated / wall
+    print(f"simulated {simulated:.2f} s in {wall:.2f} s wall ({speed:.1f}x real time), no overflow")

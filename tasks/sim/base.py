@@ -70,10 +70,11 @@ class Simulator(ABC):
     def clear_overflow(self, worlds: Worlds = None) -> None:
         """Forget past overflows of the chosen worlds (after they were reset)."""
 
-    # --- shared behaviour --------------------------------------------------------------
+    @abstractmethod
     def synchronize(self) -> None:
-        """Wait until queued device work is done (a no-op where stepping is synchronous)."""
+        """Wait until queued device work is done (before timing or reading on the host)."""
 
+    # --- shared behaviour --------------------------------------------------------------
     def indices(self, worlds: Worlds) -> torch.Tensor:
         """World indices as a long tensor on `device`, checked against nworld."""
         if worlds is None:

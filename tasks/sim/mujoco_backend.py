@@ -73,6 +73,9 @@ class MujocoSimulator(Simulator):
         self._batch.forward()
         self._note_overflow()
 
+    def synchronize(self) -> None:
+        pass  # Batch calls return when the work is done
+
     def _note_overflow(self) -> None:
         counts = self._batch.warning[:, [int(w) for w in _OVERFLOW_WARNINGS], 1]
         self._overflowed |= torch.from_numpy(counts.sum(axis=1) > 0)

@@ -12,10 +12,10 @@ from __future__ import annotations
 from contextlib import AbstractContextManager, nullcontext
 
 import mujoco
+import mujoco_warp as mjw
 import torch
 import warp as wp
 
-import mujoco_warp as mjw
 from tasks.sim.base import Simulator, Worlds
 from tasks.sim.buffers import BufferSizes, buffer_sizes
 
@@ -45,14 +45,14 @@ class WarpSimulator(Simulator):
         for name in _UNSUPPORTED:
             if self.layout.width(name):
                 raise ValueError(f"warp backend: scenes with {name} state are not supported")
+        wp.config.quiet = True  # no start-up banner or kernel-compile chatter; errors still raise
         wp.init()
         self._wp_device = wp.get_device(device or default_device())
         cuda = self._wp_device.is_cuda
         self.device = torch.device(f"cuda:{self._wp_device.ordinal}" if cuda else "cpu")
         self.dtype = torch.float32
         self.sizes = sizes or buffer_sizes(model)
-        data = mujoco.MjData(model)
-        mujoco.mj_forward(model, data)
+        data = mujoco.MjData(model)  # no contacts yet: put_data checks them against nconmax
         with wp.ScopedDevice(self._wp_device):
             self._m = mjw.put_model(model)
             self._m.opt.warn_overflow = 0  # we report overflows ourselves, per world
