@@ -149,8 +149,7 @@ def _download(pack: AssetPack, into: Path) -> Path:
     wheel = into / pack.wheel
     if result.returncode != 0 or not wheel.exists():
         raise AssetMissing(
-            f"pack {pack.requirement}: `pip download` failed to fetch {pack.wheel}:\n"
-            f"{result.stderr.strip()[-2000:]}"
+            f"pack {pack.requirement}: `pip download` failed to fetch {pack.wheel}:\n{result.stderr.strip()[-2000:]}"
         )
     return wheel
 
@@ -169,9 +168,7 @@ def fetch(name: str, wheel_dir: Path | None = None, force: bool = False) -> Path
         wheel = local if local and local.exists() else _download(pack, scratch_path)
         actual = _sha256(wheel)
         if actual != pack.sha256:
-            raise AssetCorrupt(
-                f"pack {pack.requirement}: wheel {wheel} has sha256 {actual}, expected {pack.sha256}"
-            )
+            raise AssetCorrupt(f"pack {pack.requirement}: wheel {wheel} has sha256 {actual}, expected {pack.sha256}")
         staged = scratch_path / "pack"
         files = _extract(pack, wheel, staged)
         manifest = {"requirement": pack.requirement, "wheel_sha256": pack.sha256, "files": files}
@@ -215,17 +212,13 @@ def verify(name: str) -> Path:
             f"pack {pack.requirement}: unreadable manifest {manifest_path} ({error}); {FETCH_HINT} --force"
         ) from None
     if manifest.get("wheel_sha256") != pack.sha256:
-        raise AssetCorrupt(
-            f"pack {pack.requirement}: cache was built from another wheel; {FETCH_HINT} --force"
-        )
+        raise AssetCorrupt(f"pack {pack.requirement}: cache was built from another wheel; {FETCH_HINT} --force")
     for relative, expected in files.items():
         path = root / relative
         if not path.exists():
             raise AssetCorrupt(f"pack {pack.requirement}: {path} is missing; {FETCH_HINT} --force")
         if _sha256(path) != expected:
-            raise AssetCorrupt(
-                f"pack {pack.requirement}: {path} does not match its sha256; {FETCH_HINT} --force"
-            )
+            raise AssetCorrupt(f"pack {pack.requirement}: {path} does not match its sha256; {FETCH_HINT} --force")
     return root
 
 

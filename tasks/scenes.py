@@ -32,6 +32,13 @@ def _spot_home(spec: mujoco.MjSpec) -> mujoco.MjModel:
     return spec.compile()
 
 
+def spot_scene() -> mujoco.MjModel:
+    """Spot alone on a flat floor."""
+    spec = spot.spot_spec()
+    spot.add_base_sensors(spec)
+    return _spot_home(spec)
+
+
 def spot_box_scene(box_distance: float = 1.5) -> mujoco.MjModel:
     spec = spot.spot_spec()
     spot.add_base_sensors(spec)
@@ -47,6 +54,7 @@ def spot_tire_scene(tire_distance: float = 1.5, upright: bool = False) -> mujoco
 
 
 SCENES: dict[str, Callable[[], mujoco.MjModel]] = {
+    "spot": spot_scene,
     "spot_box": spot_box_scene,
     "spot_tire": spot_tire_scene,
 }

@@ -87,10 +87,10 @@ def build_parser() -> argparse.ArgumentParser:
     pack.add_argument("--wheel-dir", type=Path, help="take wheels from this folder instead of pip")
     pack.set_defaults(run=cmd_assets)
 
-    demo = sub.add_parser("demo", help="headless simulator run on a Spot scene, printing what it did")
+    demo = sub.add_parser("demo", help="headless run: Spot walks ahead in a scene; prints what it did")
     demo.add_argument("--scene", choices=list(SCENES), default="spot_box")
     demo.add_argument("--backend", choices=BACKENDS, default="mujoco")
-    demo.add_argument("--seconds", type=_seconds, default=5.0)
+    demo.add_argument("--seconds", type=_seconds, default=8.0)
     demo.set_defaults(run=cmd_demo)
 
     bench = sub.add_parser("bench", help="benchmarks (results go to docs/BENCHMARKS.md)")

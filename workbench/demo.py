@@ -1,9 +1,9 @@
 """`smpc2rl demo`: a headless run of one Spot scene, printing what the simulator did.
 
-This is the README's first command until the web workbench lands: it proves the
-assets, the scene build and a backend work on a fresh clone. The robot holds its
-stance with its joint position actuators (no locomotion policy yet), so it settles
-under its own weight; the printout says how far.
+This is the README's first command until the web workbench lands: it proves the asset
+packs, the scene build, a backend and Spot's frozen locomotion policy work on a fresh
+clone. Spot is commanded to walk straight ahead at `speed` with its arm held ready; in
+the box scene it walks into the box and shoves it.
 """
 
 from __future__ import annotations
@@ -12,35 +12,43 @@ import time
 
 import torch
 
-from tasks.scenes import build_scene, home_controls
-from tasks.sim import Backend, make_simulator
+from tasks.robots import spot
+from tasks.robots.spot_locomotion import PHYSICS_SUBSTEPS, SpotLocomotion
+from tasks.scenes import build_scene
+from tasks.sim import Backend, Simulator, make_simulator
 
-CONTROL_SUBSTEPS = 2  # 50 Hz control over a 0.01 s physics step
+CONTROL_RATE_HZ = 50
 
 
-def run_demo(scene: str, backend: Backend, seconds: float) -> None:
+def run_demo(scene: str, backend: Backend, seconds: float, speed: float = 0.5) -> None:
     model = build_scene(scene)
     sim = make_simulator(model, backend, nworld=1)
+    controller = SpotLocomotion(model, 1, sim.device)
     print(
         f"scene {scene}: nq={model.nq} nv={model.nv} nu={model.nu} timestep={model.opt.timestep} s, "
-        f"backend {backend} on {sim.device}"
+        f"backend {backend} on {sim.device}; commanding vx={speed} m/s"
     )
-    sim.ctrl[:] = torch.as_tensor(home_controls(model), dtype=sim.dtype, device=sim.device)
-    base = model.sensor("base_pos").adr[0]
-    calls = round(seconds / (CONTROL_SUBSTEPS * model.opt.timestep))
+    arm = torch.tensor(spot.ARM_READY, dtype=torch.float32, device=sim.device)[None]
+    command = controller.command(torch.tensor([[speed, 0.0, 0.0]], device=sim.device), arm)
+    sensors = {model.sensor(i).name for i in range(model.nsensor)}
+    objects = [name for name in ("box", "tire") if f"{name}_pos" in sensors]
+    steps = round(seconds * CONTROL_RATE_HZ)
     start = time.perf_counter()
-    for call in range(calls + 1):
-        if call % 50 == 0:
-            position = sim.sensordata[0, base : base + 3].tolist()
-            print(
-                f"t={float(sim.time[0]):5.2f} s  base site at x={position[0]:+.3f} y={position[1]:+.3f} "
-                f"z={position[2]:.3f} m"
-            )
-        if call < calls:
-            sim.step(CONTROL_SUBSTEPS)
+    for step in range(steps + 1):
+        if step % CONTROL_RATE_HZ == 0:
+            print(f"t={float(sim.time[0]):5.2f} s  " + "  ".join(_where(sim, name) for name in ["base", *objects]))
+        if step < steps:
+            sim.ctrl[:] = controller(sim.qpos, sim.qvel, command).to(sim.dtype)
+            sim.step(PHYSICS_SUBSTEPS)
     sim.synchronize()
     wall = time.perf_counter() - start
     sim.check_overflow()
     simulated = float(sim.time[0])
-    speed = simulated / wall
-    print(f"simulated {simulated:.2f} s in {wall:.2f} s wall ({speed:.1f}x real time), no overflow")
+    speedup = simulated / wall
+    print(f"simulated {simulated:.2f} s in {wall:.2f} s wall ({speedup:.1f}x real time), no overflow")
+
+
+def _where(sim: Simulator, name: str) -> str:
+    address = sim.model.sensor(f"{name}_pos").adr[0]
+    x, y, z = sim.sensordata[0, address : address + 3].tolist()
+    return f"{name} ({x:+.2f}, {y:+.2f}, {z:.2f}) m"

@@ -20,7 +20,7 @@ ROBOT_XML = "judo/models/xml/spot_primitive/robot.xml"
 # MuJoCo joint order: fl, fr, hl, hr legs (hx, hy, kn), then the arm and gripper.
 LEG_JOINTS = tuple(f"{leg}_{joint}" for leg in ("fl", "fr", "hl", "hr") for joint in ("hx", "hy", "kn"))
 ARM_JOINTS = ("arm_sh0", "arm_sh1", "arm_el0", "arm_el1", "arm_wr0", "arm_wr1", "arm_f1x")
-LEG_STANCE = np.array([0.12, 0.72, -1.45, -0.12, 0.72, -1.45] * 2)
+LEG_STANCE = np.array([0.12, 0.5, -1.0, -0.12, 0.5, -1.0] * 2)  # the locomotion policy's default
 ARM_READY = np.array([0.0, -0.9, 1.8, 0.0, -0.9, 0.0, 0.0])  # unstowed, gripper closed
 STANDING_HEIGHT = 0.52
 BASE_SITE = "site_body"

@@ -21,9 +21,7 @@ from tasks.sim.buffers import BufferSizes, buffer_sizes
 
 # Overflow bits that mean dropped contacts or constraints; solver iteration limits
 # (ITERATIONS, LS_ITERATIONS) are not buffer overflows and are not reported here.
-_BUFFER_OVERFLOW_MASK = int(mjw.OverflowType.ALL) & ~int(
-    mjw.OverflowType.ITERATIONS | mjw.OverflowType.LS_ITERATIONS
-)
+_BUFFER_OVERFLOW_MASK = int(mjw.OverflowType.ALL) & ~int(mjw.OverflowType.ITERATIONS | mjw.OverflowType.LS_ITERATIONS)
 _UNSUPPORTED = ("history", "plugin_state", "plastic")
 
 
@@ -45,7 +43,8 @@ class WarpSimulator(Simulator):
         for name in _UNSUPPORTED:
             if self.layout.width(name):
                 raise ValueError(f"warp backend: scenes with {name} state are not supported")
-        wp.config.quiet = True  # no start-up banner or kernel-compile chatter; errors still raise
+        wp.config.quiet = True  # no start-up banner; warnings and errors still show
+        wp.config.log_level = wp.LOG_WARNING  # no per-kernel compile timings
         wp.init()
         self._wp_device = wp.get_device(device or default_device())
         cuda = self._wp_device.is_cuda
@@ -56,9 +55,7 @@ class WarpSimulator(Simulator):
         with wp.ScopedDevice(self._wp_device):
             self._m = mjw.put_model(model)
             self._m.opt.warn_overflow = 0  # we report overflows ourselves, per world
-            self._d = mjw.put_data(
-                model, data, nworld=nworld, nconmax=self.sizes.nconmax, njmax=self.sizes.njmax
-            )
+            self._d = mjw.put_data(model, data, nworld=nworld, nconmax=self.sizes.nconmax, njmax=self.sizes.njmax)
         self._fields = {
             name: self._torch_view(name) for name, _ in self.layout.slices.items() if self.layout.width(name)
         }

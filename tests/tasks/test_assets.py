@@ -67,9 +67,7 @@ def test_deleted_file_in_cache_is_detected(private_cache: Path) -> None:
         assets.verify("judo-rai")
 
 
-def test_wheel_with_wrong_hash_is_rejected_and_cache_left_untouched(
-    private_cache: Path, tmp_path: Path
-) -> None:
+def test_wheel_with_wrong_hash_is_rejected_and_cache_left_untouched(private_cache: Path, tmp_path: Path) -> None:
     wheels = tmp_path / "wheels"
     wheels.mkdir()
     pack = assets.PACKS["judo-rai"]

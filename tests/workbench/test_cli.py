@@ -18,7 +18,8 @@ def test_demo_runs_the_spot_scene_and_reports_what_it_did() -> None:
     result = smpc2rl("demo", "--seconds", "1")
     assert result.returncode == 0, result.stderr
     assert "scene spot_box: nq=33 nv=31 nu=19" in result.stdout
-    assert "t= 1.00 s" in result.stdout
+    assert "t= 1.00 s  base (+0.3" in result.stdout  # walked about 0.4 m in the first second
+    assert "box (+1.50, +0.00, 0.25) m" in result.stdout
     assert "real time), no overflow" in result.stdout
 
 
