@@ -13,6 +13,8 @@ import mujoco
 import pytest
 import torch
 
+from tasks.robots import spot
+from tasks.robots.spot_locomotion import SpotLocomotion
 from tasks.scenes import build_scene, home_controls
 from tasks.sim import BufferOverflow, BufferSizes, Simulator, make_simulator
 
@@ -129,26 +131,45 @@ def test_thread_count_does_not_change_results(spot_box: mujoco.MjModel) -> None:
     torch.testing.assert_close(states[0], states[1], rtol=0, atol=0)
 
 
+def _walking_controls(model: mujoco.MjModel, calls: int) -> list[torch.Tensor]:
+    """A physically sensible open-loop control sequence: what Spot's locomotion policy
+    commands, on the CPU backend, while walking at 0.3 m/s and swinging its arm."""
+    sim = make_simulator(model, "mujoco", NWORLD)
+    controller = SpotLocomotion(model, NWORLD, sim.device)
+    sequence = []
+    for call in range(calls):
+        arm = torch.tensor(spot.ARM_READY, dtype=torch.float32).expand(NWORLD, -1).clone()
+        phase = torch.arange(NWORLD) + 2 * math.pi * call * 0.02
+        arm[:, 0] += 0.6 * torch.sin(phase)
+        arm[:, 2] += 0.4 * torch.sin(1.5 * phase)
+        command = controller.command(torch.tensor([[0.3, 0.0, 0.0]] * NWORLD), arm)
+        controls = controller(sim.qpos, sim.qvel, command).double()
+        sequence.append(controls)
+        sim.ctrl[:] = controls
+        sim.step(SUBSTEPS)
+    return sequence
+
+
 @pytest.mark.slow
 def test_backends_agree_on_spot_box_over_one_second(spot_box: mujoco.MjModel) -> None:
-    """Same start and control sequence: qpos within 1e-3 (rad or m) after 1 s.
+    """Same start, same open-loop control sequence: qpos within 1e-3 (m or rad) after 1 s.
 
-    Seen: about 5e-7 with constant controls. Warp runs in float32, so the bound allows
-    for single-precision drift through contact-rich steps.
+    Seen: 1.4e-5. Warp runs in float32 and its contact solver is not bit-identical, so
+    the bound leaves room for single-precision drift, not for different physics.
     """
+    controls = _walking_controls(spot_box, calls=50)  # 50 calls x 2 substeps x 0.01 s = 1 s
     cpu = make_simulator(spot_box, "mujoco", NWORLD)
     gpu = make_simulator(spot_box, "warp", NWORLD)
     worst = 0.0
-    for call in range(50):  # 50 calls x 2 substeps x 0.01 s = 1 s
+    for control in controls:
         for sim in (cpu, gpu):
-            _arm_wave(sim, call * 0.02)
+            sim.ctrl[:] = control.to(device=sim.device, dtype=sim.dtype)
             sim.step(SUBSTEPS)
         worst = max(worst, float((cpu.qpos - gpu.qpos.to(cpu.dtype).cpu()).abs().max()))
     assert float(cpu.time[0]) == pytest.approx(1.0)
     print(f"largest qpos difference over 1 s: {worst:.2e}")
     assert worst < 1e-3, f"backends drifted apart by {worst}"
-    home_arm = torch.as_tensor(cpu.model.key("home").qpos[19:26])
-    assert float((cpu.qpos[:, 19:26] - home_arm).abs().max()) > 0.1, "the arm must have moved"
+    assert float(cpu.qpos[:, 0].min()) > 0.15, "Spot must have walked, so the test covers gait contacts"
 
 
 def _crowded_floor(memory: str) -> mujoco.MjModel:
