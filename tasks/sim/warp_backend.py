@@ -3,13 +3,13 @@
 Warp arrays are exposed to torch with `wp.to_torch`, which shares memory, so torch code
 reads and writes the simulation state in place. `step(n)` replays a captured graph of
 n `mjw.step` calls (one graph per n, captured on first use), on torch's current CUDA
-stream, so torch work queued before and after it is ordered with it and can later be
-captured into the same graph.
+stream of the simulator's own (`stream`), ordered after and before the caller's torch
+stream, so torch code may run on `stream` too and later be captured in the same graph.
 """
 
 from __future__ import annotations
 
-from contextlib import AbstractContextManager, nullcontext
+from collections.abc import Callable
 
 import mujoco
 import mujoco_warp as mjw
@@ -49,6 +49,8 @@ class WarpSimulator(Simulator):
         self._wp_device = wp.get_device(device or default_device())
         cuda = self._wp_device.is_cuda
         self.device = torch.device(f"cuda:{self._wp_device.ordinal}" if cuda else "cpu")
+        self.stream = torch.cuda.Stream(device=self.device) if cuda else None
+        self._wp_stream = wp.stream_from_torch(self.stream) if cuda else None
         self.dtype = torch.float32
         self.sizes = sizes or buffer_sizes(model)
         data = mujoco.MjData(model)  # no contacts yet: put_data checks them against nconmax
@@ -72,10 +74,20 @@ class WarpSimulator(Simulator):
         """(nworld, width) torch view of one state component (eq_active stays bool)."""
         return wp.to_torch(getattr(self._d, name)).reshape(self.nworld, -1)
 
-    def _stream(self) -> AbstractContextManager:
+    def _on_sim_stream(self, work: Callable[[], None]) -> None:
+        """Run warp work on the simulator's own CUDA stream, ordered after and before the
+        caller's torch stream. Warp cannot capture on torch's default (legacy) stream,
+        hence a stream of our own; torch code that runs inside `torch.cuda.stream(sim.stream)`
+        shares it, and the waits below become no-ops."""
         if not self._wp_device.is_cuda:
-            return nullcontext()
-        return wp.ScopedStream(wp.stream_from_torch(torch.cuda.current_stream(self.device)))
+            with wp.ScopedDevice(self._wp_device):
+                work()
+            return
+        caller = torch.cuda.current_stream(self.device)
+        self.stream.wait_stream(caller)
+        with wp.ScopedDevice(self._wp_device), wp.ScopedStream(self._wp_stream):
+            work()
+        caller.wait_stream(self.stream)
 
     def get_state(self, worlds: Worlds = None) -> torch.Tensor:
         index = self.indices(worlds)
@@ -108,24 +120,27 @@ class WarpSimulator(Simulator):
     def _graph(self, nsubsteps: int) -> wp.Graph:
         if nsubsteps not in self._graphs:
             # The first launch compiles mujoco_warp's kernels, which cannot happen inside
-            # a capture; run it on a scratch copy of the state and put the state back.
+            # a capture; run it, then put the state back.
             saved = self.get_state()
-            self._launch_steps(1)
+            self._on_sim_stream(lambda: self._launch_steps(1))
             self.set_state(saved)
-            with wp.ScopedCapture(device=self._wp_device) as capture:
-                self._launch_steps(nsubsteps)
-            self._graphs[nsubsteps] = capture.graph
+
+            def capture() -> None:
+                with wp.ScopedCapture(device=self._wp_device, stream=self._wp_stream) as scope:
+                    self._launch_steps(nsubsteps)
+                self._graphs[nsubsteps] = scope.graph
+
+            self._on_sim_stream(capture)
         return self._graphs[nsubsteps]
 
     def step(self, nsubsteps: int = 1) -> None:
         if nsubsteps < 1:
             raise ValueError(f"nsubsteps={nsubsteps} must be >= 1")
-        with wp.ScopedDevice(self._wp_device), self._stream():
-            wp.capture_launch(self._graph(nsubsteps))
+        graph = self._graph(nsubsteps)
+        self._on_sim_stream(lambda: wp.capture_launch(graph))
 
     def forward(self) -> None:
-        with wp.ScopedDevice(self._wp_device), self._stream():
-            mjw.forward(self._m, self._d)
+        self._on_sim_stream(lambda: mjw.forward(self._m, self._d))
 
     def synchronize(self) -> None:
         wp.synchronize_device(self._wp_device)
