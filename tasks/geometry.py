@@ -13,14 +13,6 @@ def rotate_inverse(quat: torch.Tensor, vector: torch.Tensor) -> torch.Tensor:
     return vector + 2.0 * (w * uv + torch.linalg.cross(u, uv, dim=-1))
 
 
-def rotate(quat: torch.Tensor, vector: torch.Tensor) -> torch.Tensor:
-    """Rotate a body-frame vector into the world frame."""
-    w = quat[..., :1]
-    u = quat[..., 1:]
-    uv = torch.linalg.cross(u, vector, dim=-1)
-    return vector + 2.0 * (w * uv + torch.linalg.cross(u, uv, dim=-1))
-
-
 def yaw(quat: torch.Tensor) -> torch.Tensor:
     w, x, y, z = quat.unbind(-1)
     return torch.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))

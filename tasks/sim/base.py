@@ -91,13 +91,17 @@ class Simulator(ABC):
 
         `source` has one world per destination, or a single world for all of them.
         """
+        src, dst = self._broadcast_pairs(source, destination)
+        self.set_state(self.get_state(src), dst)
+
+    def _broadcast_pairs(self, source: Worlds, destination: Worlds) -> tuple[torch.Tensor, torch.Tensor]:
         src = self.indices(source)
         dst = self.indices(destination)
         if src.numel() == 1:
             src = src.expand(dst.numel())
         if src.numel() != dst.numel():
             raise ValueError(f"broadcast needs 1 or {dst.numel()} source worlds, got {src.numel()}")
-        self.set_state(self.get_state(src), dst)
+        return src, dst
 
     def keyframe_state(self, key: int | str = 0) -> torch.Tensor:
         """The state row of one of the model's keyframes, with its controls."""

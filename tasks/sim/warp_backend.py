@@ -104,12 +104,7 @@ class WarpSimulator(Simulator):
 
     def broadcast(self, source: Worlds, destination: Worlds) -> None:
         # Component by component on the device: no state row is assembled.
-        src = self.indices(source)
-        dst = self.indices(destination)
-        if src.numel() == 1:
-            src = src.expand(dst.numel())
-        if src.numel() != dst.numel():
-            raise ValueError(f"broadcast needs 1 or {dst.numel()} source worlds, got {src.numel()}")
+        src, dst = self._broadcast_pairs(source, destination)
         for view in self._fields.values():
             view[dst] = view[src]
 
