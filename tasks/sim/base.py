@@ -22,6 +22,9 @@ from tasks.sim.layout import STATE_SPEC, StateLayout
 
 Worlds = torch.Tensor | Sequence[int] | slice | None
 
+# Model parameters each world may hold its own value of (domain randomisation).
+PER_WORLD_FIELDS = ("body_mass", "body_inertia", "geom_size", "geom_friction")
+
 
 class Simulator(ABC):
     """A batch of worlds of one compiled model."""
@@ -37,6 +40,8 @@ class Simulator(ABC):
     qvel: torch.Tensor
     ctrl: torch.Tensor
     sensordata: torch.Tensor
+    model_fields: dict[str, torch.Tensor]
+    """Per-world model parameters, (nworld, ...) views: write them, then `refresh_constants`."""
 
     def __init__(self, model: mujoco.MjModel, nworld: int) -> None:
         if nworld < 1:
@@ -69,6 +74,10 @@ class Simulator(ABC):
     @abstractmethod
     def clear_overflow(self, worlds: Worlds = None) -> None:
         """Forget past overflows of the chosen worlds (after they were reset)."""
+
+    @abstractmethod
+    def refresh_constants(self) -> None:
+        """Recompute what MuJoCo derives from `model_fields` (subtree masses, bounds, ...)."""
 
     @abstractmethod
     def synchronize(self) -> None:

@@ -19,7 +19,7 @@ import numpy as np
 import torch
 from mujoco import batch as mjbatch
 
-from tasks.sim.base import Simulator, Worlds
+from tasks.sim.base import PER_WORLD_FIELDS, Simulator, Worlds
 
 _OVERFLOW_WARNINGS = (mujoco.mjtWarning.mjWARN_CONTACTFULL, mujoco.mjtWarning.mjWARN_CNSTRFULL)
 
@@ -52,6 +52,7 @@ class MujocoSimulator(Simulator):
         self.qvel = _view(self._batch.bind("qvel"))
         self.ctrl = _view(self._batch.bind("ctrl"))
         self.sensordata = _view(self._batch.bind("sensordata"))
+        self.model_fields = {name: _view(self._batch.expand(name)) for name in PER_WORLD_FIELDS}
         self._overflowed = torch.zeros(nworld, dtype=torch.bool)
         self.reset()
 
@@ -72,6 +73,9 @@ class MujocoSimulator(Simulator):
     def forward(self) -> None:
         self._batch.forward()
         self._note_overflow()
+
+    def refresh_constants(self) -> None:
+        self._batch.set_const()
 
     def synchronize(self) -> None:
         pass  # Batch calls return when the work is done

@@ -16,13 +16,15 @@ import mujoco_warp as mjw
 import torch
 import warp as wp
 
-from tasks.sim.base import Simulator, Worlds
+from tasks.sim.base import PER_WORLD_FIELDS, Simulator, Worlds
 from tasks.sim.buffers import BufferSizes, buffer_sizes
 
 # Overflow bits that mean dropped contacts or constraints; solver iteration limits
 # (ITERATIONS, LS_ITERATIONS) are not buffer overflows and are not reported here.
 _BUFFER_OVERFLOW_MASK = int(mjw.OverflowType.ALL) & ~int(mjw.OverflowType.ITERATIONS | mjw.OverflowType.LS_ITERATIONS)
 _UNSUPPORTED = ("history", "plugin_state", "plastic")
+# What set_const recomputes from PER_WORLD_FIELDS; per world too, so each world keeps its own.
+_DERIVED_FIELDS = ("body_subtreemass", "body_invweight0", "dof_invweight0", "geom_aabb", "geom_rbound")
 
 
 def default_device() -> str:
@@ -55,7 +57,7 @@ class WarpSimulator(Simulator):
         self.sizes = sizes or buffer_sizes(model)
         data = mujoco.MjData(model)  # no contacts yet: put_data checks them against nconmax
         with wp.ScopedDevice(self._wp_device):
-            self._m = mjw.put_model(model)
+            self._m = mjw.put_model(model, batch_sizes=dict.fromkeys(PER_WORLD_FIELDS + _DERIVED_FIELDS, nworld))
             self._m.opt.warn_overflow = 0  # we report overflows ourselves, per world
             self._d = mjw.put_data(model, data, nworld=nworld, nconmax=self.sizes.nconmax, njmax=self.sizes.njmax)
         self._fields = {
@@ -67,6 +69,7 @@ class WarpSimulator(Simulator):
         self.ctrl = wp.to_torch(self._d.ctrl)
         self.sensordata = wp.to_torch(self._d.sensordata)
         self._overflow_flags = wp.to_torch(self._d.overflow)
+        self.model_fields = {name: wp.to_torch(getattr(self._m, name)) for name in PER_WORLD_FIELDS}
         self._graphs: dict[int, wp.Graph] = {}
         self.reset()
 
@@ -136,6 +139,9 @@ class WarpSimulator(Simulator):
 
     def forward(self) -> None:
         self._on_sim_stream(lambda: mjw.forward(self._m, self._d))
+
+    def refresh_constants(self) -> None:
+        self._on_sim_stream(lambda: mjw.set_const(self._m, self._d))
 
     def synchronize(self) -> None:
         wp.synchronize_device(self._wp_device)

@@ -217,3 +217,28 @@ def test_bad_settings_are_rejected_with_the_field_name(spot_box: mujoco.MjModel)
     sim = make_simulator(spot_box, "mujoco", 1)
     with pytest.raises(ValueError, match="nsubsteps=0 must be >= 1"):
         sim.step(0)
+
+
+@pytest.mark.parametrize("backend", BACKENDS)
+def test_per_world_object_mass_changes_only_that_world(spot_box: mujoco.MjModel, backend: str) -> None:
+    """The same 30 N push slides the 1.2 kg box (friction ~8 N) but not a 12 kg one (~82 N)."""
+    sim = make_simulator(spot_box, backend, 2)
+    box = spot_box.body("box").id
+    mass = sim.model_fields["body_mass"]
+    inertia = sim.model_fields["body_inertia"]
+    assert mass.shape == (2, spot_box.nbody) and inertia.shape == (2, spot_box.nbody, 3)
+    mass[1, box] *= 10.0
+    inertia[1, box] *= 10.0
+    sim.refresh_constants()
+    sim.reset()
+    state = sim.get_state()
+    force = sim.layout.slices["xfrc_applied"].start + 6 * box
+    state[:, force] = 30.0  # along +x, in both worlds
+    sim.set_state(state)
+    sim.step(50)  # 0.5 s
+    box_x = spot_box.joint("box_joint").qposadr[0]
+    travelled = (sim.qpos[:, box_x] - 1.5).double().cpu()
+    print(f"{backend}: light box slid {float(travelled[0]):.3f} m, heavy box {float(travelled[1]):.3f} m")
+    assert float(travelled[0]) > 0.2
+    assert abs(float(travelled[1])) < 0.01
+    assert float(sim.model_fields["body_mass"][0, box]) == pytest.approx(1.2)
