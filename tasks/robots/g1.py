@@ -40,6 +40,7 @@ ARM_ROOT_BODIES = ("left_shoulder_pitch_link", "right_shoulder_pitch_link")
 BASE_SITE = "pelvis"
 TORSO_BODY = "torso_link"
 HAND_SITES = ("left_palm", "right_palm")
+SOLE_RADIUS = 0.01  # the capsules under the feet
 
 
 def policy_metadata() -> dict[str, list]:

@@ -26,6 +26,7 @@ STANDING_HEIGHT = 0.52
 BASE_SITE = "site_body"
 GRIPPER_SITE = "site_arm_link_fngr"
 FOOT_SITES = ("site_front_left", "site_front_right", "site_rear_left", "site_rear_right")
+FOOT_RADIUS = 0.036
 
 
 def spot_spec() -> mujoco.MjSpec:
