@@ -16,3 +16,8 @@ def rotate_inverse(quat: torch.Tensor, vector: torch.Tensor) -> torch.Tensor:
 def yaw(quat: torch.Tensor) -> torch.Tensor:
     w, x, y, z = quat.unbind(-1)
     return torch.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
+
+
+def z_axis_up(quat: torch.Tensor) -> torch.Tensor:
+    """World z component of the body's z axis: 1 upright, 0 on its side, -1 upside down."""
+    return 1.0 - 2.0 * (quat[..., 1] ** 2 + quat[..., 2] ** 2)

@@ -27,14 +27,16 @@ class CommandLimits(BaseModel):
 
     model_config = ConfigDict(frozen=True, extra="forbid")
 
-    max_base_velocity: tuple[float, float, float] = Field(description="|vx|, |vy| (m/s), |wz| (rad/s)")
-    max_base_acceleration: tuple[float, float, float] = Field(description="m/s^2, m/s^2, rad/s^2")
+    max_base_velocity: tuple[float, ...] = Field(description="|vx|, |vy| (m/s)[, |wz| (rad/s)]")
+    max_base_acceleration: tuple[float, ...] = Field(description="m/s^2, m/s^2[, rad/s^2]")
     arm_lower: tuple[float, ...] = Field(description="lowest arm joint targets (rad)")
     arm_upper: tuple[float, ...] = Field(description="highest arm joint targets (rad)")
     max_arm_velocity: float = Field(gt=0, description="fastest change of an arm target (rad/s)")
 
     @model_validator(mode="after")
     def _consistent(self) -> CommandLimits:
+        if len(self.max_base_velocity) != len(self.max_base_acceleration):
+            raise ValueError("max_base_velocity and max_base_acceleration must have the same length")
         if len(self.arm_lower) != len(self.arm_upper):
             raise ValueError("arm_lower and arm_upper must have the same length")
         if any(lo > hi for lo, hi in zip(self.arm_lower, self.arm_upper, strict=True)):
@@ -48,8 +50,12 @@ class CommandLimits(BaseModel):
         return len(self.arm_lower)
 
     @property
+    def base_size(self) -> int:
+        return len(self.max_base_velocity)
+
+    @property
     def size(self) -> int:
-        return 3 + self.arm_size
+        return self.base_size + self.arm_size
 
 
 class DeltaCommand(nn.Module):
@@ -81,7 +87,8 @@ class Controller(nn.Module, ABC):
     def __init__(self, limits: CommandLimits, home_arm: torch.Tensor, nworld: int) -> None:
         super().__init__()
         self.delta = DeltaCommand(limits, home_arm.device)
-        self.register_buffer("home_command", torch.cat([torch.zeros(3, device=home_arm.device), home_arm.float()]))
+        base = torch.zeros(limits.base_size, device=home_arm.device)
+        self.register_buffer("home_command", torch.cat([base, home_arm.float()]))
         self.command = self.home_command.repeat(nworld, 1)
 
     @abstractmethod

@@ -100,10 +100,11 @@ class Simulator(ABC):
 
         `source` has one world per destination, or a single world for all of them.
         """
-        src, dst = self._broadcast_pairs(source, destination)
+        src, dst = self.broadcast_pairs(source, destination)
         self.set_state(self.get_state(src), dst)
 
-    def _broadcast_pairs(self, source: Worlds, destination: Worlds) -> tuple[torch.Tensor, torch.Tensor]:
+    def broadcast_pairs(self, source: Worlds, destination: Worlds) -> tuple[torch.Tensor, torch.Tensor]:
+        """(source, destination) index tensors of equal length, one source expanded to all."""
         src = self.indices(source)
         dst = self.indices(destination)
         if src.numel() == 1:

@@ -107,7 +107,7 @@ class WarpSimulator(Simulator):
 
     def broadcast(self, source: Worlds, destination: Worlds) -> None:
         # Component by component on the device: no state row is assembled.
-        src, dst = self._broadcast_pairs(source, destination)
+        src, dst = self.broadcast_pairs(source, destination)
         for view in self._fields.values():
             view[dst] = view[src]
 

@@ -1,0 +1,172 @@
+"""What a task is: one place that defines a loco-manipulation problem.
+
+A task names its robot, builds its scene, samples initial states and goals, says when
+an episode succeeds, crashes or times out, gives the paper's sparse reward, builds the
+actor's (noisy) and the critic's (exact) observations, randomises the object, and labels
+which robot part group touches the object at each step (the contact mode). Everything
+here is batched over worlds and reads MuJoCo sensors, so it runs unchanged on both
+backends. Dense SMPC costs are not here: they live in `costs/<task>.py`.
+"""
+
+from __future__ import annotations
+
+import math
+from abc import ABC, abstractmethod
+from enum import IntEnum
+from typing import TYPE_CHECKING, ClassVar
+
+import mujoco
+import torch
+from pydantic import BaseModel, ConfigDict, Field, model_validator
+
+from tasks.geometry import z_axis_up
+from tasks.robots.base import CONTROL_DT, Robot
+
+if TYPE_CHECKING:
+    from tasks.env import Env
+
+
+class ContactMode(IntEnum):
+    """Which robot part group touches the object at a step."""
+
+    NONE = 0
+    ARM = 1
+    LEGS = 2
+    BODY = 3
+    MIXED = 4
+
+
+GROUP_MODES = {"arm": ContactMode.ARM, "legs": ContactMode.LEGS, "body": ContactMode.BODY}
+
+
+class Range(BaseModel):
+    """A closed interval [low, high] for uniform sampling."""
+
+    model_config = ConfigDict(frozen=True, extra="forbid")
+    low: float
+    high: float
+
+    @model_validator(mode="after")
+    def _ordered(self) -> Range:
+        if self.low > self.high:
+            raise ValueError(f"low={self.low} must be <= high={self.high}")
+        return self
+
+    def sample(self, n: int, generator: torch.Generator) -> torch.Tensor:
+        return self.low + (self.high - self.low) * torch.rand(n, generator=generator, dtype=torch.float64)
+
+
+class CrashLimits(BaseModel):
+    model_config = ConfigDict(frozen=True, extra="forbid")
+    min_base_height_m: float = Field(ge=0, description="the torso's site below this height is a crash")
+    max_tilt_rad: float = Field(gt=0, le=math.pi, description="the torso tilted more than this is a crash")
+
+
+class Randomization(BaseModel):
+    """Scale factors of the object's nominal parameters, drawn per episode."""
+
+    model_config = ConfigDict(frozen=True, extra="forbid")
+    mass_scale: Range = Range(low=0.8, high=1.2)
+    size_scale: Range = Range(low=0.9, high=1.1)
+    friction_scale: Range = Range(low=0.7, high=1.3)
+
+    @model_validator(mode="after")
+    def _positive(self) -> Randomization:
+        for name in ("mass_scale", "size_scale", "friction_scale"):
+            if getattr(self, name).low <= 0:
+                raise ValueError(f"{name}.low must be > 0")
+        return self
+
+
+class TaskConfig(BaseModel):
+    model_config = ConfigDict(frozen=True, extra="forbid")
+    time_limit_s: float = Field(gt=0, le=600, description="episode length before truncation")
+    gamma: float = Field(default=0.99, gt=0, lt=1, description="discount; sets the crash penalty")
+    observation_noise: float = Field(default=0.01, ge=0, le=1, description="std of the actor's observation noise")
+    crash: CrashLimits
+    randomization: Randomization = Randomization()
+
+    @property
+    def max_steps(self) -> int:
+        return round(self.time_limit_s / CONTROL_DT)
+
+
+class Task(ABC):
+    """A loco-manipulation problem; subclasses fill in the abstract parts."""
+
+    name: ClassVar[str]
+    config_type: ClassVar[type[TaskConfig]]
+    robot: Robot
+    object_body: ClassVar[str | None] = None
+    """The manipulated body, if any: contact modes and randomisation refer to it."""
+
+    def __init__(self, config: TaskConfig | None = None) -> None:
+        self.config = config if config is not None else self.config_type()
+
+    # --- scene --------------------------------------------------------------------------
+    @abstractmethod
+    def add_objects(self, spec: mujoco.MjSpec) -> None:
+        """Add the task's objects (and their sensors) to the robot's spec."""
+
+    def build_model(self) -> mujoco.MjModel:
+        spec = self.robot.spec()
+        self.add_objects(spec)
+        if self.object_body is not None:
+            self._add_contact_sensors(spec)
+        qpos, ctrl = self.robot.home(spec.compile())
+        spec.add_key(name="home", qpos=qpos.tolist(), ctrl=ctrl.tolist())
+        return spec.compile()
+
+    def _add_contact_sensors(self, spec: mujoco.MjSpec) -> None:
+        for group, members in self.robot.part_groups.items():
+            for i, member in enumerate(members):
+                sensor = spec.add_sensor(
+                    name=f"contact_{group}_{i}",
+                    type=mujoco.mjtSensor.mjSENS_CONTACT,
+                    objtype=mujoco.mjtObj.mjOBJ_XBODY if member.startswith("subtree:") else mujoco.mjtObj.mjOBJ_BODY,
+                    objname=member.removeprefix("subtree:"),
+                    reftype=mujoco.mjtObj.mjOBJ_BODY,
+                    refname=self.object_body,
+                )
+                sensor.intprm[0] = 1  # data: found
+                sensor.intprm[2] = 1  # num: one slot, whose value is the number of matches
+
+    # --- episodes -----------------------------------------------------------------------
+    @abstractmethod
+    def sample_episode(self, env: Env, worlds: torch.Tensor) -> None:
+        """Write initial qpos of `worlds` into env.sim and their goals into env.goal."""
+
+    @abstractmethod
+    def success(self, env: Env) -> torch.Tensor:
+        """(nworld,) bool: the goal is reached."""
+
+    def crashed(self, env: Env) -> torch.Tensor:
+        """(nworld,) bool: the torso fell below its height limit or tilted past its limit."""
+        height = env.sensor("base_pos")[:, 2]
+        up_z = z_axis_up(env.sensor("base_quat"))
+        limits = self.config.crash
+        return (height < limits.min_base_height_m) | (up_z < math.cos(limits.max_tilt_rad))
+
+    def sparse_reward(self, success: torch.Tensor, crashed: torch.Tensor) -> torch.Tensor:
+        """The paper's reward: 0 at goal, -1 otherwise, -2/(1-gamma) on a crash."""
+        reward = torch.where(success, 0.0, -1.0)
+        return torch.where(crashed, -2.0 / (1.0 - self.config.gamma), reward)
+
+    @abstractmethod
+    def observe(self, env: Env) -> tuple[torch.Tensor, torch.Tensor]:
+        """(actor observation without noise, critic observation), each (nworld, dim)."""
+
+    def contact_mode(self, env: Env) -> torch.Tensor:
+        """(nworld,) ContactMode of the current step."""
+        if self.object_body is None:
+            return torch.zeros(env.nworld, dtype=torch.long, device=env.device)
+        touching = []
+        for group in self.robot.part_groups:
+            found = sum(env.sensor(f"contact_{group}_{i}")[:, 0] for i in range(len(self.robot.part_groups[group])))
+            touching.append(found > 0)
+        touching = torch.stack(touching, dim=1)
+        count = touching.sum(dim=1)
+        groups = torch.tensor([GROUP_MODES[g] for g in self.robot.part_groups], device=env.device)
+        single = groups[touching.int().argmax(dim=1)]
+        mode = torch.where(count == 1, single, torch.full_like(single, ContactMode.MIXED))
+        return torch.where(count == 0, torch.zeros_like(mode), mode)

@@ -1,0 +1,76 @@
+"""Box pushing, shared by spot_box_push and g1_box_push: the robot pushes a 0.5 m,
+1.2 kg box until its centre is within `success_radius_m` of a goal on the floor.
+
+Start: the robot standing at the origin facing +x (heading noise `start_yaw_rad`), the
+box at `box_distance_m` in direction `box_bearing_rad`, turned by `box_yaw_rad`. Goal:
+`goal_distance_m` beyond the box, in direction `goal_bearing_rad` (relative to +x).
+Randomised per episode: box mass, size and friction (config.randomization).
+Actor observation: proprioception, box pose from the base, goal from the base and from
+the box (heading frame). Critic: the same exact, plus the box velocity and the
+randomisation scales. Contact mode: which of arm, legs, body touches the box.
+"""
+
+from __future__ import annotations
+
+import mujoco
+import torch
+from pydantic import Field
+
+from tasks import objects
+from tasks.base import Range, Task, TaskConfig
+from tasks.env import Env
+from tasks.observations import heading, object_pose, object_velocity, proprioception, relative, to_heading
+from tasks.placement import place_free_body, shift_base, yaw_quat
+
+
+class BoxPushConfig(TaskConfig):
+    time_limit_s: float = Field(default=20.0, gt=0, le=600)
+    start_yaw_rad: Range = Range(low=-0.3, high=0.3)
+    box_distance_m: Range = Range(low=1.0, high=1.5)
+    box_bearing_rad: Range = Range(low=-0.5, high=0.5)
+    box_yaw_rad: Range = Range(low=-0.8, high=0.8)
+    goal_distance_m: Range = Range(low=1.0, high=2.0)
+    goal_bearing_rad: Range = Range(low=-0.8, high=0.8)
+    success_radius_m: float = Field(default=0.15, gt=0, le=1.0)
+
+
+class BoxPush(Task):
+    config: BoxPushConfig
+    object_body = "box"
+    base_joint: str
+
+    def add_objects(self, spec: mujoco.MjSpec) -> None:
+        objects.add_box(spec, (1.5, 0.0))
+
+    def sample_episode(self, env: Env, worlds: torch.Tensor) -> None:
+        n, generator, config = worlds.numel(), env.generator, self.config
+        shift_base(
+            env,
+            self.base_joint,
+            worlds,
+            torch.zeros(n, 2, dtype=torch.float64),
+            config.start_yaw_rad.sample(n, generator),
+        )
+        distance = config.box_distance_m.sample(n, generator)
+        bearing = config.box_bearing_rad.sample(n, generator)
+        half = objects.BOX_SIZE / 2 * env.scales[worlds, 1].double().cpu()
+        box = torch.stack([distance * torch.cos(bearing), distance * torch.sin(bearing), half], dim=1)
+        place_free_body(env, "box_joint", worlds, box, yaw_quat(config.box_yaw_rad.sample(n, generator)))
+        reach = config.goal_distance_m.sample(n, generator)
+        direction = config.goal_bearing_rad.sample(n, generator)
+        goal = box.clone()
+        goal[:, 0] += reach * torch.cos(direction)
+        goal[:, 1] += reach * torch.sin(direction)
+        goal[:, 2] = 0.0
+        env.goal[worlds] = goal.to(env.goal)
+
+    def success(self, env: Env) -> torch.Tensor:
+        distance = (env.sensor("box_pos")[:, :2] - env.goal[:, :2]).norm(dim=1)
+        return distance < self.config.success_radius_m
+
+    def observe(self, env: Env) -> tuple[torch.Tensor, torch.Tensor]:
+        _, base_yaw = heading(env)
+        box_to_goal = to_heading(env.goal[:, :2] - env.sensor("box_pos")[:, :2], base_yaw)
+        actor = torch.cat([proprioception(env), object_pose(env, "box"), relative(env, env.goal), box_to_goal], dim=1)
+        critic = torch.cat([actor, object_velocity(env, "box"), env.scales], dim=1)
+        return actor, critic

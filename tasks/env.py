@@ -1,0 +1,192 @@
+"""A task running on a simulator: the batched environment the planner and the learner use.
+
+`Env` owns the simulator, the robot's controller (command + policy memory) and the
+per-world episode bookkeeping (goal, step count, object parameter scales). One call of
+`step(action)` is one 50 Hz high-level step: the delta action moves the command, the
+frozen policy turns it into targets, physics runs its substeps, and the task judges the
+result. `step` never resets a world by itself: the caller decides (the planner's sample
+worlds must not restart), and gets the last observation of a finished episode intact.
+`get_state`/`set_state` cover everything that makes a world continue identically, which
+is what tiling broadcasts.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import mujoco
+import torch
+
+from tasks.base import Task
+from tasks.sim import Backend, Simulator, Worlds, make_simulator
+
+_OBJECT_FIELDS = ("body_mass", "body_inertia", "geom_size", "geom_friction")
+
+
+@dataclass(frozen=True)
+class StepResult:
+    actor_obs: torch.Tensor
+    critic_obs: torch.Tensor
+    reward: torch.Tensor
+    success: torch.Tensor
+    terminated: torch.Tensor
+    """Success or crash: the episode's last transition has no future (its target is r)."""
+    truncated: torch.Tensor
+    """The time limit ran out: the episode stops, but the state had a future."""
+    crashed: torch.Tensor
+    contact_mode: torch.Tensor
+
+
+class Env:
+    def __init__(
+        self,
+        task: Task,
+        backend: Backend = "mujoco",
+        nworld: int = 1,
+        seed: int = 0,
+        *,
+        nthread: int | None = None,
+        device: str | None = None,
+        model: mujoco.MjModel | None = None,
+    ) -> None:
+        self.task = task
+        self.model = model if model is not None else task.build_model()
+        self.sim: Simulator = make_simulator(self.model, backend, nworld, nthread=nthread, device=device)
+        self.nworld = nworld
+        self.device = self.sim.device
+        self.controller = task.robot.controller(self.model, nworld, self.device)
+        self.physics_substeps = task.robot.physics_substeps
+        self.generator = torch.Generator().manual_seed(seed)
+        self.goal = torch.zeros(nworld, 3, device=self.device)
+        self.steps = torch.zeros(nworld, dtype=torch.long, device=self.device)
+        self.scales = torch.ones(nworld, 3, device=self.device)  # mass, size, friction
+        self._nominal = {name: self.sim.model_fields[name][0].clone() for name in _OBJECT_FIELDS}
+        self._sensors = {
+            self.model.sensor(i).name: (int(self.model.sensor_adr[i]), int(self.model.sensor_dim[i]))
+            for i in range(self.model.nsensor)
+        }
+        self.reset()
+
+    # --- reading ------------------------------------------------------------------------
+    def sensor(self, name: str) -> torch.Tensor:
+        """(nworld, dim) view of one named sensor, as float32."""
+        try:
+            address, dim = self._sensors[name]
+        except KeyError:
+            raise KeyError(f"sensor {name!r} not in the {self.task.name} scene") from None
+        return self.sim.sensordata[:, address : address + dim].float()
+
+    def observe(self) -> tuple[torch.Tensor, torch.Tensor]:
+        """(noisy actor observation, exact critic observation)."""
+        actor, critic = self.task.observe(self)
+        noise = self.task.config.observation_noise
+        if noise > 0:
+            actor = actor + noise * torch.randn(actor.shape, generator=self.generator).to(actor)
+        return actor, critic
+
+    # --- episodes -----------------------------------------------------------------------
+    def reset(self, worlds: Worlds = None) -> tuple[torch.Tensor, torch.Tensor]:
+        """Start new episodes in `worlds`: object randomised, initial state and goal sampled."""
+        index = self.sim.indices(worlds)
+        self.sim.reset(index)
+        self._randomize(index)
+        self.task.sample_episode(self, index)
+        self.sim.forward()
+        self.controller.reset(index)
+        self.steps[index] = 0
+        return self.observe()
+
+    def _randomize(self, worlds: torch.Tensor) -> None:
+        body = self.task.object_body
+        if body is None or worlds.numel() == 0:
+            return
+        settings = self.task.config.randomization
+        n = worlds.numel()
+        scales = torch.stack(
+            [r.sample(n, self.generator) for r in (settings.mass_scale, settings.size_scale, settings.friction_scale)],
+            dim=1,
+        ).to(self.scales)
+        self.scales[worlds] = scales
+        body_id = self.model.body(body).id
+        geoms = torch.nonzero(torch.as_tensor(self.model.geom_bodyid == body_id)).flatten().to(self.device)
+        fields = self.sim.model_fields
+        mass, size, friction = (scales[:, i].to(fields["body_mass"].dtype) for i in range(3))
+        fields["body_mass"][worlds, body_id] = self._nominal["body_mass"][body_id] * mass
+        # A uniformly scaled solid: inertia grows with mass and the square of size.
+        fields["body_inertia"][worlds, body_id] = self._nominal["body_inertia"][body_id] * (mass * size**2)[:, None]
+        for geom in geoms.tolist():
+            fields["geom_size"][worlds, geom] = self._nominal["geom_size"][geom] * size[:, None]
+            fields["geom_friction"][worlds, geom] = self._nominal["geom_friction"][geom] * friction[:, None]
+        self.sim.refresh_constants()
+
+    def step(self, action: torch.Tensor) -> StepResult:
+        """One 50 Hz high-level step of every world."""
+        action = torch.as_tensor(action, device=self.device)
+        if action.shape != (self.nworld, self.task.robot.limits.size):
+            raise ValueError(f"action shape {tuple(action.shape)} must be ({self.nworld}, {self.action_size})")
+        targets = self.controller.act(self.sim.qpos, self.sim.qvel, action)
+        self.sim.ctrl[:] = targets.to(self.sim.dtype)
+        self.sim.step(self.physics_substeps)
+        self.steps += 1
+        success = self.task.success(self)
+        crashed = self.task.crashed(self)
+        reward = self.task.sparse_reward(success, crashed)
+        terminated = success | crashed
+        truncated = ~terminated & (self.steps >= self.task.config.max_steps)
+        actor, critic = self.observe()
+        return StepResult(
+            actor_obs=actor,
+            critic_obs=critic,
+            reward=reward,
+            success=success,
+            terminated=terminated,
+            truncated=truncated,
+            crashed=crashed,
+            contact_mode=self.task.contact_mode(self),
+        )
+
+    @property
+    def action_size(self) -> int:
+        return self.task.robot.limits.size
+
+    # --- tiling -------------------------------------------------------------------------
+    def get_state(self, worlds: Worlds = None) -> torch.Tensor:
+        """Everything a world needs to continue identically: physics, command, policy
+        memory, goal, step count and object scales, as one float row per world."""
+        index = self.sim.indices(worlds)
+        return torch.cat(
+            [
+                self.sim.get_state(index).to(torch.float64),
+                self.controller.get_state(index).double(),
+                self.goal[index].double(),
+                self.steps[index, None].double(),
+                self.scales[index].double(),
+            ],
+            dim=1,
+        )
+
+    def set_state(self, states: torch.Tensor, worlds: Worlds = None) -> None:
+        index = self.sim.indices(worlds)
+        states = states.to(self.device)
+        size = self.sim.layout.size
+        self.sim.set_state(states[:, :size], index)
+        controller_width = self.controller.get_state(index[:1]).shape[1]
+        rest = states[:, size:]
+        self.controller.set_state(rest[:, :controller_width].float(), index)
+        rest = rest[:, controller_width:]
+        self.goal[index] = rest[:, :3].float()
+        self.steps[index] = rest[:, 3].round().long()
+        self.scales[index] = rest[:, 4:7].float()
+        self.sim.forward()
+
+    def broadcast(self, source: Worlds, destination: Worlds, with_model: bool = True) -> None:
+        """Tile: make `destination` worlds exact copies of `source` worlds (1 or one each).
+
+        Object parameters are per-world model fields: `with_model` copies them too (needed
+        when a tile starts an episode; replans within the episode can skip it)."""
+        src, dst = self.sim.broadcast_pairs(source, destination)
+        self.set_state(self.get_state(src), dst)
+        if with_model:
+            for field in self.sim.model_fields.values():
+                field[dst] = field[src]
+            self.sim.refresh_constants()

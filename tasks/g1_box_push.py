@@ -1,0 +1,30 @@
+"""g1_box_push: the Unitree G1 humanoid pushes the box to the goal with its hands.
+
+Everything but the robot is defined in `tasks.box_push`. The box starts closer than for
+Spot (G1 walks at about 0.4 m/s). G1's torso height and pitch are not commanded: its
+locomotion policy has no input for them (see `tasks.robots.g1_robot`).
+"""
+
+from __future__ import annotations
+
+from pydantic import Field
+
+from tasks.base import CrashLimits, Range
+from tasks.box_push import BoxPush, BoxPushConfig
+from tasks.robots.g1_robot import G1Robot
+
+
+class G1BoxPushConfig(BoxPushConfig):
+    crash: CrashLimits = CrashLimits(min_base_height_m=0.45, max_tilt_rad=0.8)
+    time_limit_s: float = Field(default=20.0, gt=0, le=600)
+    box_distance_m: Range = Range(low=0.7, high=1.0)
+
+
+class G1BoxPush(BoxPush):
+    name = "g1_box_push"
+    config_type = G1BoxPushConfig
+    base_joint = "floating_base_joint"
+
+    def __init__(self, config: G1BoxPushConfig | None = None) -> None:
+        super().__init__(config)
+        self.robot = G1Robot()

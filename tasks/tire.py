@@ -1,0 +1,51 @@
+"""What the two tire tasks share: the tire (r 0.33 m, width 0.34 m, 14.3 kg, a ring of
+box segments), its uprightness, and its observation.
+
+The tire's ring axis is its local z. "Upright" means that axis lies within
+`upright_tolerance_rad` of horizontal and the centre is at least `min_upright_height_m`
+above the floor. Randomised per episode: mass and friction. Size is not randomised by
+default: scaling the segments' geom sizes would open gaps in the ring (it would need
+per-world segment positions, which the simulator seam does not expose yet).
+"""
+
+from __future__ import annotations
+
+import math
+
+import torch
+from pydantic import Field
+
+from tasks.base import CrashLimits, Randomization, Range, Task, TaskConfig
+from tasks.env import Env
+from tasks.geometry import z_axis_up
+from tasks.observations import object_pose, object_velocity, proprioception, relative
+from tasks.spot_reach import SPOT_CRASH
+
+TIRE_RANDOMIZATION = Randomization(size_scale=Range(low=1.0, high=1.0))
+
+
+class TireConfig(TaskConfig):
+    crash: CrashLimits = SPOT_CRASH
+    randomization: Randomization = TIRE_RANDOMIZATION
+    upright_tolerance_rad: float = Field(default=math.radians(20), gt=0, lt=math.pi / 2)
+    min_upright_height_m: float = Field(default=0.25, gt=0, le=0.33)
+
+
+class TireTask(Task):
+    config: TireConfig
+    object_body = "tire"
+
+    def upright(self, env: Env) -> torch.Tensor:
+        axis_z = z_axis_up(env.sensor("tire_quat"))  # the ring axis is the tire's local z
+        level = axis_z.abs() < math.sin(self.config.upright_tolerance_rad)
+        return level & (env.sensor("tire_pos")[:, 2] > self.config.min_upright_height_m)
+
+    def observe(self, env: Env) -> tuple[torch.Tensor, torch.Tensor]:
+        actor = torch.cat([proprioception(env), object_pose(env, "tire"), relative(env, env.goal)], dim=1)
+        critic = torch.cat([actor, object_velocity(env, "tire"), env.scales], dim=1)
+        return actor, critic
+
+
+def polar(distance: torch.Tensor, bearing: torch.Tensor, height: torch.Tensor | float) -> torch.Tensor:
+    height = torch.as_tensor(height, dtype=distance.dtype).expand_as(distance)
+    return torch.stack([distance * torch.cos(bearing), distance * torch.sin(bearing), height], dim=1)
