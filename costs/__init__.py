@@ -1,1 +1,1 @@
-"""Dense SMPC cost terms and per-task cost models (weights with bounds). Not built yet: see issue 4."""
+"""Dense SMPC cost terms (norms, shared residuals) and per-task cost models whose weights carry their bounds."""

@@ -121,7 +121,7 @@ def test_randomisation_draws_scales_inside_the_configured_ranges() -> None:
 def test_bad_task_settings_name_the_field() -> None:
     with pytest.raises(ValidationError, match="time_limit_s"):
         make_task("toy_push", {"time_limit_s": -1})
-    with pytest.raises(ValidationError, match="low=2.0 must be <= high=1.0"):
+    with pytest.raises(ValidationError, match=r"low=2\.0 must be <= high=1\.0"):
         Range(low=2.0, high=1.0)
     with pytest.raises(ValueError, match="task='cartpole' must be one of toy_push"):
         make_task("cartpole")
