@@ -25,8 +25,8 @@ _OBJECT_FIELDS = ("body_mass", "body_inertia", "geom_size", "geom_friction")
 
 @dataclass(frozen=True)
 class StepResult:
-    actor_obs: torch.Tensor
-    critic_obs: torch.Tensor
+    actor_obs: torch.Tensor | None
+    critic_obs: torch.Tensor | None
     reward: torch.Tensor
     success: torch.Tensor
     terminated: torch.Tensor
@@ -119,8 +119,8 @@ class Env:
             fields["geom_friction"][worlds, geom] = self._nominal["geom_friction"][geom] * friction[:, None]
         self.sim.refresh_constants()
 
-    def step(self, action: torch.Tensor) -> StepResult:
-        """One 50 Hz high-level step of every world."""
+    def step(self, action: torch.Tensor, observe: bool = True) -> StepResult:
+        """One 50 Hz high-level step of every world (planner rollouts skip `observe`)."""
         action = torch.as_tensor(action, device=self.device)
         if action.shape != (self.nworld, self.task.robot.limits.size):
             raise ValueError(f"action shape {tuple(action.shape)} must be ({self.nworld}, {self.action_size})")
@@ -133,7 +133,7 @@ class Env:
         reward = self.task.sparse_reward(success, crashed)
         terminated = success | crashed
         truncated = ~terminated & (self.steps >= self.task.config.max_steps)
-        actor, critic = self.observe()
+        actor, critic = self.observe() if observe else (None, None)
         return StepResult(
             actor_obs=actor,
             critic_obs=critic,

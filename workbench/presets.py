@@ -1,0 +1,104 @@
+"""Cost presets: a task, its cost weights and planner settings, frozen as content-hashed JSON.
+
+A preset is data (`presets/<name>.json`), validated on load by the same models that
+drive the planner and the UI: an unknown task, a weight outside its bounds or N_e > T
+is an error naming the field. The hash covers the canonical JSON of everything but the
+name, so two presets with the same content share it, and every downstream artefact
+(dataset, checkpoint, report) records which preset produced it.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import tempfile
+from pathlib import Path
+from typing import Any
+
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
+
+from costs.registry import COST_MODELS, cost_model
+from tasks.registry import TASKS, make_task
+from workbench.smpc import PlannerConfig
+
+
+class InvalidPreset(ValueError):
+    """A preset file that does not validate; the message names the file and the field."""
+
+
+class Thresholds(BaseModel):
+    """Acceptance thresholds a headless run of the preset must meet (all optional)."""
+
+    model_config = ConfigDict(frozen=True, extra="forbid")
+    teacher_success: float | None = Field(default=None, ge=0, le=1)
+    policy_success: float | None = Field(default=None, ge=0, le=1)
+    policy_time_ratio: float | None = Field(default=None, gt=0, description="policy time / teacher time, at most")
+
+
+class Preset(BaseModel):
+    model_config = ConfigDict(frozen=True, extra="forbid")
+    name: str = Field(min_length=1, max_length=80, pattern=r"^[A-Za-z0-9_.-]+$")
+    task: str
+    task_config: dict[str, Any] = Field(default_factory=dict, description="overrides of the task's config")
+    weights: dict[str, float] = Field(default_factory=dict, description="cost weights (defaults fill the rest)")
+    planner: PlannerConfig = PlannerConfig()
+    thresholds: Thresholds = Thresholds()
+
+    @model_validator(mode="after")
+    def _known(self) -> Preset:
+        if self.task not in TASKS:
+            raise ValueError(f"task={self.task!r} must be one of {', '.join(TASKS)}")
+        unknown = set(self.weights) - set(COST_MODELS[self.task].term_names())
+        if unknown:
+            raise ValueError(f"weights {sorted(unknown)} are not terms of {self.task}'s cost model")
+        cost_model(self.task, self.weights)  # bounds
+        make_task(self.task, self.task_config)  # task settings
+        return self
+
+    @property
+    def content_hash(self) -> str:
+        content = self.model_dump(mode="json", exclude={"name"})
+        canonical = json.dumps(content, sort_keys=True, separators=(",", ":"))
+        return hashlib.sha256(canonical.encode()).hexdigest()[:16]
+
+    def full_weights(self) -> dict[str, float]:
+        return cost_model(self.task, self.weights).model_dump()
+
+
+def load_preset(path: str | Path) -> Preset:
+    path = Path(path)
+    try:
+        return Preset.model_validate_json(path.read_text())
+    except FileNotFoundError:
+        raise InvalidPreset(f"preset {path} does not exist") from None
+    except ValidationError as error:
+        problems = "; ".join(f"{'.'.join(map(str, e['loc'])) or 'preset'}: {e['msg']}" for e in error.errors())
+        raise InvalidPreset(f"preset {path} is invalid: {problems}") from None
+
+
+def write_atomic(path: Path, text: str) -> None:
+    """Write a file so that readers see the old content or the new one, never a part."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    descriptor, scratch = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.")
+    try:
+        with os.fdopen(descriptor, "w") as stream:
+            stream.write(text)
+            stream.flush()
+            os.fsync(stream.fileno())
+        os.replace(scratch, path)
+    except BaseException:
+        Path(scratch).unlink(missing_ok=True)
+        raise
+
+
+def save_preset(preset: Preset, folder: Path) -> Path:
+    """Write `<name>.json`; refuses to overwrite a preset with different content."""
+    path = folder / f"{preset.name}.json"
+    if path.exists():
+        existing = load_preset(path)
+        if existing.content_hash != preset.content_hash:
+            raise InvalidPreset(f"preset {path} exists with other content; presets are immutable, pick a new name")
+        return path
+    write_atomic(path, preset.model_dump_json(indent=2) + "\n")
+    return path
