@@ -7,13 +7,19 @@ the web UI will launch in the background are these same subcommands.
 from __future__ import annotations
 
 import argparse
+import json
 import sys
 import time
 from pathlib import Path
 
+from pydantic import ValidationError
+
 from tasks import assets
+from tasks.registry import TASKS
 from tasks.scenes import SCENES
 from tasks.sim import BACKENDS
+from workbench.presets import InvalidPreset, load_preset, write_atomic
+from workbench.smpc import PlannerConfig
 
 
 def _positive_ints(text: str) -> list[int]:
@@ -76,6 +82,59 @@ def cmd_bench(args: argparse.Namespace) -> int:
     return 0
 
 
+def _planner_config(args: argparse.Namespace, base: PlannerConfig) -> PlannerConfig:
+    overrides = {
+        name: getattr(args, name)
+        for name in ("samples_per_tile", "horizon_steps", "execution_steps", "optimizer")
+        if getattr(args, name, None) is not None
+    }
+    return PlannerConfig(**{**base.model_dump(), **overrides})
+
+
+def cmd_plan(args: argparse.Namespace) -> int:
+    from costs.registry import cost_model
+    from tasks.registry import make_task
+    from workbench.plan_loop import PlanningLoop
+
+    if args.preset:
+        preset = load_preset(args.preset)
+        task_name, task_config, weights, base = preset.task, preset.task_config, preset.weights, preset.planner
+        if args.task and args.task != task_name:
+            raise InvalidPreset(f"--task {args.task} contradicts the preset's task {task_name}")
+    elif args.task:
+        task_name, task_config, weights, base = args.task, {}, {}, PlannerConfig()
+    else:
+        raise InvalidPreset("give --task or --preset")
+    config = _planner_config(args, base)
+    loop = PlanningLoop(
+        make_task(task_name, task_config),
+        cost_model(task_name, weights),
+        config,
+        args.backend,
+        args.parallel,
+        args.seed,
+    )
+    stats = loop.run(args.episodes)
+    summary = {
+        "task": task_name,
+        "backend": args.backend,
+        "samples_per_tile": config.samples_per_tile,
+        **stats.summary(),
+    }
+    print(json.dumps(summary, indent=1))
+    if args.out:
+        write_atomic(Path(args.out), json.dumps(summary, indent=1) + "\n")
+    return 0
+
+
+def cmd_bench_plan(args: argparse.Namespace) -> int:
+    from workbench.bench_plan import bench_plan
+
+    for task in args.tasks:
+        bench_plan(task, args.backend, _planner_config(args, PlannerConfig()), args.replans, args.out)
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="smpc2rl", description=__doc__)
     sub = parser.add_subparsers(dest="command", required=True)
@@ -103,21 +162,51 @@ def build_parser() -> argparse.ArgumentParser:
     sim.add_argument("--substeps", type=_positive_int, default=2, help="physics steps per call")
     sim.add_argument("--out", help="append JSON lines here")
     sim.set_defaults(run=cmd_bench)
+
+    bench_planning = bench_sub.add_parser("plan", help="interactive planning speed vs bare physics")
+    bench_planning.add_argument("--tasks", type=lambda s: s.split(","), default=["spot_box_push"])
+    bench_planning.add_argument("--backend", choices=BACKENDS, default="mujoco")
+    bench_planning.add_argument("--replans", type=_positive_int, default=10)
+    _planner_flags(bench_planning)
+    bench_planning.add_argument("--out", help="append JSON lines here")
+    bench_planning.set_defaults(run=cmd_bench_plan)
+
+    plan = sub.add_parser("plan", help="closed-loop SMPC episodes on a plant; success rate and timing")
+    plan.add_argument("--task", choices=list(TASKS))
+    plan.add_argument("--preset", type=Path, help="a preset JSON (task, weights, planner settings)")
+    plan.add_argument("--backend", choices=BACKENDS, default="mujoco")
+    plan.add_argument("--episodes", type=_positive_int, default=10)
+    plan.add_argument("--parallel", type=_positive_int, default=1, help="episodes planned side by side")
+    plan.add_argument("--seed", type=int, default=0)
+    plan.add_argument("--out", help="write the summary JSON here")
+    _planner_flags(plan)
+    plan.set_defaults(run=cmd_plan)
     return parser
+
+
+def _planner_flags(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--samples", dest="samples_per_tile", type=_positive_int, help="K (default: preset or 256)")
+    parser.add_argument("--horizon", dest="horizon_steps", type=_positive_int, help="T")
+    parser.add_argument("--execute", dest="execution_steps", type=_positive_int, help="N_e")
+    parser.add_argument("--optimizer", choices=("ps", "cem", "mppi"))
 
 
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
-    checks = {"bench": (("scenes", SCENES), ("backends", BACKENDS)), "assets": (("packs", assets.PACKS),)}
-    for field, allowed in checks.get(args.command, ()):
+    checks = {
+        ("bench", "sim"): (("scenes", SCENES), ("backends", BACKENDS)),
+        ("bench", "plan"): (("tasks", TASKS),),
+        ("assets", None): (("packs", assets.PACKS),),
+    }
+    for field, allowed in checks.get((args.command, getattr(args, "bench", None)), ()):
         bad = [value for value in getattr(args, field) if value not in allowed]
         if bad:
             parser.error(f"{field}: {bad} not in {', '.join(allowed)}")
     started = time.perf_counter()
     try:
         code = args.run(args)
-    except assets.AssetError as error:
+    except (assets.AssetError, InvalidPreset, ValidationError, ValueError) as error:
         print(f"error: {error}", file=sys.stderr)
         return 2
     if args.command != "assets":

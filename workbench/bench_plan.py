@@ -1,0 +1,65 @@
+"""`smpc2rl bench plan`: how fast interactive planning runs, against bare physics.
+
+For one tile at the given settings it reports the mean replan time, the real-time
+factor of the closed loop (N_e executed steps of plant time per replan plus their
+execution), and the ratio of the bare physics time for the same number of steps
+(K worlds x T steps x substeps, stepping only) to the replan time: 1.0 would mean the
+planner costs nothing beyond physics.
+"""
+
+from __future__ import annotations
+
+import json
+import statistics
+import time
+from datetime import UTC, datetime
+
+from costs.registry import cost_model
+from tasks.registry import make_task
+from tasks.robots.base import CONTROL_DT
+from tasks.sim import Backend
+from workbench.bench_sim import device_name
+from workbench.plan_loop import PlanningLoop
+from workbench.smpc import PlannerConfig
+
+
+def bench_plan(task_name: str, backend: Backend, config: PlannerConfig, replans: int, out: str | None) -> dict:
+    loop = PlanningLoop(make_task(task_name), cost_model(task_name), config, backend, parallel=1)
+    plant, smpc = loop.plant, loop.smpc
+    smpc.plan(plant.get_state())  # compile / capture / warm caches
+    plan_times, loop_times = [], []
+    for _ in range(replans):
+        started = time.perf_counter()
+        plan = smpc.plan(plant.get_state())
+        for step in range(config.execution_steps):
+            plant.step(plan.actions[:, step])
+        plant.sim.synchronize()
+        loop_times.append(time.perf_counter() - started)
+        plan_times.append(plan.seconds)
+    rollouts = loop.rollouts.sim
+    substeps = loop.rollouts.physics_substeps
+    rollouts.synchronize()
+    started = time.perf_counter()
+    for _ in range(config.horizon_steps):
+        rollouts.step(substeps)
+    rollouts.synchronize()
+    physics = time.perf_counter() - started
+    plan_time = statistics.fmean(plan_times)
+    row = {
+        "date": datetime.now(UTC).strftime("%Y-%m-%d"),
+        "task": task_name,
+        "backend": backend,
+        "device": device_name(backend, plant.device),
+        "samples_per_tile": config.samples_per_tile,
+        "horizon_steps": config.horizon_steps,
+        "execution_steps": config.execution_steps,
+        "replan_ms": round(1000 * plan_time, 2),
+        "bare_physics_ms": round(1000 * physics, 2),
+        "physics_to_replan_ratio": round(physics / plan_time, 3),
+        "real_time_factor": round(config.execution_steps * CONTROL_DT / statistics.fmean(loop_times), 3),
+    }
+    print(json.dumps(row))
+    if out:
+        with open(out, "a") as stream:
+            stream.write(json.dumps(row) + "\n")
+    return row
