@@ -12,6 +12,7 @@ import sys
 import time
 from pathlib import Path
 
+import torch
 from pydantic import ValidationError
 
 from tasks import assets
@@ -194,6 +195,9 @@ def _planner_flags(parser: argparse.ArgumentParser) -> None:
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
+    # MuJoCo's thread pool steps the worlds on every core; torch's own pool would spin on
+    # the same cores between its (small, batched) ops and halve physics throughput.
+    torch.set_num_threads(1)
     checks = {
         ("bench", "sim"): (("scenes", SCENES), ("backends", BACKENDS)),
         ("bench", "plan"): (("tasks", TASKS),),

@@ -1,0 +1,123 @@
+"""The SMPC planner: splines, warm-start shifting, tile-wise elites, live weights, invalid
+rollouts, settings validation, and closed-loop success on the CPU backend."""
+
+from __future__ import annotations
+
+import pytest
+import torch
+from pydantic import ValidationError
+
+from costs.registry import cost_model
+from costs.toy_push import ToyPushCost
+from tasks.env import Env
+from tasks.registry import make_task
+from workbench.plan_loop import PlanningLoop
+from workbench.smpc import SMPC, PlannerConfig
+from workbench.splines import Spline
+
+CPU = torch.device("cpu")
+
+
+def test_spline_reproduces_constant_and_linear_knots() -> None:
+    spline = Spline(horizon=50, control_points=10, device=CPU)
+    constant = torch.full((10, 2), 0.3)
+    torch.testing.assert_close(spline.actions(constant), torch.full((50, 2), 0.3))
+    ramp_knots = torch.linspace(-1, 1, 10)[:, None]
+    torch.testing.assert_close(spline.actions(ramp_knots)[:, 0], torch.linspace(-1, 1, 50), atol=1e-5, rtol=0)
+
+
+def test_warm_start_shift_moves_the_trajectory_forward_and_holds_the_end() -> None:
+    spline = Spline(horizon=11, control_points=11, device=CPU)  # one knot per step: exact
+    knots = torch.arange(11, dtype=torch.float32)[:, None] / 10
+    shifted = spline.shifted_knots(knots, steps=3)
+    expected = torch.clamp(torch.arange(11) + 3, max=10).float()[:, None] / 10
+    torch.testing.assert_close(shifted, expected, atol=1e-5, rtol=0)
+
+
+def _toy_planner(samples: int = 8, tiles: int = 2, **settings: object) -> tuple[SMPC, Env]:
+    task = make_task("toy_push")
+    config = PlannerConfig(samples_per_tile=samples, horizon_steps=20, control_points=5, execution_steps=5, **settings)
+    env = Env(task, "mujoco", nworld=samples * tiles, seed=1)
+    plant = Env(task, "mujoco", nworld=tiles, seed=2, model=env.model)
+    return SMPC(config, env, cost_model("toy_push"), tiles=tiles), plant
+
+
+def test_elite_is_the_cheapest_rollout_of_each_tile() -> None:
+    smpc, plant = _toy_planner()
+    plan = smpc.plan(plant.get_state())
+    assert plan.costs.shape == (2, 8)
+    torch.testing.assert_close(plan.elite, torch.argmin(plan.costs, dim=1))
+    # The committed actions are the elite's, and the new warm start comes from it (PS).
+    assert plan.actions.shape == (2, 20, 2)
+    assert plan.state_after_execution.shape[0] == 2
+
+
+@pytest.mark.parametrize("optimizer", ["ps", "cem", "mppi"])
+def test_update_rules_share_sampling_and_differ_in_the_mean(optimizer: str) -> None:
+    smpc, _ = _toy_planner(optimizer=optimizer)
+    knots = torch.zeros(2, 8, 5, 2)
+    knots[:, 3] = 1.0  # sample 3 is the best in both tiles
+    costs = torch.arange(16, dtype=torch.float32).reshape(2, 8) + 10
+    costs[:, 3] = 0.0
+    costs[1, 5] = float("inf")  # invalid rollouts never contribute
+    mean = smpc.update(knots, costs)
+    if optimizer == "ps":
+        torch.testing.assert_close(mean, torch.ones(2, 5, 2))
+    else:
+        assert bool(torch.isfinite(mean).all()) and float(mean.min()) > 0  # pulled towards sample 3
+
+
+def test_weight_edit_reaches_the_next_plan_without_rebuilding() -> None:
+    smpc, plant = _toy_planner()
+    weights = smpc.weights
+    pointer = weights.data_ptr()
+    before = smpc.plan(plant.get_state()).costs
+    smpc.reset_warm_start()
+    smpc.generator.manual_seed(0)
+    smpc.set_weights({"puck_to_goal": 0.0, "pusher_behind_puck": 0.0, "effort": 0.0})
+    assert smpc.weights.data_ptr() == pointer  # the same tensor, edited in place
+    after = smpc.plan(plant.get_state()).costs
+    assert float(after.abs().max()) == 0.0 and float(before.abs().max()) > 0.0
+    with pytest.raises(ValidationError, match="puck_to_goal"):
+        smpc.set_weights({"puck_to_goal": 1e6})  # above the field's bound
+
+
+class _PoisonedCost(ToyPushCost):
+    """Returns NaN for world 1's terms: the planner must discard that rollout."""
+
+    def terms(self, env: Env) -> torch.Tensor:
+        terms = super().terms(env)
+        terms[1] = float("nan")
+        return terms
+
+
+def test_non_finite_rollouts_get_infinite_cost_and_are_never_chosen() -> None:
+    smpc, plant = _toy_planner(tiles=1)
+    smpc.cost = _PoisonedCost()
+    plan = smpc.plan(plant.get_state()[:1])
+    assert plan.costs[0, 1] == float("inf")
+    assert plan.invalid == 1
+    assert int(plan.elite[0]) != 1
+
+
+def test_invalid_planner_settings_name_the_field() -> None:
+    with pytest.raises(ValidationError, match=r"execution_steps \(N_e=60\) must be <= planner.horizon_steps \(T=50\)"):
+        PlannerConfig(execution_steps=60)
+    with pytest.raises(ValidationError, match="samples_per_tile"):
+        PlannerConfig(samples_per_tile=0)
+    with pytest.raises(ValidationError, match="sigma_min=1.5 must be <= planner.sigma_max=1.0"):
+        PlannerConfig(sigma_min=1.5)
+    smpc, plant = _toy_planner()
+    with pytest.raises(ValueError, match="tiles x samples_per_tile = 3 x 8 = 24"):
+        SMPC(smpc.config, smpc.env, smpc.cost, tiles=3)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize(("task", "episodes"), [("toy_push", 6), ("spot_reach", 4)])
+def test_smpc_solves_the_task_on_cpu_with_few_samples(task: str, episodes: int) -> None:
+    loop = PlanningLoop(make_task(task), cost_model(task), PlannerConfig(samples_per_tile=32), "mujoco", parallel=2)
+    stats = loop.run(episodes, progress=False)
+    print(task, stats.summary())
+    assert stats.episodes == episodes
+    assert stats.success_rate >= 0.75
+    assert stats.invalid_rollouts == 0
