@@ -41,9 +41,20 @@ class Preset(BaseModel):
     name: str = Field(min_length=1, max_length=80, pattern=r"^[A-Za-z0-9_.-]+$")
     task: str
     task_config: dict[str, Any] = Field(default_factory=dict, description="overrides of the task's config")
-    weights: dict[str, float] = Field(default_factory=dict, description="cost weights (defaults fill the rest)")
+    weights: dict[str, float] = Field(
+        default_factory=dict, description="every cost weight; omitted ones are filled with the defaults on load"
+    )
     planner: PlannerConfig = PlannerConfig()
     thresholds: Thresholds = Thresholds()
+
+    @model_validator(mode="before")
+    @classmethod
+    def _complete_weights(cls, data: Any) -> Any:
+        """Store every weight, so a preset keeps its meaning if a default changes later."""
+        if isinstance(data, dict) and data.get("task") in COST_MODELS:
+            defaults = COST_MODELS[data["task"]]().model_dump()
+            data = {**data, "weights": {**defaults, **(data.get("weights") or {})}}
+        return data
 
     @model_validator(mode="after")
     def _known(self) -> Preset:

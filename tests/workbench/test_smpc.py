@@ -105,9 +105,9 @@ def test_invalid_planner_settings_name_the_field() -> None:
         PlannerConfig(execution_steps=60)
     with pytest.raises(ValidationError, match="samples_per_tile"):
         PlannerConfig(samples_per_tile=0)
-    with pytest.raises(ValidationError, match="sigma_min=1.5 must be <= planner.sigma_max=1.0"):
+    with pytest.raises(ValidationError, match=r"sigma_min=1\.5 must be <= planner\.sigma_max=1\.0"):
         PlannerConfig(sigma_min=1.5)
-    smpc, plant = _toy_planner()
+    smpc, _ = _toy_planner()
     with pytest.raises(ValueError, match="tiles x samples_per_tile = 3 x 8 = 24"):
         SMPC(smpc.config, smpc.env, smpc.cost, tiles=3)
 
