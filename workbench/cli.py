@@ -19,6 +19,7 @@ from tasks import assets
 from tasks.registry import TASKS
 from tasks.scenes import SCENES
 from tasks.sim import BACKENDS
+from workbench.dataset import DatasetError
 from workbench.presets import InvalidPreset, load_preset, write_atomic
 from workbench.smpc import PlannerConfig
 
@@ -128,6 +129,45 @@ def cmd_plan(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_collect(args: argparse.Namespace) -> int:
+    from workbench.collect import CollectSettings, collect
+
+    preset = load_preset(args.preset)
+    out = args.out or Path("runs") / f"dataset-{preset.name}-{preset.content_hash}"
+    settings = CollectSettings(
+        samples=args.samples, tiles=args.tiles, backend=args.backend, seed=args.seed, shard_samples=args.shard_samples
+    )
+    manifest = collect(preset, settings, out)
+    print(json.dumps({"dataset": str(out), "samples": manifest.samples, **manifest.statistics.summary()}, indent=1))
+    return 0
+
+
+def cmd_dataset_info(args: argparse.Namespace) -> int:
+    from workbench.dataset import load_manifest, read_dataset
+
+    manifest = load_manifest(args.dataset)
+    read_dataset(args.dataset)  # verifies every shard
+    info = {
+        "task": manifest.task,
+        "preset": f"{manifest.preset_name} ({manifest.preset_hash})",
+        "samples": manifest.samples,
+        "episodes": manifest.episodes,
+        "shards": len(manifest.shards),
+        "code_version": manifest.code_version,
+        **manifest.statistics.summary(),
+    }
+    print(json.dumps(info, indent=1))
+    return 0
+
+
+def cmd_export(args: argparse.Namespace) -> int:
+    from workbench.export import export_dataset
+
+    path = export_dataset(args.dataset, args.to, args.out)
+    print(f"wrote {path}")
+    return 0
+
+
 def cmd_bench_plan(args: argparse.Namespace) -> int:
     from workbench.bench_plan import bench_plan
 
@@ -182,6 +222,26 @@ def build_parser() -> argparse.ArgumentParser:
     plan.add_argument("--out", help="write the summary JSON here")
     _planner_flags(plan)
     plan.set_defaults(run=cmd_plan)
+
+    collect = sub.add_parser("collect", help="tiled SMPC expert collection into a dataset folder")
+    collect.add_argument("--preset", type=Path, required=True)
+    collect.add_argument("--samples", type=_positive_int, required=True, help="stop once this many are stored")
+    collect.add_argument("--tiles", type=_positive_int, default=8, help="M: episodes collected side by side")
+    collect.add_argument("--backend", choices=BACKENDS, default="mujoco")
+    collect.add_argument("--seed", type=int, default=0)
+    collect.add_argument("--shard-samples", type=_positive_int, default=20_000)
+    collect.add_argument("--out", type=Path, help="dataset folder (resumed if it exists)")
+    collect.set_defaults(run=cmd_collect)
+
+    info = sub.add_parser("dataset-info", help="teacher success, completion times and contact modes of a dataset")
+    info.add_argument("dataset", type=Path)
+    info.set_defaults(run=cmd_dataset_info)
+
+    export = sub.add_parser("export", help="export a dataset to npz, hdf5, minari or a Rerun recording")
+    export.add_argument("dataset", type=Path)
+    export.add_argument("--to", choices=("npz", "hdf5", "minari", "rerun"), required=True)
+    export.add_argument("--out", type=Path, help="output path (default: next to the dataset)")
+    export.set_defaults(run=cmd_export)
     return parser
 
 
@@ -210,7 +270,7 @@ def main(argv: list[str] | None = None) -> int:
     started = time.perf_counter()
     try:
         code = args.run(args)
-    except (assets.AssetError, InvalidPreset, ValidationError, ValueError) as error:
+    except (assets.AssetError, InvalidPreset, ValidationError, ValueError, DatasetError) as error:
         print(f"error: {error}", file=sys.stderr)
         return 2
     if args.command != "assets":

@@ -22,6 +22,7 @@ from tasks.env import Env, StepResult
 from tasks.robots.base import CONTROL_DT
 from tasks.sim import Backend
 from workbench.smpc import SMPC, PlannerConfig
+from workbench.tiling import share_objects
 
 
 @dataclass
@@ -84,21 +85,12 @@ class PlanningLoop:
         self.rollouts = Env(task, backend, nworld=worlds, seed=seed + 1, nthread=nthread, model=self.plant.model)
         self.smpc = SMPC(config, self.rollouts, cost, tiles=parallel, seed=seed)
         self.parallel = parallel
-        self._share_objects(torch.arange(parallel, device=self.plant.device))
-
-    def _share_objects(self, tiles: torch.Tensor) -> None:
-        """Give each tile's sample worlds the object parameters of its plant episode."""
-        k = self.smpc.config.samples_per_tile
-        for name, field_values in self.plant.sim.model_fields.items():
-            target = self.rollouts.sim.model_fields[name]
-            source = field_values[tiles].to(target)
-            target.view(self.parallel, k, *target.shape[1:])[tiles.to(target.device)] = source[:, None]
-        self.rollouts.sim.refresh_constants()
+        share_objects(self.plant, self.rollouts, torch.arange(parallel), config.samples_per_tile)
 
     def restart(self, worlds: torch.Tensor) -> None:
         self.plant.reset(worlds)
         self.smpc.reset_warm_start(worlds)
-        self._share_objects(worlds)
+        share_objects(self.plant, self.rollouts, worlds, self.smpc.config.samples_per_tile)
 
     def run(self, episodes: int, progress: bool = True) -> PlanStats:
         """Run `episodes` episodes; `simulated_s` is plant time (all worlds advance together)."""

@@ -28,7 +28,7 @@ import torch
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
 from costs.base import CostModel
-from tasks.env import Env
+from tasks.env import Env, StepResult
 from workbench.splines import Spline
 
 Optimizer = Literal["ps", "cem", "mppi"]
@@ -77,6 +77,7 @@ class Plan:
     state_after_execution: torch.Tensor  # (M, S) elite world state after N_e steps
     invalid: int  # rollouts discarded (non-finite or buffer overflow), all tiles
     seconds: float  # wall time of the call
+    executed: dict[str, torch.Tensor] | None = None  # (M, N_e, ...) elite steps, if recorded
 
 
 class SMPC:
@@ -124,8 +125,11 @@ class SMPC:
         return knots.clamp(-1.0, 1.0)
 
     @torch.no_grad()
-    def plan(self, tile_states: torch.Tensor) -> Plan:
-        """Plan from `tile_states` (M, S), as given by `Env.get_state` of the problems."""
+    def plan(self, tile_states: torch.Tensor, record: bool = False) -> Plan:
+        """Plan from `tile_states` (M, S), as given by `Env.get_state` of the problems.
+
+        With `record`, the first N_e steps of every rollout are observed and kept, and the
+        elite's are returned in `Plan.executed`: the transitions a tiled collector commits."""
         started = time.perf_counter()
         config, env = self.config, self.env
         m, k, horizon = self.tiles, config.samples_per_tile, config.horizon_steps
@@ -140,9 +144,13 @@ class SMPC:
         env.sim.clear_overflow()
         tail = torch.zeros_like(term_costs)  # what a finished rollout pays per remaining step
         state_after = None
+        recorded: list[tuple[StepResult, torch.Tensor, torch.Tensor]] = []
         for t in range(horizon):
-            result = env.step(flat_actions[:, t], observe=False)
+            observing = record and t < config.execution_steps
+            result = env.step(flat_actions[:, t], observe=observing)
             terms = self.cost.terms(env)
+            if observing:
+                recorded.append((result, terms @ self.weights, env.sim.qpos.float().clone()))
             invalid |= alive & ~torch.isfinite(terms).all(dim=1)
             step_cost = torch.where(alive[:, None], terms, tail)
             term_costs += self.discount[t] * torch.nan_to_num(step_cost, nan=0.0, posinf=0.0, neginf=0.0)
@@ -160,6 +168,7 @@ class SMPC:
         rows = torch.arange(m, device=self.device)
         self.warm_start = self.spline.shifted_knots(self.update(knots, costs), config.execution_steps).clamp(-1, 1)
         chosen = rows * k + elite
+        executed = _elite_steps(recorded, chosen) if record else None
         return Plan(
             elite=elite,
             actions=actions[rows, elite],
@@ -168,6 +177,7 @@ class SMPC:
             state_after_execution=state_after[chosen],
             invalid=int(invalid.sum()),
             seconds=time.perf_counter() - started,
+            executed=executed,
         )
 
     def update(self, knots: torch.Tensor, costs: torch.Tensor) -> torch.Tensor:
@@ -185,3 +195,12 @@ class SMPC:
         weights = torch.where(finite, weights, torch.zeros_like(weights))
         weights = weights / weights.sum(dim=1, keepdim=True).clamp_min(1e-12)
         return torch.einsum("mk,mkcd->mcd", weights, knots)
+
+
+def _elite_steps(recorded: list[tuple[StepResult, torch.Tensor, torch.Tensor]], chosen: torch.Tensor) -> dict:
+    """Stack the elite worlds' recorded steps: name -> (M, N_e, ...)."""
+    fields = ("actor_obs", "critic_obs", "reward", "success", "terminated", "truncated", "crashed", "contact_mode")
+    steps = {name: torch.stack([getattr(r, name)[chosen] for r, _, _ in recorded], dim=1) for name in fields}
+    steps["smpc_cost"] = torch.stack([cost[chosen] for _, cost, _ in recorded], dim=1)
+    steps["qpos"] = torch.stack([qpos[chosen] for _, _, qpos in recorded], dim=1)
+    return steps

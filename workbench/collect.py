@@ -1,0 +1,236 @@
+"""Tiled expert collection, Algorithm 1 of the paper: `smpc2rl collect`.
+
+M tiles each hold one episode. Every replan broadcasts each tile's state to its K
+sample worlds, samples splines around the tile's warm start, simulates the horizon,
+picks the elite per tile and commits its first N_e steps *from the rollout itself*
+(the observations, rewards and end state were recorded while simulating, so nothing is
+simulated twice). A tile whose episode ends starts a new one; the steps of an episode
+are kept only if it ended in success. Samples are staged with their episode id and
+written in shards once their episode is known to have succeeded, so a shard never
+holds part of an episode and a killed run loses only unfinished work.
+
+Everything is batched over tiles; the only per-step Python is the loop over the
+horizon inside the planner.
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from costs.registry import cost_model
+from tasks.base import ContactMode
+from tasks.env import Env
+from tasks.registry import make_task
+from tasks.robots.base import CONTROL_DT
+from tasks.sim import Backend
+from workbench.dataset import DatasetError, FieldSpec, Manifest, code_version, load_manifest, save_manifest, write_shard
+from workbench.presets import Preset
+from workbench.smpc import SMPC
+from workbench.tiling import share_objects
+
+RESUME_SEED_STRIDE = 1_000_003
+
+
+@dataclass(frozen=True)
+class CollectSettings:
+    samples: int
+    tiles: int
+    backend: Backend = "mujoco"
+    seed: int = 0
+    shard_samples: int = 20_000
+    progress: bool = True
+
+
+def _schema(env: Env) -> dict[str, FieldSpec]:
+    actor, critic = env.observe()
+    d = env.action_size
+    return {
+        "actor_obs": FieldSpec(dtype="float32", shape=(actor.shape[1],), description="noisy actor observation"),
+        "critic_obs": FieldSpec(dtype="float32", shape=(critic.shape[1],), description="exact critic observation"),
+        "action": FieldSpec(dtype="float32", shape=(d,), description="high-level delta action in [-1, 1]"),
+        "reward": FieldSpec(dtype="float32", shape=(), description="sparse reward"),
+        "terminated": FieldSpec(dtype="bool", shape=(), description="success or crash"),
+        "truncated": FieldSpec(dtype="bool", shape=(), description="time limit"),
+        "next_actor_obs": FieldSpec(dtype="float32", shape=(actor.shape[1],), description=""),
+        "next_critic_obs": FieldSpec(dtype="float32", shape=(critic.shape[1],), description=""),
+        "episode_id": FieldSpec(dtype="int64", shape=(), description="unique within the dataset"),
+        "step": FieldSpec(dtype="int32", shape=(), description="step index within the episode"),
+        "contact_mode": FieldSpec(dtype="int8", shape=(), description="tasks.base.ContactMode after the step"),
+        "smpc_cost": FieldSpec(dtype="float32", shape=(), description="weighted dense cost of the step"),
+        "qpos": FieldSpec(dtype="float32", shape=(env.model.nq,), description="plant qpos after the step, for replay"),
+    }
+
+
+class Collector:
+    def __init__(self, preset: Preset, settings: CollectSettings, out: Path) -> None:
+        self.preset = preset
+        self.settings = settings
+        self.out = out
+        task = make_task(preset.task, preset.task_config)
+        k, m = preset.planner.samples_per_tile, settings.tiles
+        self.manifest = self._open(out, task, settings)
+        seed = settings.seed + RESUME_SEED_STRIDE * len(self.manifest.shards)  # a resumed run draws new episodes
+        self.starts = Env(task, settings.backend, nworld=m, seed=seed)
+        self.rollouts = Env(task, settings.backend, nworld=m * k, seed=seed + 1, model=self.starts.model)
+        self.smpc = SMPC(preset.planner, self.rollouts, cost_model(preset.task, preset.weights), tiles=m, seed=seed)
+        if not self.manifest.fields:
+            self.manifest.fields = _schema(self.starts)
+            object_body = task.object_body
+            if object_body is not None:
+                joint = self.starts.model.body(object_body).jntadr[0]
+                self.manifest.object_qpos_address = int(self.starts.model.jnt_qposadr[joint])
+        self.tiles = torch.arange(m, device=self.starts.device)
+        share_objects(self.starts, self.rollouts, self.tiles, k)
+        self.tile_state = self.starts.get_state()
+        self.actor, self.critic = self.starts.observe()
+        self.episode = self._new_episode_ids(m)
+        self.episode_steps = torch.zeros(m, dtype=torch.long, device=self.starts.device)
+        self.staged: list[dict[str, torch.Tensor]] = []
+        self.succeeded: list[int] = []
+
+    def _open(self, out: Path, task, settings: CollectSettings) -> Manifest:
+        if (out / "manifest.json").exists():
+            manifest = load_manifest(out)
+            if manifest.preset_hash != self.preset.content_hash or manifest.task != task.name:
+                raise DatasetError(
+                    f"{out} holds a dataset of preset {manifest.preset_name} ({manifest.preset_hash}); "
+                    f"this run is {self.preset.name} ({self.preset.content_hash}): choose another --out"
+                )
+            return manifest
+        out.mkdir(parents=True, exist_ok=True)
+        manifest = Manifest(
+            task=task.name,
+            preset_name=self.preset.name,
+            preset_hash=self.preset.content_hash,
+            planner=self.preset.planner.model_dump(),
+            seed=settings.seed,
+            code_version=code_version(),
+            control_dt_s=CONTROL_DT,
+            object_qpos_address=None,
+            fields={},
+        )
+        return manifest
+
+    def _new_episode_ids(self, count: int) -> torch.Tensor:
+        first = self.manifest.next_episode_id
+        self.manifest.next_episode_id += count
+        return torch.arange(first, first + count, device=self.starts.device)
+
+    def run(self) -> Manifest:
+        target = self.settings.samples
+        started = time.perf_counter()
+        collected_before = self.manifest.samples
+        while self.manifest.samples < target:
+            self._replan()
+            if self._staged_success_samples() >= min(self.settings.shard_samples, target - self.manifest.samples):
+                self._flush()
+            if self.settings.progress:
+                self._progress(started, collected_before)
+        if self.settings.progress:
+            print(file=sys.stderr)
+        return self.manifest
+
+    def _replan(self) -> None:
+        plan = self.smpc.plan(self.tile_state, record=True)
+        steps = plan.executed
+        n_e = self.smpc.config.execution_steps
+        done = steps["terminated"] | steps["truncated"]  # (M, N_e)
+        # A step is committed if no earlier step of its tile ended the episode.
+        ended_before = torch.cumsum(done.int(), dim=1) - done.int()
+        valid = ended_before == 0
+        finished = done.any(dim=1)
+        previous_actor = torch.cat([self.actor[:, None], steps["actor_obs"][:, :-1]], dim=1)
+        previous_critic = torch.cat([self.critic[:, None], steps["critic_obs"][:, :-1]], dim=1)
+        step_index = self.episode_steps[:, None] + torch.arange(n_e, device=valid.device)
+        chunk = {
+            "actor_obs": previous_actor,
+            "critic_obs": previous_critic,
+            "action": plan.actions[:, :n_e],
+            "reward": steps["reward"],
+            "terminated": steps["terminated"],
+            "truncated": steps["truncated"],
+            "next_actor_obs": steps["actor_obs"],
+            "next_critic_obs": steps["critic_obs"],
+            "episode_id": self.episode[:, None].expand(-1, n_e),
+            "step": step_index,
+            "contact_mode": steps["contact_mode"],
+            "smpc_cost": steps["smpc_cost"],
+            "qpos": steps["qpos"],
+        }
+        self.staged.append({key: value[valid].cpu() for key, value in chunk.items()})
+        modes = torch.bincount(steps["contact_mode"][valid].flatten().cpu(), minlength=len(ContactMode))
+        statistics = self.manifest.statistics
+        for mode in ContactMode:
+            statistics.contact_mode_counts[mode.name.lower()] = statistics.contact_mode_counts.get(
+                mode.name.lower(), 0
+            ) + int(modes[mode])
+        # Episode outcomes of tiles that finished within this chunk.
+        last = torch.argmax(done.int(), dim=1)
+        rows = torch.arange(len(last), device=last.device)
+        success = finished & steps["success"][rows, last]
+        lengths = self.episode_steps + last + 1
+        statistics.finished_episodes += int(finished.sum())
+        statistics.successful_episodes += int(success.sum())
+        statistics.completion_times_s.extend((lengths[success].float() * CONTROL_DT).tolist())
+        self.succeeded.extend(self.episode[success].tolist())
+        # Advance: finished tiles start new episodes, the others continue from the elite.
+        self.tile_state = plan.state_after_execution
+        self.actor, self.critic = steps["actor_obs"][:, -1].clone(), steps["critic_obs"][:, -1].clone()
+        self.episode_steps += n_e
+        restart = torch.nonzero(finished).flatten()
+        if restart.numel():
+            actor, critic = self.starts.reset(restart)
+            self.tile_state[restart] = self.starts.get_state(restart)
+            self.actor[restart], self.critic[restart] = actor[restart], critic[restart]
+            self.episode[restart] = self._new_episode_ids(restart.numel())
+            self.episode_steps[restart] = 0
+            self.smpc.reset_warm_start(restart)
+            share_objects(self.starts, self.rollouts, restart, self.smpc.config.samples_per_tile)
+
+    def _staged_success_samples(self) -> int:
+        if not self.staged or not self.succeeded:
+            return 0
+        keep = torch.tensor(self.succeeded)
+        return sum(int(torch.isin(part["episode_id"], keep).sum()) for part in self.staged)
+
+    def _flush(self) -> None:
+        """Write the samples of succeeded episodes; drop failed ones; keep unfinished ones."""
+        staged = {key: torch.cat([part[key] for part in self.staged]) for key in self.staged[0]}
+        succeeded = torch.tensor(self.succeeded, dtype=torch.long)
+        finished_ids = torch.tensor(sorted(set(staged["episode_id"].tolist()) - set(self.episode.tolist())))
+        keep = torch.isin(staged["episode_id"], succeeded)
+        pending = ~torch.isin(staged["episode_id"], finished_ids) & ~keep
+        arrays = {key: value[keep].numpy().astype(self.manifest.fields[key].dtype) for key, value in staged.items()}
+        order = np.lexsort((arrays["step"], arrays["episode_id"]))
+        arrays = {key: value[order] for key, value in arrays.items()}
+        write_shard(self.out, self.manifest, arrays, episodes=len(self.succeeded))
+        self.staged = [{key: value[pending] for key, value in staged.items()}]
+        self.succeeded = []
+
+    def _progress(self, started: float, before: int) -> None:
+        elapsed = time.perf_counter() - started
+        collected = self.manifest.samples
+        pending = self._staged_success_samples()
+        rate = (collected - before + pending) / max(elapsed, 1e-9)
+        remaining = max(0, self.settings.samples - collected - pending)
+        statistics = self.manifest.statistics
+        print(
+            f"\r{collected + pending}/{self.settings.samples} samples, {rate:,.0f} samples/s, "
+            f"{statistics.finished_episodes} episodes, success {statistics.success_rate:.0%}, "
+            f"ETA {remaining / rate if rate else float('nan'):.0f} s   ",
+            end="",
+            file=sys.stderr,
+            flush=True,
+        )
+
+
+def collect(preset: Preset, settings: CollectSettings, out: Path) -> Manifest:
+    manifest = Collector(preset, settings, out).run()
+    save_manifest(out, manifest)
+    return manifest

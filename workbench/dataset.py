@@ -1,0 +1,177 @@
+"""The expert dataset on disk: a folder of shards and one manifest.
+
+    DATASET/
+      manifest.json          pydantic `Manifest`: provenance, field schema, shards, stats
+      shards/shard_00000.npz one array per field, samples along axis 0
+
+A shard is written to a temporary file and renamed into place, then the manifest is
+rewritten the same way; the manifest lists only complete shards, each with its sha256,
+so a killed collection leaves no half-shard behind and resumes after the last listed
+one, and a corrupted shard is caught when it is read. A sample is one 50 Hz transition
+of a successful SMPC episode (failed episodes are discarded before they reach a shard).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import io
+import subprocess
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+from pydantic import BaseModel, ConfigDict, Field
+
+from workbench.presets import write_atomic
+
+FORMAT_VERSION = 1
+MANIFEST = "manifest.json"
+
+
+class DatasetError(RuntimeError):
+    """A dataset folder that is missing, foreign to this run, or corrupt; says which file."""
+
+
+class FieldSpec(BaseModel):
+    model_config = ConfigDict(frozen=True, extra="forbid")
+    dtype: str
+    shape: tuple[int, ...]
+    description: str = ""
+
+
+class ShardRecord(BaseModel):
+    model_config = ConfigDict(frozen=True, extra="forbid")
+    file: str
+    samples: int
+    episodes: int
+    sha256: str
+
+
+class Statistics(BaseModel):
+    """The teacher's record, over every episode the collection finished."""
+
+    model_config = ConfigDict(extra="forbid")
+    finished_episodes: int = 0
+    successful_episodes: int = 0
+    completion_times_s: list[float] = Field(default_factory=list)
+    contact_mode_counts: dict[str, int] = Field(default_factory=dict)
+
+    @property
+    def success_rate(self) -> float:
+        return self.successful_episodes / self.finished_episodes if self.finished_episodes else 0.0
+
+    def summary(self) -> dict[str, Any]:
+        times = np.asarray(self.completion_times_s)
+        total = sum(self.contact_mode_counts.values())
+        shares = {k: round(v / total, 4) for k, v in self.contact_mode_counts.items()} if total else {}
+        histogram, edges = np.histogram(times, bins=10) if times.size else (np.zeros(0), np.zeros(0))
+        return {
+            "teacher_success_rate": round(self.success_rate, 4),
+            "finished_episodes": self.finished_episodes,
+            "successful_episodes": self.successful_episodes,
+            "completion_time_mean_s": round(float(times.mean()), 3) if times.size else None,
+            "completion_time_std_s": round(float(times.std()), 3) if times.size else None,
+            "completion_time_histogram": {"counts": histogram.tolist(), "edges_s": np.round(edges, 3).tolist()},
+            "contact_mode_shares": shares,
+        }
+
+
+class Manifest(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+    format_version: int = FORMAT_VERSION
+    task: str
+    preset_name: str
+    preset_hash: str
+    planner: dict[str, Any]
+    seed: int
+    code_version: str
+    control_dt_s: float
+    object_qpos_address: int | None = Field(description="first qpos index of the object's free joint, for replay")
+    fields: dict[str, FieldSpec]
+    shards: list[ShardRecord] = Field(default_factory=list)
+    next_episode_id: int = 0
+    statistics: Statistics = Field(default_factory=Statistics)
+
+    @property
+    def samples(self) -> int:
+        return sum(shard.samples for shard in self.shards)
+
+    @property
+    def episodes(self) -> int:
+        return sum(shard.episodes for shard in self.shards)
+
+
+def code_version() -> str:
+    here = Path(__file__).resolve().parent
+    try:
+        described = subprocess.run(
+            ["git", "-C", str(here), "describe", "--always", "--dirty"], capture_output=True, text=True, check=True
+        )
+        return described.stdout.strip()
+    except (OSError, subprocess.CalledProcessError):
+        return "unknown"
+
+
+def load_manifest(folder: Path) -> Manifest:
+    path = folder / MANIFEST
+    if not path.exists():
+        raise DatasetError(f"{folder} is not a dataset: {path} is missing")
+    return Manifest.model_validate_json(path.read_text())
+
+
+def save_manifest(folder: Path, manifest: Manifest) -> None:
+    write_atomic(folder / MANIFEST, manifest.model_dump_json(indent=1) + "\n")
+
+
+def write_shard(folder: Path, manifest: Manifest, arrays: dict[str, np.ndarray], episodes: int) -> ShardRecord:
+    """Write one shard atomically and list it in the manifest (also written atomically)."""
+    missing = set(manifest.fields) - set(arrays)
+    if missing:
+        raise DatasetError(f"shard lacks fields {sorted(missing)}")
+    name = f"shards/shard_{len(manifest.shards):05d}.npz"
+    buffer = io.BytesIO()
+    np.savez(buffer, **{key: arrays[key] for key in manifest.fields})
+    payload = buffer.getvalue()
+    path = folder / name
+    path.parent.mkdir(parents=True, exist_ok=True)
+    scratch = path.with_suffix(".npz.partial")
+    scratch.write_bytes(payload)
+    scratch.replace(path)
+    record = ShardRecord(
+        file=name,
+        samples=len(next(iter(arrays.values()))),
+        episodes=episodes,
+        sha256=hashlib.sha256(payload).hexdigest(),
+    )
+    manifest.shards.append(record)
+    save_manifest(folder, manifest)
+    return record
+
+
+def read_shard(folder: Path, record: ShardRecord) -> dict[str, np.ndarray]:
+    path = folder / record.file
+    try:
+        payload = path.read_bytes()
+    except FileNotFoundError:
+        raise DatasetError(f"shard {path} is listed in the manifest but missing") from None
+    if hashlib.sha256(payload).hexdigest() != record.sha256:
+        raise DatasetError(f"shard {path} is corrupt: its sha256 does not match the manifest")
+    with np.load(io.BytesIO(payload)) as archive:
+        return {key: archive[key] for key in archive.files}
+
+
+def read_dataset(folder: str | Path) -> tuple[Manifest, dict[str, np.ndarray]]:
+    """Every field, all shards concatenated, each shard checked against its hash."""
+    folder = Path(folder)
+    manifest = load_manifest(folder)
+    shards = [read_shard(folder, record) for record in manifest.shards]
+    if not shards:
+        raise DatasetError(f"dataset {folder} has no complete shard yet")
+    return manifest, {key: np.concatenate([shard[key] for shard in shards]) for key in manifest.fields}
+
+
+def load_replay(folder: str | Path, device: torch.device | str = "cpu") -> dict[str, torch.Tensor]:
+    """The dataset as torch tensors on `device`, ready to seed a replay buffer."""
+    _, arrays = read_dataset(folder)
+    return {key: torch.from_numpy(value).to(device) for key, value in arrays.items()}
