@@ -61,14 +61,14 @@ def export_minari(manifest: Manifest, arrays: dict[str, np.ndarray], out: Path) 
     )
     action_space = gym.spaces.Box(-1.0, 1.0, (arrays["action"].shape[1],), np.float32)
     buffers = []
-    for index in _episodes(arrays):
+    for number, index in enumerate(_episodes(arrays)):  # Minari wants ids 0, 1, 2, ...
         observations = {
             "actor": np.concatenate([arrays["actor_obs"][index], arrays["next_actor_obs"][index[-1:]]]),
             "critic": np.concatenate([arrays["critic_obs"][index], arrays["next_critic_obs"][index[-1:]]]),
         }
         buffers.append(
             EpisodeBuffer(
-                id=int(arrays["episode_id"][index[0]]),
+                id=number,
                 observations=observations,
                 actions=arrays["action"][index],
                 rewards=arrays["reward"][index].tolist(),
