@@ -168,6 +168,26 @@ def cmd_export(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_train(args: argparse.Namespace) -> int:
+    from rl.run import train
+
+    preset = load_preset(args.preset)
+    out = args.out or Path("runs") / f"train-{preset.name}-{preset.content_hash}"
+    overrides = {"num_envs": args.num_envs, "batch_size": args.batch_size}
+    if args.no_expert:
+        overrides["expert_mixing"] = False
+    metrics = train(preset, args.dataset, out, args.steps, args.backend, args.seed, **overrides)
+    print(json.dumps({"run": str(out), **metrics}, indent=1))
+    return 0
+
+
+def cmd_eval(args: argparse.Namespace) -> int:
+    from rl.run import evaluate_checkpoint
+
+    print(json.dumps(evaluate_checkpoint(args.checkpoint, args.episodes, args.backend, args.seed), indent=1))
+    return 0
+
+
 def cmd_bench_plan(args: argparse.Namespace) -> int:
     from workbench.bench_plan import bench_plan
 
@@ -232,6 +252,25 @@ def build_parser() -> argparse.ArgumentParser:
     collect.add_argument("--shard-samples", type=_positive_int, default=20_000)
     collect.add_argument("--out", type=Path, help="dataset folder (resumed if it exists)")
     collect.set_defaults(run=cmd_collect)
+
+    training = sub.add_parser("train", help="sparse-reward TD3 with the SMPC dataset mixed in (resumable)")
+    training.add_argument("--preset", type=Path, required=True)
+    training.add_argument("--dataset", type=Path, help="expert dataset folder (omit or --no-expert: none)")
+    training.add_argument("--steps", type=_positive_int, required=True, help="train up to this many env steps")
+    training.add_argument("--out", type=Path, help="run folder (resumed if it has a checkpoint)")
+    training.add_argument("--backend", choices=BACKENDS, default="mujoco")
+    training.add_argument("--seed", type=int, default=0)
+    training.add_argument("--num-envs", type=_positive_int)
+    training.add_argument("--batch-size", type=_positive_int)
+    training.add_argument("--no-expert", action="store_true", help="ablation: no expert mixing")
+    training.set_defaults(run=cmd_train)
+
+    evaluation = sub.add_parser("eval", help="evaluate a checkpoint without exploration noise")
+    evaluation.add_argument("--checkpoint", type=Path, required=True)
+    evaluation.add_argument("--episodes", type=_positive_int, default=100)
+    evaluation.add_argument("--backend", choices=BACKENDS, default="mujoco")
+    evaluation.add_argument("--seed", type=int, default=100)
+    evaluation.set_defaults(run=cmd_eval)
 
     info = sub.add_parser("dataset-info", help="teacher success, completion times and contact modes of a dataset")
     info.add_argument("dataset", type=Path)

@@ -19,6 +19,7 @@ from typing import Any
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
 
 from costs.registry import COST_MODELS, cost_model
+from rl.config import TD3Config
 from tasks.registry import TASKS, make_task
 from workbench.smpc import PlannerConfig
 
@@ -45,6 +46,7 @@ class Preset(BaseModel):
         default_factory=dict, description="every cost weight; omitted ones are filled with the defaults on load"
     )
     planner: PlannerConfig = PlannerConfig()
+    training: dict[str, Any] = Field(default_factory=dict, description="overrides of the TD3 settings (rl.TD3Config)")
     thresholds: Thresholds = Thresholds()
 
     @model_validator(mode="before")
@@ -65,6 +67,8 @@ class Preset(BaseModel):
             raise ValueError(f"weights {sorted(unknown)} are not terms of {self.task}'s cost model")
         cost_model(self.task, self.weights)  # bounds
         make_task(self.task, self.task_config)  # task settings
+
+        TD3Config(**self.training)
         return self
 
     @property

@@ -1,0 +1,54 @@
+"""Replay storage as preallocated tensors on the learner's device.
+
+`ReplayBuffer` is the online ring buffer; `ExpertBuffer` holds the SMPC dataset,
+sampled uniformly. Both yield the same batch layout, so mixing is a concatenation.
+Terminated and truncated are kept apart: only termination stops the bootstrap.
+"""
+
+from __future__ import annotations
+
+import torch
+
+FIELDS = ("actor_obs", "critic_obs", "action", "reward", "next_actor_obs", "next_critic_obs", "terminated")
+
+
+class ReplayBuffer:
+    def __init__(self, capacity: int, sizes: dict[str, int], device: torch.device) -> None:
+        self.capacity = capacity
+        self.device = device
+        self.data = {
+            name: torch.zeros((capacity, size) if size else (capacity,), device=device) for name, size in sizes.items()
+        }
+        self.position = 0
+        self.size = 0
+
+    def add(self, batch: dict[str, torch.Tensor]) -> None:
+        n = next(iter(batch.values())).shape[0]
+        index = (self.position + torch.arange(n, device=self.device)) % self.capacity
+        for name, tensor in self.data.items():
+            tensor[index] = batch[name].to(tensor)
+        self.position = (self.position + n) % self.capacity
+        self.size = min(self.size + n, self.capacity)
+
+    def sample(self, n: int, generator: torch.Generator | None = None) -> dict[str, torch.Tensor]:
+        index = torch.randint(0, self.size, (n,), generator=generator).to(self.device)
+        return {name: tensor[index] for name, tensor in self.data.items()}
+
+    def state_dict(self) -> dict:
+        return {"data": {k: v[: self.size].cpu() for k, v in self.data.items()}, "position": self.position}
+
+    def load_state_dict(self, state: dict) -> None:
+        size = next(iter(state["data"].values())).shape[0]
+        for name, tensor in self.data.items():
+            tensor[:size] = state["data"][name].to(tensor)
+        self.size = size
+        self.position = state["position"]
+
+
+class ExpertBuffer(ReplayBuffer):
+    """The expert dataset, loaded once (the paper replicates it on every learner)."""
+
+    def __init__(self, replay: dict[str, torch.Tensor], device: torch.device) -> None:
+        sizes = {name: (replay[name].shape[1] if replay[name].dim() > 1 else 0) for name in FIELDS}
+        super().__init__(len(replay["reward"]), sizes, device)
+        self.add({name: replay[name].float() for name in FIELDS})

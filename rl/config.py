@@ -1,0 +1,51 @@
+"""Every TD3 hyperparameter in one validated model, defaulting to the paper's Table 2.
+
+The paper's changes to TD3 are switches here, so each can be ablated: `expert_mixing`
+(half of each batch from the SMPC dataset until evaluated success passes
+`phase_out_threshold`), `bounded_critic` (tanh output inside the return bounds), and
+`asymmetric` (the critic sees exact observations, the actor noisy ones). The reward
+the learner sees is the task's sparse reward, times `reward_scale`; nothing dense.
+"""
+
+from __future__ import annotations
+
+from pydantic import BaseModel, ConfigDict, Field
+
+
+class TD3Config(BaseModel):
+    model_config = ConfigDict(frozen=True, extra="forbid")
+
+    buffer_size: int = Field(default=2**24, ge=1, description="online replay capacity, transitions")
+    gradient_steps: int = Field(default=8, ge=1, le=1024, description="N_grad: updates per environment step")
+    batch_size: int = Field(default=8192, ge=2, description="N_b")
+    gamma: float = Field(default=0.99, gt=0, lt=1)
+    tau: float = Field(default=0.005, gt=0, le=1, description="Polyak factor of the target networks")
+    actor_lr: float = Field(default=3e-4, gt=0, le=1)
+    critic_lr: float = Field(default=1e-4, gt=0, le=1)
+    policy_delay: int = Field(default=2, ge=1, description="critic updates per actor update")
+    smoothing_noise: float = Field(default=0.05, ge=0, le=1, description="target policy smoothing std")
+    smoothing_clip: float = Field(default=0.1, ge=0, le=1)
+    action_regularization: float = Field(default=5e-4, ge=0, le=1, description="weight of the actor's mean a^2")
+    reward_scale: float = Field(default=0.01, gt=0, le=1)
+    phase_out_threshold: float = Field(default=0.1, ge=0, le=1, description="eta: success rate ending expert mixing")
+    expert_fraction: float = Field(default=0.5, ge=0, le=1, description="share of a batch from the expert data")
+    expert_mixing: bool = True
+    bounded_critic: bool = True
+    asymmetric: bool = True
+    exploration_noise_min: float = Field(default=0.05, ge=0, le=1, description="per-env noise std, lowest")
+    exploration_noise_max: float = Field(default=0.4, ge=0, le=1, description="per-env noise std, highest")
+    num_envs: int = Field(default=1024, ge=1, le=1_000_000)
+    learning_starts: int = Field(default=10, ge=0, description="environment steps before the first update")
+    actor_hidden: tuple[int, ...] = (512, 256, 128)
+    critic_hidden: tuple[int, ...] = (1024, 512, 256)
+    eval_interval: int = Field(default=500, ge=1, description="environment steps between evaluations")
+    eval_episodes: int = Field(default=64, ge=1)
+    checkpoint_interval: int = Field(default=2000, ge=1)
+
+
+def for_task(task: str, **overrides: object) -> TD3Config:
+    """The paper's settings, with its G1 override (critic lr 5e-4, action regularisation 8e-4)."""
+    task_overrides: dict[str, object] = {}
+    if task.startswith("g1_"):
+        task_overrides = {"critic_lr": 5e-4, "action_regularization": 8e-4}
+    return TD3Config(**{**task_overrides, **overrides})

@@ -1,0 +1,86 @@
+"""Training and evaluation runs as the CLI starts them: preset + dataset -> run folder.
+
+A run folder holds `checkpoint.pt` (everything needed to resume), `metrics.jsonl` (one
+line per evaluation) and `run.json` (preset, dataset and teacher numbers). Calling
+`train` again on the same folder resumes from its checkpoint and trains up to the new
+step count, so a long run can be split into several shorter ones.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import torch
+
+from rl.config import TD3Config, for_task
+from rl.networks import Actor
+from rl.td3 import TD3, evaluate
+from tasks.env import Env
+from tasks.registry import make_task
+from tasks.sim import Backend
+from workbench.dataset import load_manifest, load_replay
+from workbench.presets import Preset, write_atomic
+
+
+def td3_config(preset: Preset, **overrides: object) -> TD3Config:
+    return for_task(preset.task, **{**preset.training, **{k: v for k, v in overrides.items() if v is not None}})
+
+
+def train(
+    preset: Preset,
+    dataset: Path | None,
+    out: Path,
+    env_steps: int,
+    backend: Backend = "mujoco",
+    seed: int = 0,
+    **overrides: object,
+) -> dict:
+    config = td3_config(preset, **overrides)
+    expert = load_replay(dataset) if dataset is not None and config.expert_mixing else None
+    teacher = load_manifest(dataset).statistics.summary() if dataset is not None else None
+    agent = TD3(make_task(preset.task, preset.task_config), config, out, expert=expert, backend=backend, seed=seed)
+    checkpoint = out / "checkpoint.pt"
+    if checkpoint.exists():
+        agent.load(checkpoint)
+    out.mkdir(parents=True, exist_ok=True)
+    run = {
+        "preset": preset.name,
+        "preset_hash": preset.content_hash,
+        "dataset": str(dataset) if dataset else None,
+        "teacher": teacher,
+        "config": config.model_dump(mode="json"),
+    }
+    write_atomic(out / "run.json", json.dumps(run, indent=1) + "\n")
+    agent.train(env_steps)
+    return agent.last_metrics
+
+
+def load_actor(checkpoint: Path, device: str = "cpu") -> tuple[Actor, dict]:
+    state = torch.load(checkpoint, map_location=device, weights_only=False)
+    config = TD3Config(**state["config"])
+    actor_state = state["actor"]
+    observation_size = actor_state["normalizer.mean"].shape[0]
+    action_size = actor_state[f"net.{2 * len(config.actor_hidden)}.bias"].shape[0]
+    actor = Actor(observation_size, action_size, config.actor_hidden)
+    actor.load_state_dict(actor_state)
+    return actor.eval(), state
+
+
+def evaluate_checkpoint(checkpoint: Path, episodes: int, backend: Backend = "mujoco", seed: int = 100) -> dict:
+    actor, state = load_actor(checkpoint)
+    task = make_task(state["task"], state["task_config"])
+    env = Env(task, backend, nworld=min(episodes, 64), seed=seed)
+    result = evaluate(env, actor, episodes)
+    run_file = checkpoint.parent / "run.json"
+    teacher = json.loads(run_file.read_text()).get("teacher") if run_file.exists() else None
+    return {
+        "task": task.name,
+        "episodes": episodes,
+        "policy_success_rate": result.success_rate,
+        "policy_completion_time_mean_s": result.completion_time_mean_s,
+        "policy_completion_time_std_s": result.completion_time_std_s,
+        "teacher_success_rate": teacher["teacher_success_rate"] if teacher else None,
+        "teacher_completion_time_mean_s": teacher["completion_time_mean_s"] if teacher else None,
+        "teacher_completion_time_std_s": teacher["completion_time_std_s"] if teacher else None,
+    }

@@ -1,0 +1,277 @@
+"""Offline-to-online TD3 on the sparse task reward, in one readable loop (FastTD3 style).
+
+Many environments step together; every environment step adds one transition per world
+to the online buffer and runs `gradient_steps` updates. While expert mixing is on, a
+share `expert_fraction` of every batch comes from the SMPC dataset; it is switched off
+for good the first time the evaluated success rate reaches `phase_out_threshold`.
+Only termination (success or crash) stops the bootstrap; a time-limit truncation
+bootstraps from the true next observation, which the environment hands over before it
+resets the world.
+"""
+
+from __future__ import annotations
+
+import copy
+import json
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import torch
+import torch.nn.functional as F
+
+from rl.buffer import ExpertBuffer, ReplayBuffer
+from rl.config import TD3Config
+from rl.networks import Actor, Critic
+from tasks.base import Task
+from tasks.env import Env
+from tasks.robots.base import CONTROL_DT
+from tasks.sim import Backend
+
+
+@dataclass(frozen=True)
+class Evaluation:
+    success_rate: float
+    completion_time_mean_s: float | None
+    completion_time_std_s: float | None
+    episodes: int
+
+
+def evaluate(env: Env, actor: Actor, episodes: int) -> Evaluation:
+    """Run `episodes` episodes without exploration noise (batches of env.nworld)."""
+    successes, times, done_total = 0, [], 0
+    device = next(actor.parameters()).device
+    while done_total < episodes:
+        batch = min(env.nworld, episodes - done_total)
+        actor_obs, _ = env.reset()
+        running = torch.arange(env.nworld, device=env.device) < batch
+        for _ in range(env.task.config.max_steps):
+            with torch.no_grad():
+                action = actor(actor_obs.to(device)).to(env.device)
+            result = env.step(action)
+            ended = (result.terminated | result.truncated) & running
+            won = ended & result.success
+            successes += int(won.sum())
+            times += (env.steps[won].float() * CONTROL_DT).tolist()
+            running &= ~ended
+            actor_obs = result.actor_obs
+            if not running.any():
+                break
+        done_total += batch
+    mean = sum(times) / len(times) if times else None
+    std = (sum((t - mean) ** 2 for t in times) / len(times)) ** 0.5 if times else None
+    return Evaluation(successes / episodes, mean, std, episodes)
+
+
+class TD3:
+    def __init__(
+        self,
+        task: Task,
+        config: TD3Config,
+        out: Path,
+        expert: dict[str, torch.Tensor] | None = None,
+        backend: Backend = "mujoco",
+        seed: int = 0,
+        device: str | None = None,
+    ) -> None:
+        self.config = config
+        self.out = out
+        self.device = torch.device(device or ("cuda" if torch.cuda.is_available() else "cpu"))
+        torch.manual_seed(seed)
+        self.generator = torch.Generator().manual_seed(seed)
+        self.env = Env(task, backend, nworld=config.num_envs, seed=seed)
+        self.eval_env = Env(task, backend, nworld=min(config.eval_episodes, 64), seed=seed + 7, model=self.env.model)
+        actor_obs, critic_obs = self.env.observe()
+        self.actor_obs, self.critic_obs = actor_obs, critic_obs
+        actor_size = actor_obs.shape[1]
+        critic_size = critic_obs.shape[1] if config.asymmetric else actor_size
+        action_size = self.env.action_size
+        q_min = -2.0 * config.reward_scale / (1.0 - config.gamma) if config.bounded_critic else None
+        self.actor = Actor(actor_size, action_size, config.actor_hidden).to(self.device)
+        self.critic = Critic(critic_size, action_size, config.critic_hidden, q_min, config.reward_scale).to(self.device)
+        self.actor_target = copy.deepcopy(self.actor).requires_grad_(False)
+        self.critic_target = copy.deepcopy(self.critic).requires_grad_(False)
+        self.actor_optimizer = torch.optim.Adam(self.actor.parameters(), lr=config.actor_lr)
+        self.critic_optimizer = torch.optim.Adam(self.critic.parameters(), lr=config.critic_lr)
+        sizes = {
+            "actor_obs": actor_size, "critic_obs": critic_obs.shape[1], "action": action_size, "reward": 0,
+            "next_actor_obs": actor_size, "next_critic_obs": critic_obs.shape[1], "terminated": 0,
+        }  # fmt: skip
+        self.buffer = ReplayBuffer(config.buffer_size, sizes, self.device)
+        self.expert = ExpertBuffer(expert, self.device) if expert is not None and config.expert_mixing else None
+        self.mixing = self.expert is not None
+        if self.expert is not None:
+            self.actor.normalizer.update(self.expert.data["actor_obs"][: self.expert.size])
+            self.critic.normalizer.update(self._critic_input(self.expert.data, "critic_obs")[: self.expert.size])
+        self.noise_std = torch.linspace(
+            config.exploration_noise_min, config.exploration_noise_max, config.num_envs, device=self.device
+        )[:, None]
+        self.env_steps = 0
+        self.updates = 0
+        self.last_metrics: dict = {}
+
+    # --- acting -----------------------------------------------------------------------------
+    def _critic_input(self, batch: dict[str, torch.Tensor], key: str) -> torch.Tensor:
+        if self.config.asymmetric:
+            return batch[key]
+        return batch[key.replace("critic", "actor")]
+
+    @torch.no_grad()
+    def explore(self) -> None:
+        """One step of every environment with exploration noise; stores the transitions."""
+        observation = self.actor_obs.to(self.device)
+        self.actor.normalizer.update(observation)
+        self.critic.normalizer.update(
+            self._critic_input({"critic_obs": self.critic_obs, "actor_obs": self.actor_obs}, "critic_obs").to(
+                self.device
+            )
+        )
+        action = self.actor(observation)
+        noise = torch.randn(action.shape, generator=self.generator).to(self.device) * self.noise_std
+        action = (action + noise).clamp(-1.0, 1.0)
+        result = self.env.step(action.to(self.env.device))
+        self.buffer.add(
+            {
+                "actor_obs": self.actor_obs,
+                "critic_obs": self.critic_obs,
+                "action": action,
+                "reward": result.reward,
+                "next_actor_obs": result.actor_obs,
+                "next_critic_obs": result.critic_obs,
+                "terminated": result.terminated.float(),
+            }
+        )
+        self.actor_obs, self.critic_obs = result.actor_obs, result.critic_obs
+        finished = torch.nonzero(result.terminated | result.truncated).flatten()
+        if finished.numel():
+            actor_obs, critic_obs = self.env.reset(finished)
+            self.actor_obs = torch.where((result.terminated | result.truncated)[:, None], actor_obs, self.actor_obs)
+            self.critic_obs = torch.where((result.terminated | result.truncated)[:, None], critic_obs, self.critic_obs)
+        self.env_steps += 1
+
+    # --- learning -----------------------------------------------------------------------------
+    def batch(self) -> dict[str, torch.Tensor]:
+        size = self.config.batch_size
+        if not self.mixing:
+            return self.buffer.sample(size, self.generator)
+        expert_size = round(size * self.config.expert_fraction)
+        online = self.buffer.sample(size - expert_size, self.generator)
+        expert = self.expert.sample(expert_size, self.generator)
+        return {key: torch.cat([online[key], expert[key]]) for key in online}
+
+    def update(self) -> dict[str, float]:
+        config = self.config
+        batch = self.batch()
+        critic_obs = self._critic_input(batch, "critic_obs")
+        next_critic_obs = self._critic_input(batch, "next_critic_obs")
+        with torch.no_grad():
+            noise = (torch.randn_like(batch["action"]) * config.smoothing_noise).clamp(
+                -config.smoothing_clip, config.smoothing_clip
+            )
+            next_action = (self.actor_target(batch["next_actor_obs"]) + noise).clamp(-1.0, 1.0)
+            target_q1, target_q2 = self.critic_target(next_critic_obs, next_action)
+            reward = config.reward_scale * batch["reward"]
+            target = reward + config.gamma * (1.0 - batch["terminated"]) * torch.minimum(target_q1, target_q2)
+        q1, q2 = self.critic(critic_obs, batch["action"])
+        critic_loss = F.mse_loss(q1, target) + F.mse_loss(q2, target)
+        self.critic_optimizer.zero_grad(set_to_none=True)
+        critic_loss.backward()
+        self.critic_optimizer.step()
+        q = q1.detach()
+        metrics = {"critic_loss": float(critic_loss), "q_mean": float(q.mean()), "q_min": float(q.min()),
+                   "q_max": float(q.max())}  # fmt: skip
+        self.updates += 1
+        if self.updates % config.policy_delay == 0:
+            action = self.actor(batch["actor_obs"])
+            actor_loss = -self.critic(critic_obs, action)[0].mean() + config.action_regularization * (action**2).mean()
+            self.actor_optimizer.zero_grad(set_to_none=True)
+            actor_loss.backward()
+            self.actor_optimizer.step()
+            metrics["actor_loss"] = float(actor_loss.detach())
+        self._polyak()
+        return metrics
+
+    @torch.no_grad()
+    def _polyak(self) -> None:
+        tau = self.config.tau
+        for network, target in ((self.actor, self.actor_target), (self.critic, self.critic_target)):
+            for parameter, target_parameter in zip(network.parameters(), target.parameters(), strict=True):
+                target_parameter.lerp_(parameter, tau)
+            for buffer, target_buffer in zip(network.buffers(), target.buffers(), strict=True):
+                target_buffer.copy_(buffer)
+
+    # --- the loop -----------------------------------------------------------------------------
+    def train(self, total_env_steps: int, progress: bool = True) -> dict:
+        config = self.config
+        self.out.mkdir(parents=True, exist_ok=True)
+        started = time.perf_counter()
+        steps_at_start, updates_at_start = self.env_steps, self.updates
+        metrics_path = self.out / "metrics.jsonl"
+        while self.env_steps < total_env_steps:
+            self.explore()
+            if self.env_steps >= config.learning_starts:
+                for _ in range(config.gradient_steps):
+                    self.last_metrics = self.update()
+            if self.env_steps % config.eval_interval == 0 or self.env_steps == total_env_steps:
+                record = self._evaluate_and_log(started, steps_at_start, updates_at_start)
+                with metrics_path.open("a") as stream:
+                    stream.write(json.dumps(record) + "\n")
+                if progress:
+                    print(
+                        f"step {self.env_steps}/{total_env_steps}: success {record['success_rate']:.0%}, "
+                        f"expert {record['expert_fraction']:.2f}, {record['env_steps_per_s']:.0f} env steps/s",
+                        flush=True,
+                    )
+            if self.env_steps % config.checkpoint_interval == 0 or self.env_steps == total_env_steps:
+                self.save(self.out / "checkpoint.pt")
+        return self.last_metrics
+
+    def _evaluate_and_log(self, started: float, steps_at_start: int, updates_at_start: int) -> dict:
+        evaluation = evaluate(self.eval_env, self.actor, self.config.eval_episodes)
+        if self.mixing and evaluation.success_rate >= self.config.phase_out_threshold:
+            self.mixing = False  # phase the expert data out, for good
+        elapsed = max(time.perf_counter() - started, 1e-9)
+        return {
+            "env_steps": self.env_steps,
+            "transitions": self.env_steps * self.config.num_envs,
+            "updates": self.updates,
+            "success_rate": evaluation.success_rate,
+            "completion_time_mean_s": evaluation.completion_time_mean_s,
+            "completion_time_std_s": evaluation.completion_time_std_s,
+            "expert_fraction": self.config.expert_fraction if self.mixing else 0.0,
+            "env_steps_per_s": (self.env_steps - steps_at_start) * self.config.num_envs / elapsed,
+            "gradient_steps_per_s": (self.updates - updates_at_start) / elapsed,
+            "wall_s": elapsed,
+            **self.last_metrics,
+        }
+
+    # --- checkpoints --------------------------------------------------------------------------
+    def save(self, path: Path) -> None:
+        state = {
+            "config": self.config.model_dump(mode="json"),
+            "task": self.env.task.name,
+            "task_config": self.env.task.config.model_dump(mode="json"),
+            "actor": self.actor.state_dict(),
+            "critic": self.critic.state_dict(),
+            "actor_target": self.actor_target.state_dict(),
+            "critic_target": self.critic_target.state_dict(),
+            "actor_optimizer": self.actor_optimizer.state_dict(),
+            "critic_optimizer": self.critic_optimizer.state_dict(),
+            "env_steps": self.env_steps,
+            "updates": self.updates,
+            "mixing": self.mixing,
+            "buffer": self.buffer.state_dict(),
+            "generator": self.generator.get_state(),
+        }
+        scratch = path.with_suffix(".pt.partial")
+        torch.save(state, scratch)
+        scratch.replace(path)
+
+    def load(self, path: Path) -> None:
+        state = torch.load(path, map_location=self.device, weights_only=False)
+        for name in ("actor", "critic", "actor_target", "critic_target", "actor_optimizer", "critic_optimizer"):
+            getattr(self, name).load_state_dict(state[name])
+        self.env_steps, self.updates, self.mixing = state["env_steps"], state["updates"], state["mixing"]
+        self.mixing = self.mixing and self.expert is not None
+        self.buffer.load_state_dict(state["buffer"])
+        self.generator.set_state(state["generator"])
