@@ -74,6 +74,11 @@ class TD3:
         seed: int = 0,
         device: str | None = None,
     ) -> None:
+        if abs(config.gamma - task.config.gamma) > 1e-12:
+            raise ValueError(
+                f"td3.gamma={config.gamma} must equal the task's gamma={task.config.gamma}: "
+                "the crash penalty and the critic's bound both derive from it"
+            )
         self.config = config
         self.out = out
         self.device = torch.device(device or ("cuda" if torch.cuda.is_available() else "cpu"))
@@ -159,19 +164,24 @@ class TD3:
         expert = self.expert.sample(expert_size, self.generator)
         return {key: torch.cat([online[key], expert[key]]) for key in online}
 
+    @torch.no_grad()
+    def td_target(self, batch: dict[str, torch.Tensor]) -> torch.Tensor:
+        """r c + gamma (1 - terminated) min Q'(s', pi'(s') + smoothing): a truncated transition
+        (time limit) still bootstraps; only success or a crash ends the return."""
+        config = self.config
+        noise = (torch.randn_like(batch["action"]) * config.smoothing_noise).clamp(
+            -config.smoothing_clip, config.smoothing_clip
+        )
+        next_action = (self.actor_target(batch["next_actor_obs"]) + noise).clamp(-1.0, 1.0)
+        target_q1, target_q2 = self.critic_target(self._critic_input(batch, "next_critic_obs"), next_action)
+        reward = config.reward_scale * batch["reward"]
+        return reward + config.gamma * (1.0 - batch["terminated"]) * torch.minimum(target_q1, target_q2)
+
     def update(self) -> dict[str, float]:
         config = self.config
         batch = self.batch()
         critic_obs = self._critic_input(batch, "critic_obs")
-        next_critic_obs = self._critic_input(batch, "next_critic_obs")
-        with torch.no_grad():
-            noise = (torch.randn_like(batch["action"]) * config.smoothing_noise).clamp(
-                -config.smoothing_clip, config.smoothing_clip
-            )
-            next_action = (self.actor_target(batch["next_actor_obs"]) + noise).clamp(-1.0, 1.0)
-            target_q1, target_q2 = self.critic_target(next_critic_obs, next_action)
-            reward = config.reward_scale * batch["reward"]
-            target = reward + config.gamma * (1.0 - batch["terminated"]) * torch.minimum(target_q1, target_q2)
+        target = self.td_target(batch)
         q1, q2 = self.critic(critic_obs, batch["action"])
         critic_loss = F.mse_loss(q1, target) + F.mse_loss(q2, target)
         self.critic_optimizer.zero_grad(set_to_none=True)

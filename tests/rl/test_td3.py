@@ -1,0 +1,160 @@
+"""TD3's parts and the paper's switches: bounded critic, TD target (termination versus
+truncation), expert mixing and its phase-out, asymmetric inputs, sparse rewards only,
+checkpoints that resume, and the train/eval commands on the toy task."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+import torch
+from pydantic import ValidationError
+
+from rl.config import TD3Config, for_task
+from rl.networks import Critic
+from rl.td3 import TD3
+from tasks.registry import make_task
+from workbench.collect import CollectSettings, collect
+from workbench.dataset import load_replay
+from workbench.presets import Preset, save_preset
+from workbench.smpc import PlannerConfig
+
+SMALL = {
+    "num_envs": 8, "batch_size": 64, "gradient_steps": 1, "buffer_size": 10_000, "actor_hidden": (32,),
+    "critic_hidden": (32,), "eval_interval": 10, "eval_episodes": 4, "learning_starts": 2, "checkpoint_interval": 10,
+}  # fmt: skip
+
+
+@pytest.fixture(scope="module")
+def expert(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    preset = Preset(name="toy_td3", task="toy_push", planner=PlannerConfig(samples_per_tile=16, horizon_steps=30))
+    out = tmp_path_factory.mktemp("expert") / "toy"
+    collect(preset, CollectSettings(samples=200, tiles=4, shard_samples=200, progress=False), out)
+    return out
+
+
+def _agent(tmp_path: Path, expert: Path | None, **overrides: object) -> TD3:
+    config = TD3Config(**{**SMALL, **overrides})
+    data = load_replay(expert) if expert is not None else None
+    return TD3(make_task("toy_push"), config, tmp_path / "run", expert=data, device="cpu")
+
+
+def test_defaults_are_the_papers_table_two_with_the_g1_override() -> None:
+    config = TD3Config()
+    assert (config.buffer_size, config.gradient_steps, config.batch_size) == (2**24, 8, 8192)
+    assert (config.gamma, config.tau, config.actor_lr, config.critic_lr) == (0.99, 0.005, 3e-4, 1e-4)
+    assert (config.policy_delay, config.smoothing_noise, config.reward_scale) == (2, 0.05, 0.01)
+    assert (config.action_regularization, config.phase_out_threshold) == (5e-4, 0.1)
+    g1 = for_task("g1_box_push")
+    assert (g1.critic_lr, g1.action_regularization) == (5e-4, 8e-4)
+    with pytest.raises(ValidationError, match="batch_size"):
+        TD3Config(batch_size=0)
+
+
+def test_bounded_critic_stays_inside_the_return_bounds_for_any_input() -> None:
+    q_min = -2 * 0.01 / (1 - 0.99)
+    critic = Critic(6, 2, (64, 64), q_min=q_min, reward_scale=0.01)
+    for scale in (1.0, 1e3, 1e6):
+        observation = torch.randn(512, 6) * scale
+        action = torch.randn(512, 2) * scale
+        with torch.no_grad():
+            for q in critic(observation, action):
+                assert float(q.min()) >= q_min - 1e-6 and float(q.max()) <= 0.0
+    with torch.no_grad():  # the bias starts it near one step's scaled reward, not mid-range
+        for layer in (critic.q1[-1], critic.q2[-1]):
+            layer.weight.zero_()
+            layer.bias.zero_()
+        q1, _ = critic(torch.randn(4, 6), torch.randn(4, 2))
+        torch.testing.assert_close(q1, torch.full((4,), -0.01), atol=1e-4, rtol=0)
+        unbounded = Critic(6, 2, (64,), q_min=None, reward_scale=0.01)
+        assert float(unbounded(torch.randn(64, 6) * 1e4, torch.randn(64, 2) * 1e4)[0].abs().max()) > 2.0
+
+
+def test_termination_stops_the_bootstrap_and_truncation_does_not(tmp_path: Path) -> None:
+    agent = _agent(tmp_path, None, smoothing_noise=0.0)  # deterministic targets
+    n = 4
+    actor_size = agent.actor.normalizer.mean.shape[0]
+    critic_size = agent.critic.normalizer.mean.shape[0]
+    batch = {
+        "actor_obs": torch.zeros(n, actor_size), "critic_obs": torch.zeros(n, critic_size),
+        "action": torch.zeros(n, 2), "next_actor_obs": torch.zeros(n, actor_size),
+        "next_critic_obs": torch.zeros(n, critic_size), "reward": torch.tensor([0.0, -1.0, -1.0, -200.0]),
+        "terminated": torch.tensor([1.0, 0.0, 0.0, 1.0]),  # success, running, truncated-by-time, crash
+    }  # fmt: skip
+    target = agent.td_target(batch)
+    bootstrap = agent.td_target({**batch, "reward": torch.zeros(n), "terminated": torch.zeros(n)})
+    assert float(target[0]) == 0.0 and float(target[3]) == pytest.approx(-2.0)  # r c only
+    torch.testing.assert_close(target[1:3], -0.01 + bootstrap[1:3])  # r c + gamma min Q'
+
+
+def test_expert_mixing_fills_half_the_batch_until_phase_out(tmp_path: Path, expert: Path) -> None:
+    agent = _agent(tmp_path, expert, batch_size=100)
+    for _ in range(3):
+        agent.explore()
+    agent.expert.data["reward"][:] = 7.0  # a sentinel no online transition can carry
+    batch = agent.batch()
+    assert int((batch["reward"] == 7.0).sum()) == 50
+    agent.config = agent.config.model_copy(update={"phase_out_threshold": 0.0})
+    agent._evaluate_and_log(0.0, 0, 0)  # success >= 0 passes the threshold
+    assert not agent.mixing
+    assert int((agent.batch()["reward"] == 7.0).sum()) == 0
+    ablated = _agent(tmp_path / "b", expert, expert_mixing=False)
+    assert ablated.expert is None and not ablated.mixing
+
+
+def test_asymmetric_critic_sees_exact_observations_actor_noisy_ones(tmp_path: Path) -> None:
+    asymmetric = _agent(tmp_path, None)
+    symmetric = _agent(tmp_path / "s", None, asymmetric=False)
+    actor_size = asymmetric.actor.normalizer.mean.shape[0]
+    assert asymmetric.critic.normalizer.mean.shape[0] > actor_size  # critic obs carry more
+    assert symmetric.critic.normalizer.mean.shape[0] == actor_size
+
+
+def test_only_the_sparse_reward_reaches_the_buffer(tmp_path: Path) -> None:
+    agent = _agent(tmp_path, None, exploration_noise_min=1.0, exploration_noise_max=1.0)
+    for _ in range(60):
+        agent.explore()
+    rewards = set(agent.buffer.data["reward"][: agent.buffer.size].unique().tolist())
+    assert rewards <= {0.0, -1.0, -2.0 / (1 - 0.99)}
+
+
+def test_gamma_must_match_the_task(tmp_path: Path) -> None:
+    with pytest.raises(ValueError, match=r"td3\.gamma=0\.97 must equal the task's gamma=0\.99"):
+        _agent(tmp_path, None, gamma=0.97)
+
+
+def test_checkpoint_resumes_where_training_stopped(tmp_path: Path, expert: Path) -> None:
+    agent = _agent(tmp_path, expert)
+    agent.train(20, progress=False)
+    first = agent.actor.net[0].weight.clone()
+    resumed = _agent(tmp_path, expert)
+    resumed.load(tmp_path / "run" / "checkpoint.pt")
+    assert resumed.env_steps == 20 and resumed.buffer.size == agent.buffer.size
+    torch.testing.assert_close(resumed.actor.net[0].weight, first)
+    resumed.train(30, progress=False)
+    lines = (tmp_path / "run" / "metrics.jsonl").read_text().splitlines()
+    assert [json.loads(line)["env_steps"] for line in lines] == [10, 20, 30]
+    record = json.loads(lines[-1])
+    for key in ("success_rate", "q_mean", "expert_fraction", "env_steps_per_s", "gradient_steps_per_s"):
+        assert key in record
+
+
+def test_train_and_eval_commands_run_on_the_toy_task(tmp_path: Path, expert: Path) -> None:
+    preset = Preset(name="toy_cli", task="toy_push", training=SMALL)
+    path = save_preset(preset, tmp_path)
+    run = tmp_path / "run"
+    train = [sys.executable, "-m", "workbench.cli", "train", "--preset", str(path), "--dataset", str(expert),
+             "--steps", "20", "--out", str(run)]  # fmt: skip
+    result = subprocess.run(train, capture_output=True, text=True, timeout=300, check=False)
+    assert result.returncode == 0, result.stderr
+    assert (run / "checkpoint.pt").exists() and (run / "metrics.jsonl").exists()
+    evaluation = subprocess.run(
+        [sys.executable, "-m", "workbench.cli", "eval", "--checkpoint", str(run / "checkpoint.pt"), "--episodes", "4"],
+        capture_output=True, text=True, timeout=300, check=False,
+    )  # fmt: skip
+    assert evaluation.returncode == 0, evaluation.stderr
+    report = json.loads(evaluation.stdout[evaluation.stdout.index("{") :])
+    assert report["teacher_success_rate"] is not None and 0.0 <= report["policy_success_rate"] <= 1.0
