@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import torch
 
-FIELDS = ("actor_obs", "critic_obs", "action", "reward", "next_actor_obs", "next_critic_obs", "terminated")
+from rl.nstep import OUTPUT as FIELDS
 
 
 class ReplayBuffer:
@@ -49,6 +49,7 @@ class ExpertBuffer(ReplayBuffer):
     """The expert dataset, loaded once (the paper replicates it on every learner)."""
 
     def __init__(self, replay: dict[str, torch.Tensor], device: torch.device) -> None:
+        """`replay`: the dataset's transitions in the learner's layout (see rl.nstep)."""
         sizes = {name: (replay[name].shape[1] if replay[name].dim() > 1 else 0) for name in FIELDS}
         super().__init__(len(replay["reward"]), sizes, device)
         self.add({name: replay[name].float() for name in FIELDS})

@@ -19,6 +19,7 @@ class TD3Config(BaseModel):
     gradient_steps: int = Field(default=8, ge=1, le=1024, description="N_grad: updates per environment step")
     batch_size: int = Field(default=8192, ge=2, description="N_b")
     gamma: float = Field(default=0.99, gt=0, lt=1)
+    n_step: int = Field(default=1, ge=1, le=64, description="n-step returns; 1 is the paper's plain TD3")
     tau: float = Field(default=0.005, gt=0, le=1, description="Polyak factor of the target networks")
     actor_lr: float = Field(default=3e-4, gt=0, le=1)
     critic_lr: float = Field(default=1e-4, gt=0, le=1)

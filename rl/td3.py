@@ -23,6 +23,7 @@ import torch.nn.functional as F
 from rl.buffer import ExpertBuffer, ReplayBuffer
 from rl.config import TD3Config
 from rl.networks import Actor, Critic
+from rl.nstep import NStepWindow, nstep_dataset
 from tasks.base import Task
 from tasks.env import Env
 from tasks.robots.base import CONTROL_DT
@@ -100,10 +101,14 @@ class TD3:
         self.critic_optimizer = torch.optim.Adam(self.critic.parameters(), lr=config.critic_lr)
         sizes = {
             "actor_obs": actor_size, "critic_obs": critic_obs.shape[1], "action": action_size, "reward": 0,
-            "next_actor_obs": actor_size, "next_critic_obs": critic_obs.shape[1], "terminated": 0,
+            "next_actor_obs": actor_size, "next_critic_obs": critic_obs.shape[1], "terminated": 0, "discount": 0,
         }  # fmt: skip
+        self.window = NStepWindow(config.n_step, config.gamma)
         self.buffer = ReplayBuffer(config.buffer_size, sizes, self.device)
-        self.expert = ExpertBuffer(expert, self.device) if expert is not None and config.expert_mixing else None
+        if expert is not None and config.expert_mixing:
+            self.expert = ExpertBuffer(nstep_dataset(expert, config.n_step, config.gamma), self.device)
+        else:
+            self.expert = None
         self.mixing = self.expert is not None
         if self.expert is not None:
             self.actor.normalizer.update(self.expert.data["actor_obs"][: self.expert.size])
@@ -135,7 +140,7 @@ class TD3:
         noise = torch.randn(action.shape, generator=self.generator).to(self.device) * self.noise_std
         action = (action + noise).clamp(-1.0, 1.0)
         result = self.env.step(action.to(self.env.device))
-        self.buffer.add(
+        transition = self.window.push(
             {
                 "actor_obs": self.actor_obs,
                 "critic_obs": self.critic_obs,
@@ -144,8 +149,11 @@ class TD3:
                 "next_actor_obs": result.actor_obs,
                 "next_critic_obs": result.critic_obs,
                 "terminated": result.terminated.float(),
+                "ended": (result.terminated | result.truncated).float(),
             }
         )
+        if transition is not None:
+            self.buffer.add(transition)
         self.actor_obs, self.critic_obs = result.actor_obs, result.critic_obs
         finished = torch.nonzero(result.terminated | result.truncated).flatten()
         if finished.numel():
@@ -166,8 +174,9 @@ class TD3:
 
     @torch.no_grad()
     def td_target(self, batch: dict[str, torch.Tensor]) -> torch.Tensor:
-        """r c + gamma (1 - terminated) min Q'(s', pi'(s') + smoothing): a truncated transition
-        (time limit) still bootstraps; only success or a crash ends the return."""
+        """R c + gamma^k (1 - terminated) min Q'(s', pi'(s') + smoothing), with R the (n-step)
+        reward sum: a truncated transition (time limit) still bootstraps; only success or a
+        crash ends the return."""
         config = self.config
         noise = (torch.randn_like(batch["action"]) * config.smoothing_noise).clamp(
             -config.smoothing_clip, config.smoothing_clip
@@ -175,7 +184,8 @@ class TD3:
         next_action = (self.actor_target(batch["next_actor_obs"]) + noise).clamp(-1.0, 1.0)
         target_q1, target_q2 = self.critic_target(self._critic_input(batch, "next_critic_obs"), next_action)
         reward = config.reward_scale * batch["reward"]
-        return reward + config.gamma * (1.0 - batch["terminated"]) * torch.minimum(target_q1, target_q2)
+        bootstrap = batch["discount"] * (1.0 - batch["terminated"])
+        return reward + bootstrap * torch.minimum(target_q1, target_q2)
 
     def update(self) -> dict[str, float]:
         config = self.config

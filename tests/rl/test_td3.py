@@ -83,6 +83,7 @@ def test_termination_stops_the_bootstrap_and_truncation_does_not(tmp_path: Path)
         "action": torch.zeros(n, 2), "next_actor_obs": torch.zeros(n, actor_size),
         "next_critic_obs": torch.zeros(n, critic_size), "reward": torch.tensor([0.0, -1.0, -1.0, -200.0]),
         "terminated": torch.tensor([1.0, 0.0, 0.0, 1.0]),  # success, running, truncated-by-time, crash
+        "discount": torch.full((n,), 0.99),
     }  # fmt: skip
     target = agent.td_target(batch)
     bootstrap = agent.td_target({**batch, "reward": torch.zeros(n), "terminated": torch.zeros(n)})
@@ -158,3 +159,37 @@ def test_train_and_eval_commands_run_on_the_toy_task(tmp_path: Path, expert: Pat
     assert evaluation.returncode == 0, evaluation.stderr
     report = json.loads(evaluation.stdout[evaluation.stdout.index("{") :])
     assert report["teacher_success_rate"] is not None and 0.0 <= report["policy_success_rate"] <= 1.0
+
+
+def test_n_step_returns_stop_at_episode_ends() -> None:
+    from rl.nstep import NStepWindow, nstep_dataset
+
+    gamma = 0.5
+    # two episodes: 3 steps ending in success, then 2 steps truncated
+    data = {
+        "episode_id": torch.tensor([0, 0, 0, 1, 1]),
+        "step": torch.tensor([0, 1, 2, 0, 1]),
+        "reward": torch.tensor([-1.0, -1.0, 0.0, -1.0, -1.0]),
+        "terminated": torch.tensor([False, False, True, False, False]),
+        "truncated": torch.tensor([False, False, False, False, True]),
+        "actor_obs": torch.arange(5.0)[:, None], "critic_obs": torch.arange(5.0)[:, None],
+        "next_actor_obs": torch.arange(1.0, 6.0)[:, None], "next_critic_obs": torch.arange(1.0, 6.0)[:, None],
+        "action": torch.zeros(5, 1),
+    }  # fmt: skip
+    out = nstep_dataset(data, n=3, gamma=gamma)
+    torch.testing.assert_close(out["reward"], torch.tensor([-1.5, -1.0, 0.0, -1.5, -1.0]))
+    torch.testing.assert_close(out["terminated"], torch.tensor([1.0, 1.0, 1.0, 0.0, 0.0]))
+    torch.testing.assert_close(out["discount"], torch.tensor([0.125, 0.25, 0.5, 0.25, 0.5]))
+    torch.testing.assert_close(out["next_critic_obs"][:, 0], torch.tensor([3.0, 3.0, 3.0, 5.0, 5.0]))
+    window = NStepWindow(n=2, gamma=gamma)
+    steps = [dict(zip(("reward", "ended", "terminated"), values, strict=True)) for values in
+             ((-1.0, 0.0, 0.0), (0.0, 1.0, 1.0), (-1.0, 0.0, 0.0))]  # fmt: skip
+    emitted = []
+    for i, step in enumerate(steps):
+        tensors = {k: torch.tensor([v]) for k, v in step.items()}
+        tensors |= {name: torch.tensor([[float(i)]]) for name in ("actor_obs", "critic_obs", "action")}
+        tensors |= {name: torch.tensor([[float(i + 1)]]) for name in ("next_actor_obs", "next_critic_obs")}
+        emitted.append(window.push(tensors))
+    assert emitted[0] is None
+    assert float(emitted[1]["reward"]) == -1.0 and float(emitted[1]["terminated"]) == 1.0
+    assert float(emitted[2]["reward"]) == 0.0 and float(emitted[2]["discount"]) == 0.5  # the success step alone
