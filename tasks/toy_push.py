@@ -25,15 +25,15 @@ PUCK_MASS = 0.2
 
 
 class ToyPushConfig(TaskConfig):
-    time_limit_s: float = Field(default=5.0, gt=0, le=600)
+    time_limit_s: float = Field(default=2.0, gt=0, le=600)
     crash: CrashLimits = CrashLimits(min_base_height_m=0.0, max_tilt_rad=3.14)
     observation_noise: float = Field(default=0.005, ge=0, le=1)
     start_offset_m: Range = Range(low=-0.05, high=0.05)
-    puck_distance_m: Range = Range(low=0.25, high=0.35)
-    puck_lateral_m: Range = Range(low=-0.1, high=0.1)
-    goal_distance_m: Range = Range(low=0.25, high=0.4)
-    goal_lateral_m: Range = Range(low=-0.15, high=0.15)
-    success_radius_m: float = Field(default=0.06, gt=0, le=0.5)
+    puck_distance_m: Range = Range(low=0.14, high=0.2)
+    puck_lateral_m: Range = Range(low=-0.06, high=0.06)
+    goal_distance_m: Range = Range(low=0.12, high=0.2)
+    goal_lateral_m: Range = Range(low=-0.08, high=0.08)
+    success_radius_m: float = Field(default=0.05, gt=0, le=0.5)
     arena_half_size_m: float = Field(default=1.0, gt=0.2, le=3.0)
 
 

@@ -19,8 +19,8 @@ TIMESTEP = 0.01
 TRACKING_GAIN = 20.0  # N per (m/s) of velocity error
 
 PUSHER_LIMITS = CommandLimits(
-    max_base_velocity=(0.5, 0.5),
-    max_base_acceleration=(10.0, 10.0),
+    max_base_velocity=(1.0, 1.0),
+    max_base_acceleration=(25.0, 25.0),
     arm_lower=(),
     arm_upper=(),
     max_arm_velocity=1.0,
