@@ -118,8 +118,8 @@ def test_only_the_sparse_reward_reaches_the_buffer(tmp_path: Path) -> None:
     agent = _agent(tmp_path, None, exploration_noise_min=1.0, exploration_noise_max=1.0)
     for _ in range(60):
         agent.explore()
-    rewards = set(agent.buffer.data["reward"][: agent.buffer.size].unique().tolist())
-    assert rewards <= {0.0, -1.0, -2.0 / (1 - 0.99)}
+    rewards = {round(r, 3) for r in agent.buffer.data["reward"][: agent.buffer.size].unique().tolist()}
+    assert rewards <= {0.0, -1.0, -200.0}  # -2 / (1 - gamma) on a crash
 
 
 def test_gamma_must_match_the_task(tmp_path: Path) -> None:
