@@ -11,6 +11,8 @@ import math
 
 import mujoco
 
+from tasks.sensors import add_frame_sensors
+
 BOX_SIZE = 0.5
 BOX_MASS = 1.2
 TIRE_RADIUS = 0.33
@@ -22,13 +24,7 @@ OBJECT_FRICTION = (0.7, 0.005, 0.0001)
 
 
 def add_object_sensors(spec: mujoco.MjSpec, body: str) -> None:
-    site = mujoco.mjtObj.mjOBJ_SITE
-    for suffix, kind in (
-        ("pos", mujoco.mjtSensor.mjSENS_FRAMEPOS),
-        ("quat", mujoco.mjtSensor.mjSENS_FRAMEQUAT),
-        ("linvel", mujoco.mjtSensor.mjSENS_FRAMELINVEL),
-    ):
-        spec.add_sensor(name=f"{body}_{suffix}", type=kind, objtype=site, objname=f"{body}_site")
+    add_frame_sensors(spec, body, f"{body}_site", ("pos", "quat", "linvel"))
 
 
 def add_box(

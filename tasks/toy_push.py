@@ -18,6 +18,7 @@ from tasks.base import CrashLimits, Range, Task, TaskConfig
 from tasks.env import Env
 from tasks.placement import place_free_body
 from tasks.robots.pusher import PlanarPusher
+from tasks.sensors import add_frame_sensors
 
 PUCK_RADIUS = 0.06
 PUCK_HEIGHT = 0.03
@@ -59,12 +60,7 @@ class ToyPush(Task):
             rgba=[0.9, 0.4, 0.1, 1],
         )
         body.add_site(name="puck_site")
-        site = mujoco.mjtObj.mjOBJ_SITE
-        for suffix, kind in (
-            ("pos", mujoco.mjtSensor.mjSENS_FRAMEPOS),
-            ("linvel", mujoco.mjtSensor.mjSENS_FRAMELINVEL),
-        ):
-            spec.add_sensor(name=f"puck_{suffix}", type=kind, objtype=site, objname="puck_site")
+        add_frame_sensors(spec, "puck", "puck_site", ("pos", "linvel"))
 
     def sample_episode(self, env: Env, worlds: torch.Tensor) -> None:
         n, generator, config = worlds.numel(), env.generator, self.config

@@ -19,6 +19,7 @@ import numpy as np
 import onnx
 
 from tasks.assets import asset_path
+from tasks.sensors import add_frame_sensors
 
 PACK = "holosoma"
 POLICY_PACK = "holosoma-inference"
@@ -84,16 +85,9 @@ def g1_spec() -> mujoco.MjSpec:
 
 
 def add_base_sensors(spec: mujoco.MjSpec) -> None:
-    site = mujoco.mjtObj.mjOBJ_SITE
-    for name, kind, target in (
-        ("base_pos", mujoco.mjtSensor.mjSENS_FRAMEPOS, BASE_SITE),
-        ("base_quat", mujoco.mjtSensor.mjSENS_FRAMEQUAT, BASE_SITE),
-        ("base_linvel", mujoco.mjtSensor.mjSENS_FRAMELINVEL, BASE_SITE),
-        ("base_angvel", mujoco.mjtSensor.mjSENS_FRAMEANGVEL, BASE_SITE),
-        ("left_hand_pos", mujoco.mjtSensor.mjSENS_FRAMEPOS, HAND_SITES[0]),
-        ("right_hand_pos", mujoco.mjtSensor.mjSENS_FRAMEPOS, HAND_SITES[1]),
-    ):
-        spec.add_sensor(name=name, type=kind, objtype=site, objname=target)
+    add_frame_sensors(spec, "base", BASE_SITE)
+    add_frame_sensors(spec, "left_hand", HAND_SITES[0], ("pos",))
+    add_frame_sensors(spec, "right_hand", HAND_SITES[1], ("pos",))
     spec.add_sensor(
         name="torso_pos", type=mujoco.mjtSensor.mjSENS_FRAMEPOS, objtype=mujoco.mjtObj.mjOBJ_BODY, objname=TORSO_BODY
     )

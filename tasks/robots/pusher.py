@@ -12,6 +12,7 @@ import numpy as np
 import torch
 
 from tasks.robots.base import CommandLimits, Controller, Robot
+from tasks.sensors import add_frame_sensors
 
 PUSHER_RADIUS = 0.05
 PUSHER_HEIGHT = 0.03
@@ -70,14 +71,7 @@ class PlanarPusher(Robot):
             rgba=[0.2, 0.4, 0.9, 1],
         )
         body.add_site(name="pusher_site")
-        site = mujoco.mjtObj.mjOBJ_SITE
-        for name, kind in (
-            ("base_pos", mujoco.mjtSensor.mjSENS_FRAMEPOS),
-            ("base_quat", mujoco.mjtSensor.mjSENS_FRAMEQUAT),
-            ("base_linvel", mujoco.mjtSensor.mjSENS_FRAMELINVEL),
-            ("base_angvel", mujoco.mjtSensor.mjSENS_FRAMEANGVEL),
-        ):
-            spec.add_sensor(name=name, type=kind, objtype=site, objname="pusher_site")
+        add_frame_sensors(spec, "base", "pusher_site")
         return spec
 
     def home(self, model: mujoco.MjModel) -> tuple[np.ndarray, np.ndarray]:

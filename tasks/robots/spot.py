@@ -13,6 +13,7 @@ import mujoco
 import numpy as np
 
 from tasks.assets import asset_path
+from tasks.sensors import add_frame_sensors
 
 PACK = "judo-rai"
 ROBOT_XML = "judo/models/xml/spot_primitive/robot.xml"
@@ -59,13 +60,7 @@ def home_joint_positions() -> np.ndarray:
 
 def add_base_sensors(spec: mujoco.MjSpec) -> None:
     """Base pose and velocity, gripper and feet positions: what costs read on both backends."""
-    site = mujoco.mjtObj.mjOBJ_SITE
-    for name, kind, target in (
-        ("base_pos", mujoco.mjtSensor.mjSENS_FRAMEPOS, BASE_SITE),
-        ("base_quat", mujoco.mjtSensor.mjSENS_FRAMEQUAT, BASE_SITE),
-        ("base_linvel", mujoco.mjtSensor.mjSENS_FRAMELINVEL, BASE_SITE),
-        ("base_angvel", mujoco.mjtSensor.mjSENS_FRAMEANGVEL, BASE_SITE),
-        ("gripper_pos", mujoco.mjtSensor.mjSENS_FRAMEPOS, GRIPPER_SITE),
-        *((f"foot_{i}_pos", mujoco.mjtSensor.mjSENS_FRAMEPOS, foot) for i, foot in enumerate(FOOT_SITES)),
-    ):
-        spec.add_sensor(name=name, type=kind, objtype=site, objname=target)
+    add_frame_sensors(spec, "base", BASE_SITE)
+    add_frame_sensors(spec, "gripper", GRIPPER_SITE, ("pos",))
+    for i, foot in enumerate(FOOT_SITES):
+        add_frame_sensors(spec, f"foot_{i}", foot, ("pos",))
