@@ -1,1 +1,1 @@
-"""Policy export, the deployment runtime loop and the sim-to-sim check. Not built yet: see issue 8."""
+"""Deployment: policy export (built); the runtime loop and the sim-to-sim check (issue 8, not built)."""

@@ -188,6 +188,13 @@ def cmd_eval(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_export_policy(args: argparse.Namespace) -> int:
+    from deploy.export import export_policy
+
+    print(f"wrote {export_policy(args.checkpoint, args.to, args.out)} (+ .json metadata)")
+    return 0
+
+
 def cmd_bench_plan(args: argparse.Namespace) -> int:
     from workbench.bench_plan import bench_plan
 
@@ -271,6 +278,12 @@ def build_parser() -> argparse.ArgumentParser:
     evaluation.add_argument("--backend", choices=BACKENDS, default="mujoco")
     evaluation.add_argument("--seed", type=int, default=100)
     evaluation.set_defaults(run=cmd_eval)
+
+    policy = sub.add_parser("export-policy", help="the trained actor as ONNX or TorchScript, with metadata")
+    policy.add_argument("checkpoint", type=Path)
+    policy.add_argument("--to", choices=("onnx", "torchscript"), required=True)
+    policy.add_argument("--out", type=Path)
+    policy.set_defaults(run=cmd_export_policy)
 
     info = sub.add_parser("dataset-info", help="teacher success, completion times and contact modes of a dataset")
     info.add_argument("dataset", type=Path)

@@ -1,0 +1,75 @@
+"""`smpc2rl export-policy CHECKPOINT --to onnx|torchscript`: the actor for deployment.
+
+The exported graph is the actor with its observation normalisation inside (raw actor
+observation in, delta action in [-1, 1] out), so a robot-side runtime needs no Python
+from this project. A JSON metadata file beside it says what the graph expects and
+drives: task, observation size and the normaliser's statistics, action limits, control
+rate, the frozen low-level controller it sits on, and which preset and run made it.
+"""
+
+from __future__ import annotations
+
+import json
+import warnings
+from pathlib import Path
+
+import torch
+
+from rl.run import load_actor
+from tasks.registry import make_task
+from tasks.robots.base import CONTROL_RATE_HZ
+from workbench.presets import write_atomic
+
+ONNX_OPSET = 17
+
+
+def policy_metadata(checkpoint: Path, state: dict, fmt: str) -> dict:
+    task = make_task(state["task"], state["task_config"])
+    actor_state = state["actor"]
+    run_file = checkpoint.parent / "run.json"
+    run = json.loads(run_file.read_text()) if run_file.exists() else {}
+    return {
+        "format": fmt,
+        "onnx_opset": ONNX_OPSET if fmt == "onnx" else None,
+        "task": task.name,
+        "task_config": state["task_config"],
+        "observation": {
+            "name": "actor_obs",
+            "size": int(actor_state["normalizer.mean"].shape[0]),
+            "layout": f"tasks/{task.name}.py, {type(task).__name__}.observe (actor part)",
+            "normalizer_mean": actor_state["normalizer.mean"].tolist(),
+            "normalizer_var": actor_state["normalizer.var"].tolist(),
+        },
+        "action": {
+            "name": "action",
+            "meaning": "delta of the high-level command, in [-1, 1] (tasks/robots/base.py DeltaCommand)",
+            "command_limits": task.robot.limits.model_dump(mode="json"),
+        },
+        "control_rate_hz": CONTROL_RATE_HZ,
+        "low_level_controller": task.robot.low_level_controller,
+        "preset": run.get("preset"),
+        "preset_hash": run.get("preset_hash"),
+        "training_run": str(checkpoint.parent),
+        "env_steps": state["env_steps"],
+    }
+
+
+def export_policy(checkpoint: Path, to: str, out: Path | None = None) -> Path:
+    actor, state = load_actor(checkpoint)
+    suffix = {"onnx": ".onnx", "torchscript": ".ts.pt"}[to]
+    out = out or checkpoint.with_name(f"policy{suffix}")
+    example = torch.zeros(1, int(state["actor"]["normalizer.mean"].shape[0]))
+    scratch = out.with_name(out.name + ".partial")
+    if to == "onnx":
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", DeprecationWarning)  # the TorchScript-based exporter is enough here
+            torch.onnx.export(
+                actor, (example,), str(scratch), input_names=["actor_obs"], output_names=["action"],
+                dynamic_axes={"actor_obs": {0: "batch"}, "action": {0: "batch"}}, opset_version=ONNX_OPSET,
+                dynamo=False,
+            )  # fmt: skip
+    else:
+        torch.jit.trace(actor, example).save(str(scratch))
+    scratch.replace(out)
+    write_atomic(out.with_name(out.name + ".json"), json.dumps(policy_metadata(checkpoint, state, to), indent=1) + "\n")
+    return out
