@@ -49,6 +49,3 @@ class CostModel(BaseModel):
     @abstractmethod
     def terms(self, env: Env) -> torch.Tensor:
         """(nworld, nterms) unweighted costs of the current step, columns in field order."""
-
-    def total(self, env: Env, weights: torch.Tensor) -> torch.Tensor:
-        return self.terms(env) @ weights
