@@ -1,1 +1,1 @@
-"""Deployment: policy export (built); the runtime loop and the sim-to-sim check (issue 8, not built)."""
+"""Deployment: policy export, the fixed-rate runtime loop with its robot seams; the sim-to-sim check is issue 8."""
