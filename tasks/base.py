@@ -96,12 +96,13 @@ class Task(ABC):
 
     name: ClassVar[str]
     config_type: ClassVar[type[TaskConfig]]
-    robot: Robot
+    robot_type: ClassVar[type[Robot]]
     object_body: ClassVar[str | None] = None
     """The manipulated body, if any: contact modes and randomisation refer to it."""
 
     def __init__(self, config: TaskConfig | None = None) -> None:
         self.config = config if config is not None else self.config_type()
+        self.robot = self.robot_type()
 
     # --- scene --------------------------------------------------------------------------
     @abstractmethod

@@ -20,7 +20,7 @@ from tasks import objects
 from tasks.base import Range, Task, TaskConfig
 from tasks.env import Env
 from tasks.observations import heading, object_pose, object_velocity, proprioception, relative, to_heading
-from tasks.placement import place_free_body, shift_base, yaw_quat
+from tasks.placement import place_free_body, stand_at_origin, yaw_quat
 
 
 class BoxPushConfig(TaskConfig):
@@ -37,20 +37,13 @@ class BoxPushConfig(TaskConfig):
 class BoxPush(Task):
     config: BoxPushConfig
     object_body = "box"
-    base_joint: str
 
     def add_objects(self, spec: mujoco.MjSpec) -> None:
         objects.add_box(spec, (1.5, 0.0))
 
     def sample_episode(self, env: Env, worlds: torch.Tensor) -> None:
         n, generator, config = worlds.numel(), env.generator, self.config
-        shift_base(
-            env,
-            self.base_joint,
-            worlds,
-            torch.zeros(n, 2, dtype=torch.float64),
-            config.start_yaw_rad.sample(n, generator),
-        )
+        stand_at_origin(env, worlds, config.start_yaw_rad.sample(n, generator))
         distance = config.box_distance_m.sample(n, generator)
         bearing = config.box_bearing_rad.sample(n, generator)
         half = objects.BOX_SIZE / 2 * env.scales[worlds, 1].double().cpu()

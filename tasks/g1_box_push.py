@@ -23,8 +23,4 @@ class G1BoxPushConfig(BoxPushConfig):
 class G1BoxPush(BoxPush):
     name = "g1_box_push"
     config_type = G1BoxPushConfig
-    base_joint = "floating_base_joint"
-
-    def __init__(self, config: G1BoxPushConfig | None = None) -> None:
-        super().__init__(config)
-        self.robot = G1Robot()
+    robot_type = G1Robot

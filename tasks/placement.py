@@ -44,10 +44,10 @@ def place_free_body(env: Env, joint: str, worlds: torch.Tensor, position: torch.
     sim.qvel[worlds, qvel : qvel + 6] = 0.0
 
 
-def shift_base(env: Env, joint: str, worlds: torch.Tensor, xy: torch.Tensor, yaw: torch.Tensor) -> None:
-    """Move a standing robot's base in the plane and turn it, keeping its home height."""
-    model = env.model
-    qpos = int(model.joint(joint).qposadr[0])
+def stand_at_origin(env: Env, worlds: torch.Tensor, yaw: torch.Tensor) -> None:
+    """Put the standing robot's base over the origin, turned by `yaw`, at its home height."""
+    joint = env.task.robot.base_joint
+    qpos = int(env.model.joint(joint).qposadr[0])
     height = env.sim.qpos[worlds, qpos + 2 : qpos + 3].double().cpu()
-    position = torch.cat([xy, height], dim=1)
+    position = torch.cat([torch.zeros(len(yaw), 2, dtype=torch.float64), height], dim=1)
     place_free_body(env, joint, worlds, position, yaw_quat(yaw))

@@ -22,8 +22,4 @@ class SpotBoxPushConfig(BoxPushConfig):
 class SpotBoxPush(BoxPush):
     name = "spot_box_push"
     config_type = SpotBoxPushConfig
-    base_joint = "base"
-
-    def __init__(self, config: SpotBoxPushConfig | None = None) -> None:
-        super().__init__(config)
-        self.robot = SpotRobot()
+    robot_type = SpotRobot

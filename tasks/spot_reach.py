@@ -19,7 +19,7 @@ from pydantic import Field
 from tasks.base import CrashLimits, Range, Task, TaskConfig
 from tasks.env import Env
 from tasks.observations import proprioception, relative
-from tasks.placement import shift_base
+from tasks.placement import stand_at_origin
 from tasks.robots.spot_robot import SpotRobot
 
 SPOT_CRASH = CrashLimits(min_base_height_m=0.3, max_tilt_rad=0.8)
@@ -37,20 +37,15 @@ class SpotReachConfig(TaskConfig):
 class SpotReach(Task):
     name = "spot_reach"
     config_type = SpotReachConfig
+    robot_type = SpotRobot
     config: SpotReachConfig
-
-    def __init__(self, config: SpotReachConfig | None = None) -> None:
-        super().__init__(config)
-        self.robot = SpotRobot()
 
     def add_objects(self, spec: mujoco.MjSpec) -> None:
         pass  # only the floor and the goal, which is a point, not a body
 
     def sample_episode(self, env: Env, worlds: torch.Tensor) -> None:
         n, generator, config = worlds.numel(), env.generator, self.config
-        shift_base(
-            env, "base", worlds, torch.zeros(n, 2, dtype=torch.float64), config.start_yaw_rad.sample(n, generator)
-        )
+        stand_at_origin(env, worlds, config.start_yaw_rad.sample(n, generator))
         distance = config.goal_distance_m.sample(n, generator)
         bearing = config.goal_bearing_rad.sample(n, generator)
         goal = torch.stack([distance * torch.cos(bearing), distance * torch.sin(bearing), torch.zeros(n)], dim=1)

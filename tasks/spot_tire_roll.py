@@ -17,7 +17,7 @@ from pydantic import Field
 from tasks import objects
 from tasks.base import Range
 from tasks.env import Env
-from tasks.placement import place_free_body, shift_base, tilt_quat
+from tasks.placement import place_free_body, stand_at_origin, tilt_quat
 from tasks.robots.spot_robot import SpotRobot
 from tasks.tire import TireConfig, TireTask, polar
 
@@ -35,20 +35,15 @@ class SpotTireRollConfig(TireConfig):
 class SpotTireRoll(TireTask):
     name = "spot_tire_roll"
     config_type = SpotTireRollConfig
+    robot_type = SpotRobot
     config: SpotTireRollConfig
-
-    def __init__(self, config: SpotTireRollConfig | None = None) -> None:
-        super().__init__(config)
-        self.robot = SpotRobot()
 
     def add_objects(self, spec: mujoco.MjSpec) -> None:
         objects.add_tire(spec, (1.5, 0.0), upright=True)
 
     def sample_episode(self, env: Env, worlds: torch.Tensor) -> None:
         n, generator, config = worlds.numel(), env.generator, self.config
-        shift_base(
-            env, "base", worlds, torch.zeros(n, 2, dtype=torch.float64), config.start_yaw_rad.sample(n, generator)
-        )
+        stand_at_origin(env, worlds, config.start_yaw_rad.sample(n, generator))
         tire = polar(
             config.tire_distance_m.sample(n, generator), torch.zeros(n, dtype=torch.float64), objects.TIRE_RADIUS
         )

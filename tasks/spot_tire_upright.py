@@ -16,7 +16,7 @@ from pydantic import Field
 from tasks import objects
 from tasks.base import Range
 from tasks.env import Env
-from tasks.placement import place_free_body, shift_base, yaw_quat
+from tasks.placement import place_free_body, stand_at_origin, yaw_quat
 from tasks.robots.spot_robot import SpotRobot
 from tasks.tire import TireConfig, TireTask, polar
 
@@ -31,20 +31,15 @@ class SpotTireUprightConfig(TireConfig):
 class SpotTireUpright(TireTask):
     name = "spot_tire_upright"
     config_type = SpotTireUprightConfig
+    robot_type = SpotRobot
     config: SpotTireUprightConfig
-
-    def __init__(self, config: SpotTireUprightConfig | None = None) -> None:
-        super().__init__(config)
-        self.robot = SpotRobot()
 
     def add_objects(self, spec: mujoco.MjSpec) -> None:
         objects.add_tire(spec, (1.5, 0.0), upright=False)
 
     def sample_episode(self, env: Env, worlds: torch.Tensor) -> None:
         n, generator, config = worlds.numel(), env.generator, self.config
-        shift_base(
-            env, "base", worlds, torch.zeros(n, 2, dtype=torch.float64), config.start_yaw_rad.sample(n, generator)
-        )
+        stand_at_origin(env, worlds, config.start_yaw_rad.sample(n, generator))
         tire = polar(
             config.tire_distance_m.sample(n, generator),
             config.tire_bearing_rad.sample(n, generator),

@@ -41,12 +41,9 @@ class ToyPushConfig(TaskConfig):
 class ToyPush(Task):
     name = "toy_push"
     config_type = ToyPushConfig
+    robot_type = PlanarPusher
     config: ToyPushConfig
     object_body = "puck"
-
-    def __init__(self, config: ToyPushConfig | None = None) -> None:
-        super().__init__(config)
-        self.robot = PlanarPusher()
 
     def add_objects(self, spec: mujoco.MjSpec) -> None:
         body = spec.worldbody.add_body(name="puck", pos=[0.3, 0, PUCK_HEIGHT / 2])

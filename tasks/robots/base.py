@@ -134,6 +134,8 @@ class Robot(ABC):
     limits: CommandLimits
     base_body: str
     """The torso: crash limits and base observations refer to it."""
+    base_joint: str
+    """The base's joint: a free joint for the legged robots (tasks place the base through it)."""
     low_level_controller: str
     """Which frozen policy turns commands into joint targets (recorded with exported policies)."""
     part_groups: dict[str, tuple[str, ...]]

@@ -49,6 +49,7 @@ class G1Robot(Robot):
     name = "g1"
     physics_substeps = PHYSICS_SUBSTEPS
     base_body = "pelvis"
+    base_joint = "floating_base_joint"
     low_level_controller = "holosoma PPO locomotion, holosoma-inference==0.1.3 ppo_g1_29dof.onnx"
     part_groups = {  # noqa: RUF012  (class-level constant)
         "arm": ("subtree:left_shoulder_pitch_link", "subtree:right_shoulder_pitch_link"),

@@ -44,6 +44,7 @@ class PlanarPusher(Robot):
     physics_substeps = 2
     limits = PUSHER_LIMITS
     base_body = "pusher"
+    base_joint = "pusher_x"  # two slide joints, not a free joint: placed by the task itself
     low_level_controller = "none: velocity actuators track the command"
     part_groups = {"arm": ("pusher",)}  # noqa: RUF012  (class-level constant)
 

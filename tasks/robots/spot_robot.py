@@ -48,6 +48,7 @@ class SpotRobot(Robot):
     physics_substeps = PHYSICS_SUBSTEPS
     limits = SPOT_LIMITS
     base_body = "body"
+    base_joint = "base"
     low_level_controller = "RAI Spot locomotion MLP, judo-rai==0.1.0 judo/models/policies/spot_locomotion.pt"
     part_groups = {  # noqa: RUF012  (class-level constant)
         "arm": ("subtree:arm_link_sh0",),
