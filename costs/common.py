@@ -21,7 +21,10 @@ def push_direction(source: torch.Tensor, target: torch.Tensor) -> torch.Tensor:
 def behind(point: torch.Tensor, direction: torch.Tensor, distance: float, height: torch.Tensor | float) -> torch.Tensor:
     """(n, 3): `distance` behind `point` against `direction`, at `height`."""
     xy = point[:, :2] - distance * direction
-    z = torch.as_tensor(height, device=point.device, dtype=point.dtype).expand(point.shape[0])
+    if isinstance(height, torch.Tensor):
+        z = height.to(point).expand(point.shape[0])
+    else:  # a number: filled on the device, no host copy (the planner's step is graph-captured)
+        z = torch.full((point.shape[0],), height, device=point.device, dtype=point.dtype)
     return torch.cat([xy, z[:, None]], dim=1)
 
 

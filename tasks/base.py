@@ -167,7 +167,9 @@ class Task(ABC):
             touching.append(found > 0)
         touching = torch.stack(touching, dim=1)
         count = touching.sum(dim=1)
-        groups = torch.tensor([GROUP_MODES[g] for g in self.robot.part_groups], device=env.device)
-        single = groups[touching.int().argmax(dim=1)]
+        first = touching.int().argmax(dim=1)
+        single = torch.zeros_like(count)
+        for index, group in enumerate(self.robot.part_groups):  # no lookup table: no host copy
+            single = torch.where(first == index, int(GROUP_MODES[group]), single)
         mode = torch.where(count == 1, single, torch.full_like(single, ContactMode.MIXED))
         return torch.where(count == 0, torch.zeros_like(mode), mode)

@@ -5,6 +5,14 @@ from __future__ import annotations
 import torch
 
 
+def world_axis(index: int, like: torch.Tensor) -> torch.Tensor:
+    """(n, 3) copies of one world unit axis for a batch `like` (n, ...), made on its device
+    without a host copy, so that a captured CUDA graph may build it."""
+    axis = torch.zeros(like.shape[0], 3, device=like.device, dtype=like.dtype)
+    axis[:, index] = 1.0
+    return axis
+
+
 def rotate_inverse(quat: torch.Tensor, vector: torch.Tensor) -> torch.Tensor:
     """Express a world-frame vector in the frame `quat` rotates into the world."""
     w = quat[..., :1]

@@ -10,7 +10,7 @@ from typing import TYPE_CHECKING
 
 import torch
 
-from tasks.geometry import rotate_inverse, yaw
+from tasks.geometry import rotate_inverse, world_axis, yaw
 
 if TYPE_CHECKING:
     from tasks.env import Env
@@ -40,7 +40,7 @@ def proprioception(env: Env) -> torch.Tensor:
     quat = env.sensor("base_quat")
     linear = rotate_inverse(quat, env.sensor("base_linvel"))
     angular = rotate_inverse(quat, env.sensor("base_angvel"))
-    gravity = rotate_inverse(quat, torch.tensor([0.0, 0.0, -1.0], device=quat.device).expand(quat.shape[0], 3))
+    gravity = rotate_inverse(quat, -world_axis(2, quat))
     height = env.sensor("base_pos")[:, 2:3]
     return torch.cat([linear, angular, gravity, height, env.controller.command.float()], dim=1)
 
@@ -52,8 +52,8 @@ def object_pose(env: Env, name: str) -> torch.Tensor:
     quat = env.sensor(f"{name}_quat")
     _, base_yaw = heading(env)
     axes = []
-    for axis in ((1.0, 0.0, 0.0), (0.0, 0.0, 1.0)):
-        world = _rotate(quat, torch.tensor(axis, device=quat.device).expand(quat.shape[0], 3))
+    for axis in (0, 2):
+        world = _rotate(quat, world_axis(axis, quat))
         axes.append(torch.cat([to_heading(world[:, :2], base_yaw), world[:, 2:3]], dim=1))
     return torch.cat([relative(env, position), position[:, 2:3], *axes], dim=1)
 

@@ -4,7 +4,8 @@ For one tile at the given settings it reports the mean replan time, the real-tim
 factor of the closed loop (N_e executed steps of plant time per replan plus their
 execution), and the ratio of the bare physics time for the same number of steps
 (K worlds x T steps x substeps, stepping only) to the replan time: 1.0 would mean the
-planner costs nothing beyond physics.
+planner costs nothing beyond physics. `--eager` turns off the CUDA graph of the control
+step, the baseline it is measured against.
 """
 
 from __future__ import annotations
@@ -23,8 +24,10 @@ from workbench.plan_loop import PlanningLoop
 from workbench.smpc import PlannerConfig
 
 
-def bench_plan(task_name: str, backend: Backend, config: PlannerConfig, replans: int, out: str | None) -> dict:
-    loop = PlanningLoop(make_task(task_name), cost_model(task_name), config, backend, parallel=1)
+def bench_plan(
+    task_name: str, backend: Backend, config: PlannerConfig, replans: int, out: str | None, capture: bool = True
+) -> dict:
+    loop = PlanningLoop(make_task(task_name), cost_model(task_name), config, backend, parallel=1, capture=capture)
     plant, smpc = loop.plant, loop.smpc
     smpc.plan(plant.get_state())  # compile / capture / warm caches
     plan_times, loop_times = [], []
@@ -50,6 +53,7 @@ def bench_plan(task_name: str, backend: Backend, config: PlannerConfig, replans:
         "task": task_name,
         "backend": backend,
         "device": device_name(backend, plant.device),
+        "control_step": "captured" if capture and plant.device.type == "cuda" else "eager",
         "samples_per_tile": config.samples_per_tile,
         "horizon_steps": config.horizon_steps,
         "execution_steps": config.execution_steps,

@@ -10,6 +10,7 @@ import argparse
 import json
 import sys
 import time
+from datetime import UTC, datetime
 from pathlib import Path
 
 import torch
@@ -96,6 +97,7 @@ def _planner_config(args: argparse.Namespace, base: PlannerConfig) -> PlannerCon
 def cmd_plan(args: argparse.Namespace) -> int:
     from costs.registry import cost_model
     from tasks.registry import make_task
+    from workbench.bench_sim import device_name
     from workbench.plan_loop import PlanningLoop
 
     if args.preset:
@@ -120,6 +122,9 @@ def cmd_plan(args: argparse.Namespace) -> int:
     summary = {
         "task": task_name,
         "backend": args.backend,
+        "device": device_name(args.backend, loop.plant.device),
+        "date": datetime.now(UTC).strftime("%Y-%m-%d"),
+        "parallel": args.parallel,
         "samples_per_tile": config.samples_per_tile,
         **stats.summary(),
     }
@@ -199,7 +204,7 @@ def cmd_bench_plan(args: argparse.Namespace) -> int:
     from workbench.bench_plan import bench_plan
 
     for task in args.tasks:
-        bench_plan(task, args.backend, _planner_config(args, PlannerConfig()), args.replans, args.out)
+        bench_plan(task, args.backend, _planner_config(args, PlannerConfig()), args.replans, args.out, not args.eager)
     return 0
 
 
@@ -235,6 +240,7 @@ def build_parser() -> argparse.ArgumentParser:
     bench_planning.add_argument("--tasks", type=lambda s: s.split(","), default=["spot_box_push"])
     bench_planning.add_argument("--backend", choices=BACKENDS, default="mujoco")
     bench_planning.add_argument("--replans", type=_positive_int, default=10)
+    bench_planning.add_argument("--eager", action="store_true", help="no CUDA graph of the control step (baseline)")
     _planner_flags(bench_planning)
     bench_planning.add_argument("--out", help="append JSON lines here")
     bench_planning.set_defaults(run=cmd_bench_plan)

@@ -78,12 +78,13 @@ class PlanningLoop:
         parallel: int = 1,
         seed: int = 0,
         nthread: int | None = None,
+        capture: bool = True,
     ) -> None:
         self.task = task
         self.plant = Env(task, backend, nworld=parallel, seed=seed, nthread=nthread)
         worlds = parallel * config.samples_per_tile
         self.rollouts = Env(task, backend, nworld=worlds, seed=seed + 1, nthread=nthread, model=self.plant.model)
-        self.smpc = SMPC(config, self.rollouts, cost, tiles=parallel, seed=seed)
+        self.smpc = SMPC(config, self.rollouts, cost, tiles=parallel, seed=seed, capture=capture)
         self.parallel = parallel
         share_objects(self.plant, self.rollouts, torch.arange(parallel), config.samples_per_tile)
 

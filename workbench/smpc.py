@@ -15,13 +15,16 @@ the warm start to their elite mean / weighted mean.
 
 A rollout that goes non-finite or overflows its contact buffers gets infinite cost, is
 counted, and is never chosen. Weights are read from `weights`, a tensor updated in
-place: an edit takes effect at the next plan, with nothing rebuilt.
+place: an edit takes effect at the next plan, with nothing rebuilt. Weights only scale
+the per-term costs after the rollout, so the captured control step (the simulator's
+`capture`: one CUDA graph of policy, physics and cost terms) never changes.
 """
 
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass
+from collections.abc import Callable
+from dataclasses import dataclass, fields
 from typing import Literal
 
 import torch
@@ -81,7 +84,11 @@ class Plan:
 
 
 class SMPC:
-    def __init__(self, config: PlannerConfig, env: Env, cost: CostModel, tiles: int = 1, seed: int = 0) -> None:
+    def __init__(
+        self, config: PlannerConfig, env: Env, cost: CostModel, tiles: int = 1, seed: int = 0, capture: bool = True
+    ) -> None:
+        """`capture=False` runs the control step eagerly even where the backend could record
+        it: the baseline that shows what the capture buys."""
         if env.nworld != tiles * config.samples_per_tile:
             raise ValueError(
                 f"planner env has {env.nworld} worlds; tiles x samples_per_tile = "
@@ -101,6 +108,16 @@ class SMPC:
         sigma = torch.linspace(config.sigma_min, config.sigma_max, max(k - 1, 1), device=self.device)
         self.sigma = torch.cat([torch.zeros(1, device=self.device), sigma])[:k]  # sample 0: the warm start
         self.discount = config.gamma ** torch.arange(config.horizon_steps, device=self.device, dtype=torch.float32)
+        # Fixed buffers of the (captured) control step; see _control_step.
+        worlds, nterms = tiles * k, len(self.weights)
+        self._actions = torch.zeros(worlds, config.horizon_steps, size, device=self.device)
+        self._step_index = torch.zeros(1, dtype=torch.long, device=self.device)
+        self._term_costs = torch.zeros(worlds, nterms, device=self.device)
+        self._tail = torch.zeros(worlds, nterms, device=self.device)  # a finished rollout's cost per step
+        self._alive = torch.ones(worlds, dtype=torch.bool, device=self.device)
+        self._invalid = torch.zeros(worlds, dtype=torch.bool, device=self.device)
+        self._rollout_step: Callable[[], tuple[StepResult, torch.Tensor]] | None = None
+        self.capture = capture
 
     # --- live settings ------------------------------------------------------------------
     def set_weights(self, weights: dict[str, float]) -> None:
@@ -133,36 +150,30 @@ class SMPC:
         started = time.perf_counter()
         config, env = self.config, self.env
         m, k, horizon = self.tiles, config.samples_per_tile, config.horizon_steps
+        if self._rollout_step is None:
+            self._rollout_step = env.sim.capture(self._control_step) if self.capture else self._control_step
         env.set_state(tile_states.repeat_interleave(k, dim=0))
         knots = self.sample_knots()
         actions = self.spline.actions(knots).clamp(-1.0, 1.0)  # (M, K, T, d)
-        flat_actions = actions.reshape(m * k, horizon, -1)
-        nterms = len(self.weights)
-        term_costs = torch.zeros(m * k, nterms, device=self.device)
-        alive = torch.ones(m * k, dtype=torch.bool, device=self.device)
-        invalid = torch.zeros(m * k, dtype=torch.bool, device=self.device)
+        self._actions.copy_(actions.reshape(m * k, horizon, -1))
+        self._step_index.zero_()
+        self._term_costs.zero_()
+        self._alive.fill_(True)
+        self._invalid.zero_()
+        self._tail.zero_()
         env.sim.clear_overflow()
-        tail = torch.zeros_like(term_costs)  # what a finished rollout pays per remaining step
         state_after = None
         recorded: list[tuple[StepResult, torch.Tensor, torch.Tensor]] = []
         for t in range(horizon):
-            observing = record and t < config.execution_steps
-            result = env.step(flat_actions[:, t], observe=observing)
-            terms = self.cost.terms(env)
-            if observing:
+            result, terms = self._rollout_step()
+            if record and t < config.execution_steps:
+                actor, critic = env.observe()
+                result = StepResult(**{**_cloned(result), "actor_obs": actor, "critic_obs": critic})
                 recorded.append((result, terms @ self.weights, env.sim.qpos.float().clone()))
-            invalid |= alive & ~torch.isfinite(terms).all(dim=1)
-            step_cost = torch.where(alive[:, None], terms, tail)
-            term_costs += self.discount[t] * torch.nan_to_num(step_cost, nan=0.0, posinf=0.0, neginf=0.0)
-            # Success is free from then on; a crash keeps costing what it cost at the crash,
-            # so that crashing is never a shortcut.
-            crashed_now = alive & result.crashed & ~result.success
-            tail = torch.where(crashed_now[:, None], terms, tail)
-            alive &= ~result.terminated
             if t == config.execution_steps - 1:
                 state_after = env.get_state()
-        invalid |= env.sim.overflow()
-        costs = term_costs @ self.weights
+        invalid = self._invalid | env.sim.overflow()
+        costs = self._term_costs @ self.weights
         costs = torch.where(invalid, torch.full_like(costs, float("inf")), costs).reshape(m, k)
         elite = torch.argmin(costs, dim=1)
         rows = torch.arange(m, device=self.device)
@@ -173,12 +184,33 @@ class SMPC:
             elite=elite,
             actions=actions[rows, elite],
             costs=costs,
-            term_costs=term_costs.reshape(m, k, nterms),
+            term_costs=self._term_costs.reshape(m, k, -1).clone(),
             state_after_execution=state_after[chosen],
             invalid=int(invalid.sum()),
             seconds=time.perf_counter() - started,
             executed=executed,
         )
+
+    def _control_step(self) -> tuple[StepResult, torch.Tensor]:
+        """One control step of every rollout: policy, physics, task judgement, cost terms.
+
+        On CUDA this is captured once and replayed, so it reads its action and step index
+        from fixed buffers, updates the running costs in place, and never asks the host."""
+        env = self.env
+        result = env.step(self._actions.index_select(1, self._step_index).squeeze(1), observe=False)
+        terms = self.cost.terms(env)
+        alive = self._alive
+        self._invalid |= alive & ~torch.isfinite(terms).all(dim=1)
+        step_cost = torch.where(alive[:, None], terms, self._tail)
+        discount = self.discount.index_select(0, self._step_index)
+        self._term_costs += discount * torch.nan_to_num(step_cost, nan=0.0, posinf=0.0, neginf=0.0)
+        # Success is free from then on; a crash keeps costing what it cost at the crash,
+        # so that crashing is never a shortcut.
+        crashed_now = alive & result.crashed & ~result.success
+        self._tail.copy_(torch.where(crashed_now[:, None], terms, self._tail))
+        alive &= ~result.terminated
+        self._step_index += 1
+        return result, terms
 
     def update(self, knots: torch.Tensor, costs: torch.Tensor) -> torch.Tensor:
         """The optimizer's one job: the next mean knots (M, N_c, d) from samples and costs."""
@@ -195,6 +227,12 @@ class SMPC:
         weights = torch.where(finite, weights, torch.zeros_like(weights))
         weights = weights / weights.sum(dim=1, keepdim=True).clamp_min(1e-12)
         return torch.einsum("mk,mkcd->mcd", weights, knots)
+
+
+def _cloned(result: StepResult) -> dict[str, torch.Tensor | None]:
+    """A step's fields copied out of the captured step's output buffers, reused each replay."""
+    values = {f.name: getattr(result, f.name) for f in fields(result)}
+    return {name: None if value is None else value.clone() for name, value in values.items()}
 
 
 def _elite_steps(recorded: list[tuple[StepResult, torch.Tensor, torch.Tensor]], chosen: torch.Tensor) -> dict:

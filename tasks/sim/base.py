@@ -11,7 +11,8 @@ it describes the state before the last substep) and by `forward`.
 from __future__ import annotations
 
 from abc import ABC, abstractmethod
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
+from typing import TypeVar
 
 import mujoco
 import numpy as np
@@ -19,6 +20,8 @@ import torch
 
 from tasks.sim.buffers import BufferOverflow
 from tasks.sim.layout import STATE_SPEC, StateLayout
+
+Result = TypeVar("Result")
 
 Worlds = torch.Tensor | Sequence[int] | slice | None
 
@@ -82,6 +85,15 @@ class Simulator(ABC):
     @abstractmethod
     def synchronize(self) -> None:
         """Wait until queued device work is done (before timing or reading on the host)."""
+
+    def capture(self, work: Callable[[], Result]) -> Callable[[], Result]:
+        """A replayable form of `work`, a step of torch and simulator calls on fixed tensors.
+
+        Where launches cost more than the work (CUDA), a backend records `work` once and
+        replays the recording; the replay returns the same output tensors each time, with
+        fresh contents. `work` must then read its inputs from tensors it does not replace
+        and must not synchronise with the host. Here, on the host, it simply runs."""
+        return work
 
     # --- shared behaviour --------------------------------------------------------------
     def indices(self, worlds: Worlds) -> torch.Tensor:

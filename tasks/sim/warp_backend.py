@@ -2,9 +2,10 @@
 
 Warp arrays are exposed to torch with `wp.to_torch`, which shares memory, so torch code
 reads and writes the simulation state in place. `step(n)` replays a captured graph of
-n `mjw.step` calls (one graph per n, captured on first use), on torch's current CUDA
-stream of the simulator's own (`stream`), ordered after and before the caller's torch
-stream, so torch code may run on `stream` too and later be captured in the same graph.
+n `mjw.step` calls (one graph per n, captured on first use) on the simulator's own CUDA
+stream (`stream`), ordered after and before the caller's torch stream. `capture(work)`
+records a whole control step, torch code and physics alike, into one CUDA graph on that
+stream: warp joins torch's capture as an external one, so the two share one graph.
 """
 
 from __future__ import annotations
@@ -16,7 +17,7 @@ import mujoco_warp as mjw
 import torch
 import warp as wp
 
-from tasks.sim.base import PER_WORLD_FIELDS, Simulator, Worlds
+from tasks.sim.base import PER_WORLD_FIELDS, Result, Simulator, Worlds
 from tasks.sim.buffers import BufferSizes, buffer_sizes
 
 # Overflow bits that mean dropped contacts or constraints; solver iteration limits
@@ -71,6 +72,7 @@ class WarpSimulator(Simulator):
         self._overflow_flags = wp.to_torch(self._d.overflow)
         self.model_fields = {name: wp.to_torch(getattr(self._m, name)) for name in PER_WORLD_FIELDS}
         self._graphs: dict[int, wp.Graph] = {}
+        self._recording = False  # inside capture(): step() launches kernels into torch's graph
         self.reset()
 
     def _torch_view(self, name: str) -> torch.Tensor:
@@ -88,7 +90,7 @@ class WarpSimulator(Simulator):
             return
         caller = torch.cuda.current_stream(self.device)
         self.stream.wait_stream(caller)
-        with wp.ScopedDevice(self._wp_device), wp.ScopedStream(self._wp_stream):
+        with wp.ScopedDevice(self._wp_device), wp.ScopedStream(self._wp_stream), torch.cuda.stream(self.stream):
             work()
         caller.wait_stream(self.stream)
 
@@ -134,8 +136,42 @@ class WarpSimulator(Simulator):
     def step(self, nsubsteps: int = 1) -> None:
         if nsubsteps < 1:
             raise ValueError(f"nsubsteps={nsubsteps} must be >= 1")
+        if self._recording:
+            self._launch_steps(nsubsteps)
+            return
         graph = self._graph(nsubsteps)
         self._on_sim_stream(lambda: wp.capture_launch(graph))
+
+    def capture(self, work: Callable[[], Result]) -> Callable[[], Result]:
+        if not self._wp_device.is_cuda:
+            return work
+        # Two eager runs first: they compile warp's kernels and settle torch's lazy state
+        # (cuBLAS handles, allocator pools), neither of which may happen inside a capture.
+        for _ in range(2):
+            self._on_sim_stream(work)
+        self.synchronize()
+        graph = torch.cuda.CUDAGraph()
+        self._recording = True
+        try:
+            with (
+                wp.ScopedDevice(self._wp_device),
+                wp.ScopedStream(self._wp_stream),
+                torch.cuda.graph(graph, stream=self.stream, capture_error_mode="thread_local"),
+            ):
+                mode = wp.CaptureMode.THREAD_LOCAL
+                wp.capture_begin(device=self._wp_device, stream=self._wp_stream, external=True, capture_mode=mode)
+                try:
+                    outputs = work()
+                finally:
+                    wp.capture_end(device=self._wp_device, stream=self._wp_stream)
+        finally:
+            self._recording = False
+
+        def replay() -> Result:
+            graph.replay()  # on the caller's current stream, so ordered with its torch work
+            return outputs
+
+        return replay
 
     def forward(self) -> None:
         self._on_sim_stream(lambda: mjw.forward(self._m, self._d))

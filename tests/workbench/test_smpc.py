@@ -121,3 +121,20 @@ def test_smpc_solves_the_task_on_cpu_with_few_samples(task: str, episodes: int) 
     assert stats.episodes == episodes
     assert stats.success_rate >= 0.75
     assert stats.invalid_rollouts == 0
+
+
+@pytest.mark.gpu
+@pytest.mark.skipif(not torch.cuda.is_available(), reason="needs a CUDA device")
+@pytest.mark.parametrize("task", ["toy_push", "spot_box_push"])
+def test_captured_control_step_plans_like_the_eager_one(task: str) -> None:
+    """The CUDA graph of the control step must compute what the eager step computes."""
+    config = PlannerConfig(samples_per_tile=16, horizon_steps=20, control_points=5, execution_steps=5)
+    plans = []
+    for capture in (True, False):
+        env = Env(make_task(task), "warp", nworld=2 * 16, seed=3)
+        smpc = SMPC(config, env, cost_model(task), tiles=2, seed=5, capture=capture)
+        start = env.get_state(torch.tensor([0, 16]))
+        plans.append([smpc.plan(start), smpc.plan(start)])
+    for captured, eager in zip(*plans, strict=True):
+        torch.testing.assert_close(captured.costs, eager.costs, rtol=1e-4, atol=1e-4)
+        assert torch.equal(captured.elite, eager.elite)
