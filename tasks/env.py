@@ -76,6 +76,10 @@ class Env:
             raise KeyError(f"sensor {name!r} not in the {self.task.name} scene") from None
         return self.sim.sensordata[:, address : address + dim].float()
 
+    def position_sensors(self) -> tuple[str, ...]:
+        """Names of the scene's world-position sensors (base, hands, objects): its key points."""
+        return tuple(name for name in self._sensors if name.endswith("_pos"))
+
     def observe(self) -> tuple[torch.Tensor, torch.Tensor]:
         """(noisy actor observation, exact critic observation)."""
         actor, critic = self.task.observe(self)

@@ -15,6 +15,7 @@ horizon inside the planner.
 
 from __future__ import annotations
 
+import json
 import sys
 import time
 from dataclasses import dataclass
@@ -30,7 +31,7 @@ from tasks.registry import make_task
 from tasks.robots.base import CONTROL_DT
 from tasks.sim import Backend
 from workbench.dataset import DatasetError, FieldSpec, Manifest, code_version, load_manifest, save_manifest, write_shard
-from workbench.presets import Preset
+from workbench.presets import Preset, write_atomic
 from workbench.smpc import SMPC
 from workbench.tiling import share_objects
 
@@ -220,10 +221,20 @@ class Collector:
         rate = (collected - before + pending) / max(elapsed, 1e-9)
         remaining = max(0, self.settings.samples - collected - pending)
         statistics = self.manifest.statistics
+        eta = remaining / rate if rate else None
+        report = {
+            "samples": collected + pending,
+            "target": self.settings.samples,
+            "samples_per_s": rate,
+            "eta_s": eta,
+            "episodes": statistics.finished_episodes,
+            "success_rate": statistics.success_rate,
+        }
+        write_atomic(self.out / "progress.json", json.dumps(report))  # what the workbench's job panel reads
         print(
             f"\r{collected + pending}/{self.settings.samples} samples, {rate:,.0f} samples/s, "
             f"{statistics.finished_episodes} episodes, success {statistics.success_rate:.0%}, "
-            f"ETA {remaining / rate if rate else float('nan'):.0f} s   ",
+            f"ETA {eta if eta is not None else float('nan'):.0f} s   ",
             end="",
             file=sys.stderr,
             flush=True,

@@ -31,6 +31,7 @@ import torch
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
 from costs.base import CostModel
+from tasks.base import ContactMode
 from tasks.env import Env, StepResult
 from workbench.splines import Spline
 
@@ -81,6 +82,19 @@ class Plan:
     invalid: int  # rollouts discarded (non-finite or buffer overflow), all tiles
     seconds: float  # wall time of the call
     executed: dict[str, torch.Tensor] | None = None  # (M, N_e, ...) elite steps, if recorded
+    trace: Trace | None = None  # for drawing, if asked
+
+
+@dataclass(frozen=True)
+class Trace:
+    """What the workbench draws of one replan: every rollout's key-point paths and contact
+    mode, and the elite's configuration at a few future steps (its ghosts)."""
+
+    point_names: tuple[str, ...]  # the scene's position sensors: base, hands, objects
+    points: torch.Tensor  # (M, K, T, P, 3) world positions after each step
+    modes: torch.Tensor  # (M, K) the rollout's most frequent contact mode (NONE if it never touched)
+    ghost_steps: tuple[int, ...]
+    ghost_qpos: torch.Tensor  # (M, G, nq) the elite's qpos after each ghost step
 
 
 class SMPC:
@@ -142,11 +156,12 @@ class SMPC:
         return knots.clamp(-1.0, 1.0)
 
     @torch.no_grad()
-    def plan(self, tile_states: torch.Tensor, record: bool = False) -> Plan:
+    def plan(self, tile_states: torch.Tensor, record: bool = False, ghost_steps: tuple[int, ...] | None = None) -> Plan:
         """Plan from `tile_states` (M, S), as given by `Env.get_state` of the problems.
 
         With `record`, the first N_e steps of every rollout are observed and kept, and the
-        elite's are returned in `Plan.executed`: the transitions a tiled collector commits."""
+        elite's are returned in `Plan.executed`: the transitions a tiled collector commits.
+        With `ghost_steps` (step indices in [0, T)), `Plan.trace` holds what the UI draws."""
         started = time.perf_counter()
         config, env = self.config, self.env
         m, k, horizon = self.tiles, config.samples_per_tile, config.horizon_steps
@@ -164,8 +179,11 @@ class SMPC:
         env.sim.clear_overflow()
         state_after = None
         recorded: list[tuple[StepResult, torch.Tensor, torch.Tensor]] = []
+        tracer = _Tracer(env, horizon, ghost_steps) if ghost_steps is not None else None
         for t in range(horizon):
             result, terms = self._rollout_step()
+            if tracer is not None:
+                tracer.observe(t, result)
             if record and t < config.execution_steps:
                 actor, critic = env.observe()
                 result = StepResult(**{**_cloned(result), "actor_obs": actor, "critic_obs": critic})
@@ -180,6 +198,7 @@ class SMPC:
         self.warm_start = self.spline.shifted_knots(self.update(knots, costs), config.execution_steps).clamp(-1, 1)
         chosen = rows * k + elite
         executed = _elite_steps(recorded, chosen) if record else None
+        trace = tracer.finish(m, k, chosen) if tracer is not None else None
         return Plan(
             elite=elite,
             actions=actions[rows, elite],
@@ -189,6 +208,7 @@ class SMPC:
             invalid=int(invalid.sum()),
             seconds=time.perf_counter() - started,
             executed=executed,
+            trace=trace,
         )
 
     def _control_step(self) -> tuple[StepResult, torch.Tensor]:
@@ -227,6 +247,39 @@ class SMPC:
         weights = torch.where(finite, weights, torch.zeros_like(weights))
         weights = weights / weights.sum(dim=1, keepdim=True).clamp_min(1e-12)
         return torch.einsum("mk,mkcd->mcd", weights, knots)
+
+
+class _Tracer:
+    """Collects a Trace step by step, outside the captured control step."""
+
+    def __init__(self, env: Env, horizon: int, ghost_steps: tuple[int, ...]) -> None:
+        if any(not 0 <= step < horizon for step in ghost_steps):
+            raise ValueError(f"ghost_steps {ghost_steps} must lie in [0, {horizon})")
+        self.env = env
+        self.names = env.position_sensors()
+        self.ghost_steps = tuple(ghost_steps)
+        self.points = torch.zeros(env.nworld, horizon, len(self.names), 3, device=env.device)
+        self.mode_counts = torch.zeros(env.nworld, len(ContactMode), dtype=torch.long, device=env.device)
+        self.ghosts: list[torch.Tensor] = []
+
+    def observe(self, t: int, result: StepResult) -> None:
+        for index, name in enumerate(self.names):
+            self.points[:, t, index] = self.env.sensor(name)
+        self.mode_counts.scatter_add_(1, result.contact_mode[:, None], torch.ones_like(result.contact_mode[:, None]))
+        if t in self.ghost_steps:
+            self.ghosts.append(self.env.sim.qpos.float().clone())
+
+    def finish(self, tiles: int, samples: int, chosen: torch.Tensor) -> Trace:
+        touching = self.mode_counts[:, 1:]
+        modes = torch.where(touching.sum(dim=1) > 0, touching.argmax(dim=1) + 1, 0)
+        ghosts = torch.stack([qpos[chosen] for qpos in self.ghosts], dim=1) if self.ghosts else None
+        return Trace(
+            point_names=self.names,
+            points=self.points.reshape(tiles, samples, *self.points.shape[1:]),
+            modes=modes.reshape(tiles, samples),
+            ghost_steps=self.ghost_steps,
+            ghost_qpos=ghosts if ghosts is not None else torch.zeros(tiles, 0, self.env.model.nq),
+        )
 
 
 def _cloned(result: StepResult) -> dict[str, torch.Tensor | None]:

@@ -1,0 +1,191 @@
+"""Background jobs (collect, train, export) that outlive the page and the server.
+
+A job is a folder `runs/<id>/` holding `job.json` (what was asked), `log.txt` (the
+command's output) and, once it ends, `exit.json` (its exit code). The server starts a
+small runner process in its own session (`python -m workbench.jobs <folder>`), which runs
+the `smpc2rl` subcommand and records how it ended; so a job keeps running when the server
+stops, and a restarted server finds it again by scanning `runs/`. Progress is read from
+what the subcommand writes anyway: a dataset's `progress.json`, a run's `metrics.jsonl`.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+from workbench.presets import write_atomic
+
+KINDS = ("collect", "train", "export")
+LOG_TAIL_CHARS = 2000
+
+
+@dataclass(frozen=True)
+class Job:
+    id: str
+    kind: str
+    args: list[str]  # the smpc2rl subcommand and its flags
+    output: str  # the folder or file the subcommand writes (its progress is read there)
+    total: int  # samples (collect) or env steps (train) asked for; 1 for export
+    started: float
+    pid: int = 0
+
+
+@dataclass(frozen=True)
+class JobProgress:
+    state: str  # running, done, failed, cancelled, lost
+    done: int
+    total: int
+    rate: float  # units per second
+    eta_s: float | None
+    success_rate: float | None
+    curve: list[tuple[float, float]]  # (units done, success rate)
+    log_tail: str
+
+    @property
+    def fraction(self) -> float:
+        return min(1.0, self.done / self.total) if self.total else 0.0
+
+
+class JobManager:
+    def __init__(self, runs: Path) -> None:
+        self.runs = runs
+
+    def launch(self, kind: str, args: list[str], output: Path, total: int, label: str) -> Job:
+        if kind not in KINDS:
+            raise ValueError(f"job kind {kind!r} must be one of {', '.join(KINDS)}")
+        stamp = time.strftime("%Y%m%d-%H%M%S")
+        folder = self.runs / f"{kind}-{label}-{stamp}"
+        suffix = 1
+        while folder.exists():
+            suffix += 1
+            folder = self.runs / f"{kind}-{label}-{stamp}-{suffix}"
+        folder.mkdir(parents=True)
+        job = Job(id=folder.name, kind=kind, args=args, output=str(output), total=total, started=time.time())
+        write_atomic(folder / "job.json", json.dumps(asdict(job), indent=1))
+        with open(folder / "log.txt", "wb") as log:
+            runner = subprocess.Popen(
+                [sys.executable, "-m", "workbench.jobs", str(folder)],
+                stdout=log,
+                stderr=subprocess.STDOUT,
+                stdin=subprocess.DEVNULL,
+                start_new_session=True,  # its own process group: survives the server, cancels as one
+            )
+        job = Job(**{**asdict(job), "pid": runner.pid})
+        write_atomic(folder / "job.json", json.dumps(asdict(job), indent=1))
+        return job
+
+    def jobs(self) -> list[Job]:
+        """Every job under `runs/`, oldest first."""
+        found = []
+        for path in sorted(self.runs.glob("*/job.json")):
+            try:
+                found.append(Job(**json.loads(path.read_text())))
+            except (ValueError, TypeError):
+                continue  # a folder that is not a job
+        return sorted(found, key=lambda job: job.started)
+
+    def cancel(self, job: Job) -> None:
+        if self._alive(job):
+            os.killpg(job.pid, signal.SIGTERM)
+        exit_path = self.runs / job.id / "exit.json"
+        if not exit_path.exists():
+            write_atomic(exit_path, json.dumps({"code": None, "cancelled": True}))
+
+    def progress(self, job: Job) -> JobProgress:
+        folder = self.runs / job.id
+        ending = _read_json(folder / "exit.json")
+        if ending is None:
+            state = "running" if self._alive(job) else "lost"
+        elif ending.get("cancelled"):
+            state = "cancelled"
+        else:
+            state = "done" if ending.get("code") == 0 else "failed"
+        done, rate, eta, success, curve = 0, 0.0, None, None, []
+        output = Path(job.output)
+        if job.kind == "collect":
+            report = _read_json(output / "progress.json") or {}
+            done, rate, eta = report.get("samples", 0), report.get("samples_per_s", 0.0), report.get("eta_s")
+            success = report.get("success_rate")
+        elif job.kind == "train":
+            records = _read_lines(output / "metrics.jsonl")
+            if records:
+                last = records[-1]
+                done, success = last["env_steps"], last["success_rate"]
+                # env_steps_per_s counts transitions (all parallel envs); progress counts env steps
+                rate = last["env_steps_per_s"] * last["env_steps"] / max(1, last["transitions"])
+                eta = (job.total - done) / rate if rate else None
+                curve = [(r["env_steps"], r["success_rate"]) for r in records]
+        if state == "done":
+            done = max(done, job.total)
+        return JobProgress(state, int(done), job.total, float(rate), eta, success, curve, _tail(folder / "log.txt"))
+
+    @staticmethod
+    def _alive(job: Job) -> bool:
+        if job.pid <= 0:
+            return False
+        try:
+            os.kill(job.pid, 0)
+        except ProcessLookupError:
+            return False
+        except PermissionError:
+            return True
+        # A finished child of this process stays a zombie until reaped; it is not running.
+        try:
+            reaped, _ = os.waitpid(job.pid, os.WNOHANG)
+        except ChildProcessError:
+            return True  # not our child (started by an earlier server): alive
+        return reaped == 0
+
+
+def _read_json(path: Path) -> dict | None:
+    try:
+        return json.loads(path.read_text())
+    except (FileNotFoundError, ValueError):
+        return None
+
+
+def _read_lines(path: Path) -> list[dict]:
+    try:
+        lines = path.read_text().splitlines()
+    except FileNotFoundError:
+        return []
+    records = []
+    for line in lines:
+        try:
+            records.append(json.loads(line))
+        except ValueError:
+            continue  # a line being written
+    return records
+
+
+def _tail(path: Path) -> str:
+    """The log's end as a terminal shows it: progress lines redrawn with \\r collapse."""
+    try:
+        with open(path, "rb") as stream:
+            stream.seek(max(0, path.stat().st_size - 4 * LOG_TAIL_CHARS))
+            text = stream.read().decode(errors="replace")
+    except FileNotFoundError:
+        return ""
+    lines = [line.rsplit("\r", 1)[-1] for line in text.replace("\r\n", "\n").split("\n")]
+    return "\n".join(line for line in lines if line.strip())[-LOG_TAIL_CHARS:]
+
+
+def run_job(folder: Path) -> int:
+    """The runner: run the job's subcommand in this process group and record its exit code."""
+    job = Job(**json.loads((folder / "job.json").read_text()))
+    command = [sys.executable, "-m", "workbench.cli", *job.args]
+    print("$ smpc2rl " + " ".join(job.args), flush=True)
+    code = subprocess.call(command)
+    if not (folder / "exit.json").exists():  # a cancel already wrote it
+        write_atomic(folder / "exit.json", json.dumps({"code": code}))
+    return code
+
+
+if __name__ == "__main__":
+    sys.exit(run_job(Path(sys.argv[1])))
