@@ -24,6 +24,8 @@ from workbench.dataset import DatasetError
 from workbench.presets import InvalidPreset, load_preset, write_atomic
 from workbench.smpc import PlannerConfig
 
+PRESETS = Path(__file__).resolve().parent.parent / "presets"
+
 
 def _positive_ints(text: str) -> list[int]:
     try:
@@ -69,6 +71,22 @@ def cmd_demo(args: argparse.Namespace) -> int:
 
     run_demo(scene=args.scene, backend=args.backend, seconds=args.seconds)
     return 0
+
+
+def cmd_serve(args: argparse.Namespace) -> int:
+    from workbench.ui.app import serve
+
+    preset = args.preset or _default_serve_preset(args.task, args.backend)
+    serve(preset, args.backend, args.host, args.port, args.seconds)
+    return 0
+
+
+def _default_serve_preset(task: str | None, backend: str) -> Path:
+    """The task's CPU preset on the CPU backend where there is one (K small enough to plan
+    at real time on a laptop), else its default (the paper's K=256)."""
+    task = task or "spot_box_push"
+    cpu = PRESETS / f"{task}_cpu.json"
+    return cpu if backend == "mujoco" and cpu.exists() else PRESETS / f"{task}_default.json"
 
 
 def cmd_bench(args: argparse.Namespace) -> int:
@@ -218,6 +236,15 @@ def build_parser() -> argparse.ArgumentParser:
     pack.add_argument("--force", action="store_true", help="fetch again even if cached")
     pack.add_argument("--wheel-dir", type=Path, help="take wheels from this folder instead of pip")
     pack.set_defaults(run=cmd_assets)
+
+    serving = sub.add_parser("serve", help="the workbench web page: live SMPC tuning, presets, jobs")
+    serving.add_argument("--task", choices=list(TASKS), help="default: spot_box_push")
+    serving.add_argument("--preset", type=Path, help="start from this preset (its task)")
+    serving.add_argument("--backend", choices=BACKENDS, default="mujoco")
+    serving.add_argument("--host", default="127.0.0.1")
+    serving.add_argument("--port", type=int, default=8080)
+    serving.add_argument("--seconds", type=_seconds, help="stop after this long (smoke runs)")
+    serving.set_defaults(run=cmd_serve)
 
     demo = sub.add_parser("demo", help="headless run: Spot walks ahead in a scene; prints what it did")
     demo.add_argument("--scene", choices=list(SCENES), default="spot_box")

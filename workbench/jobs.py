@@ -56,16 +56,20 @@ class JobManager:
     def __init__(self, runs: Path) -> None:
         self.runs = runs
 
-    def launch(self, kind: str, args: list[str], output: Path, total: int, label: str) -> Job:
+    def next_folder(self, kind: str, label: str) -> Path:
+        """A fresh `runs/<kind>-<label>-<time>` folder (created), for the job's outputs."""
         if kind not in KINDS:
             raise ValueError(f"job kind {kind!r} must be one of {', '.join(KINDS)}")
         stamp = time.strftime("%Y%m%d-%H%M%S")
-        folder = self.runs / f"{kind}-{label}-{stamp}"
-        suffix = 1
+        folder, suffix = self.runs / f"{kind}-{label}-{stamp}", 1
         while folder.exists():
             suffix += 1
             folder = self.runs / f"{kind}-{label}-{stamp}-{suffix}"
         folder.mkdir(parents=True)
+        return folder
+
+    def launch(self, kind: str, folder: Path, args: list[str], output: Path, total: int) -> Job:
+        """Start `smpc2rl <args>` for a folder from `next_folder`; `output` is where it writes."""
         job = Job(id=folder.name, kind=kind, args=args, output=str(output), total=total, started=time.time())
         write_atomic(folder / "job.json", json.dumps(asdict(job), indent=1))
         with open(folder / "log.txt", "wb") as log:

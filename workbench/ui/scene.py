@@ -42,7 +42,14 @@ def geom_mesh(model: mujoco.MjModel, geom: int) -> trimesh.Trimesh | None:
     return None  # planes (the grid stands in) and height fields
 
 
+# Collision geoms drawn in place of missing visuals carry debug colours (Spot's pack: white,
+# 75% opaque); they are drawn opaque in this colour instead.
+STAND_IN_RGBA = np.array([0.95, 0.75, 0.15, 1.0])
+
+
 def geom_rgba(model: mujoco.MjModel, geom: int) -> np.ndarray:
+    if model.geom_group[geom] >= VISIBLE_GROUPS:
+        return STAND_IN_RGBA
     material = model.geom_matid[geom]
     return model.mat_rgba[material] if material >= 0 else model.geom_rgba[geom]
 

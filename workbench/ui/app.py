@@ -1,0 +1,284 @@
+"""The workbench page (`smpc2rl serve`): live SMPC tuning in a browser, built on viser.
+
+The planner runs in its own thread (`workbench.live`); this module draws its snapshots
+and turns page edits into queued planner edits. GUI state lives on the server, so every
+open tab shows the same sliders, scene and jobs. Panels: planner readouts and buttons,
+cost weights and planner settings (generated from their pydantic models), rollout
+drawing, contact modes, presets, and background jobs.
+"""
+
+from __future__ import annotations
+
+import threading
+import time
+from collections import deque
+from pathlib import Path
+
+import numpy as np
+import viser
+import viser.uplot as uplot
+from pydantic import ValidationError
+
+from tasks.sim import Backend
+from workbench.jobs import JobManager
+from workbench.live import LivePlanner, Snapshot
+from workbench.presets import Preset, load_preset
+from workbench.smpc import PlannerConfig
+from workbench.ui.controls import add_field_widgets
+from workbench.ui.jobs_panel import JobsPanel
+from workbench.ui.presets_panel import PresetsPanel
+from workbench.ui.scene import ModelDrawing
+
+RENDER_HZ = 30
+COST_HISTORY = 120  # replans shown in the rolling cost plot
+MODE_FILTERS = ("all", "arm", "legs", "body", "mixed", "none")
+# Planner settings whose declared ranges are too wide for a slider on a page.
+PLANNER_CAPS = {"samples_per_tile": 4096, "horizon_steps": 200, "control_points": 50, "execution_steps": 100}
+TERM_COLORS = ("#e6194b", "#3cb44b", "#4363d8", "#f58231", "#911eb4", "#46f0f0", "#f032e6", "#bcf60c", "#008080")
+
+
+class WorkbenchApp:
+    def __init__(
+        self,
+        preset: Preset,
+        backend: Backend = "mujoco",
+        host: str = "127.0.0.1",
+        port: int = 8080,
+        presets_dir: Path = Path("presets"),
+        runs_dir: Path = Path("runs"),
+        realtime: bool = True,
+    ) -> None:
+        self.server = viser.ViserServer(host=host, port=port, verbose=False)
+        self.live = LivePlanner(preset, backend, realtime=realtime)
+        self.backend = backend
+        self.render_enabled = True
+        self._stop = threading.Event()
+        self._last_snapshot: Snapshot | None = None
+        self._last_trace = None
+        self._cost_history: deque[tuple[int, list[float]]] = deque(maxlen=COST_HISTORY)
+        self._goal_episode = -1
+        self.frozen: Path | None = None  # the preset file jobs launch with (set by freeze or load)
+        self._build_scene()
+        self._build_planner_panel()
+        self.presets = PresetsPanel(self.server.gui, self, presets_dir)
+        self.jobs = JobsPanel(self.server.gui, self, JobManager(runs_dir))
+        self._thread = threading.Thread(target=self._render_loop, name="render", daemon=True)
+
+    # --- lifecycle ----------------------------------------------------------------------
+    def start(self) -> None:
+        self.live.start()
+        self._thread.start()
+
+    def stop(self) -> None:
+        self._stop.set()
+        self.live.stop()
+        self._thread.join(timeout=5)
+        self.server.stop()
+
+    @property
+    def url(self) -> str:
+        return f"http://{self.server.get_host()}:{self.server.get_port()}"
+
+    # --- scene ----------------------------------------------------------------------------
+    def _build_scene(self) -> None:
+        scene, model = self.server.scene, self.live.plant.model
+        scene.set_up_direction("+z")
+        self.server.initial_camera.position = (-2.2, -3.2, 2.4)
+        self.server.initial_camera.look_at = (0.8, 0.0, 0.3)
+        scene.add_grid("/grid", width=12, height=12, cell_size=0.5, plane="xy")
+        self.plant_drawing = ModelDrawing(self.server, model, "/plant")
+        self.ghosts = [
+            ModelDrawing(self.server, model, f"/ghost{i}", opacity=0.25) for i in range(self.live.ghost_count)
+        ]
+        self.goal = scene.add_transform_controls("/goal", scale=0.4, disable_rotations=True, depth_test=False)
+        scene.add_icosphere("/goal/marker", radius=0.06, color=(250, 190, 0))
+        self.goal.on_update(lambda _: self.live.set_goal(tuple(float(v) for v in self.goal.position)))
+        self.traces = None
+
+    # --- planner panel ----------------------------------------------------------------------
+    def _build_planner_panel(self) -> None:
+        gui, live = self.server.gui, self.live
+        gui.configure_theme(control_width="large")
+        with gui.add_folder("Planner"):
+            self.status = gui.add_markdown("starting…")
+            self.paused = gui.add_checkbox("Pause", initial_value=False)
+            self.paused.on_update(lambda _: live.pause(self.paused.value))
+            step = gui.add_button("Step (plan once)")
+            step.on_click(lambda _: live.single_step())
+            reset = gui.add_button("Reset episode")
+            reset.on_click(lambda _: live.reset(randomize=False))
+            randomize = gui.add_button("Randomise episode")
+            randomize.on_click(lambda _: live.reset(randomize=True))
+            self.error = gui.add_markdown("")
+            terms = [
+                uplot.Series(label=name, stroke=TERM_COLORS[i % len(TERM_COLORS)], width=2)
+                for i, name in enumerate(self._term_names())
+            ]
+            self.cost_plot = gui.add_uplot(
+                data=tuple(np.zeros(1) for _ in range(len(terms) + 1)),
+                series=(uplot.Series(label="replan"), *terms),
+                scales={"x": uplot.Scale(time=False, auto=True)},
+                title="elite cost per term (weighted)",
+                aspect=1.6,
+            )
+        with gui.add_folder("Cost weights"):
+            self.weight_widgets = add_field_widgets(
+                gui, type(live.cost), live.cost, lambda name, value: self._edit(live.set_weights, {name: value})
+            )
+        with gui.add_folder("Planner settings", expand_by_default=False):
+            self.planner_widgets = add_field_widgets(
+                gui,
+                PlannerConfig,
+                live.config,
+                lambda name, value: self._edit(lambda change: live.set_planner(**change), {name: value}),
+                slider_max=PLANNER_CAPS,
+            )
+        with gui.add_folder("Rollouts"):
+            self.show_rollouts = gui.add_checkbox("Show top-k traces", initial_value=True)
+            self.show_ghosts = gui.add_checkbox("Show elite ghosts", initial_value=True)
+            self.top_k = gui.add_slider("k", min=1, max=64, step=1, initial_value=16)
+            self.mode_filter = gui.add_dropdown("Only mode", options=MODE_FILTERS, initial_value="all")
+            self.render_box = gui.add_checkbox("Render scene", initial_value=True, hint="off: measure planning alone")
+            self.render_box.on_update(lambda _: setattr(self, "render_enabled", self.render_box.value))
+        with gui.add_folder("Contact modes"):
+            self.modes = gui.add_markdown("")
+
+    def _term_names(self) -> list[str]:
+        return type(self.live.cost).term_names()
+
+    def _edit(self, apply, change: dict) -> None:
+        """Apply a page edit; a value the model rejects is reported in the page."""
+        try:
+            apply(change)
+            self.error.content = ""
+        except (ValidationError, ValueError) as error:
+            self.error.content = f"**Rejected:** {_one_line(error)}"
+
+    def apply_preset(self, preset: Preset) -> None:
+        """Load a preset of the current task: weights and planner settings, at the next replan."""
+        if preset.task != self.live.preset.task:
+            raise ValueError(f"preset is for {preset.task}; this page plans {self.live.preset.task}")
+        self.live.set_weights(preset.full_weights())
+        self.live.set_planner(**preset.planner.model_dump())
+        for name, widget in self.weight_widgets.items():
+            widget.value = preset.full_weights()[name]
+        for name, widget in self.planner_widgets.items():
+            widget.value = getattr(preset.planner, name)
+
+    def current_preset(self, name: str) -> Preset:
+        base = self.live.preset
+        return Preset(
+            name=name,
+            task=base.task,
+            task_config=base.task_config,
+            weights=self.live.cost.model_dump(),
+            planner=self.live.config,
+            training=base.training,
+            thresholds=base.thresholds,
+        )
+
+    # --- drawing --------------------------------------------------------------------------
+    def _render_loop(self) -> None:
+        while not self._stop.is_set():
+            started = time.perf_counter()
+            snapshot = self.live.snapshot
+            if self.live.error:
+                self.error.content = f"**{self.live.error}**"
+            if snapshot is not None and snapshot is not self._last_snapshot and self.render_enabled:
+                self._draw(snapshot)
+                self._last_snapshot = snapshot
+            self.jobs.refresh()
+            time.sleep(max(0.0, 1 / RENDER_HZ - (time.perf_counter() - started)))
+
+    def _draw(self, snapshot: Snapshot) -> None:
+        with self.server.atomic():
+            self.plant_drawing.show(snapshot.qpos)
+            if snapshot.episode != self._goal_episode:  # a new episode brings a new goal
+                self.goal.position = snapshot.goal
+                self._goal_episode = snapshot.episode
+            if snapshot.trace is not self._last_trace:
+                self._last_trace = snapshot.trace
+                self._draw_plan(snapshot)
+
+    def _draw_plan(self, snapshot: Snapshot) -> None:
+        trace = snapshot.trace
+        for index, ghost in enumerate(self.ghosts):
+            visible = self.show_ghosts.value and index < trace.ghost_qpos.shape[1]
+            ghost.set_visible(visible)
+            if visible:
+                ghost.show(trace.ghost_qpos[0, index].numpy())
+        self._draw_traces(snapshot)
+        self._readouts(snapshot)
+
+    def _draw_traces(self, snapshot: Snapshot) -> None:
+        trace, costs = snapshot.trace, snapshot.costs
+        chosen = np.argsort(np.where(np.isfinite(costs), costs, np.inf))
+        wanted = self.mode_filter.value
+        if wanted != "all":
+            modes = trace.modes[0].numpy()
+            code = MODE_FILTERS.index(wanted) if wanted != "none" else 0
+            chosen = [i for i in chosen if modes[i] == code]
+        chosen = [i for i in chosen if np.isfinite(costs[i])][: int(self.top_k.value)]
+        if self.traces is not None:
+            self.traces.remove()
+            self.traces = None
+        if not self.show_rollouts.value or not chosen:
+            return
+        points = trace.points[0].numpy()[chosen]  # (k, T, P, 3)
+        k, horizon, count, _ = points.shape
+        segments = np.stack([points[:, :-1], points[:, 1:]], axis=3)  # (k, T-1, P, 2, 3)
+        rank = np.linspace(0.0, 1.0, k)[:, None, None, None]  # 0: cheapest (green) .. 1: red
+        color = np.concatenate([rank * 230, (1 - rank) * 200 + 30, np.full_like(rank, 40)], axis=-1)
+        colors = np.broadcast_to(color[:, :, :, None, :], (k, horizon - 1, count, 2, 3))
+        self.traces = self.server.scene.add_line_segments(
+            "/traces",
+            points=segments.reshape(-1, 2, 3).astype(np.float32),
+            colors=colors.reshape(-1, 2, 3).astype(np.uint8),
+            thickness=3,
+            thickness_units="screen",
+        )
+
+    def _readouts(self, snapshot: Snapshot) -> None:
+        live = self.live
+        self.status.content = (
+            f"**{live.preset.task}** on {self.backend} · episode {snapshot.episode} · "
+            f"t = {snapshot.episode_time_s:.1f} s · {snapshot.status}  \n"
+            f"plan {snapshot.plan_ms:.0f} ms · could run at **{snapshot.real_time_factor:.2f}x real time** · "
+            f"K = {live.config.samples_per_tile} · total cost {snapshot.total_cost:.1f}"
+            + ("  \n" + " · ".join(snapshot.outcomes[-3:]) if snapshot.outcomes else "")
+        )
+        self._cost_history.append((live.plans, list(snapshot.term_costs.values())))
+        plans = np.array([plan for plan, _ in self._cost_history], dtype=np.float64)
+        values = np.array([terms for _, terms in self._cost_history], dtype=np.float64)
+        self.cost_plot.data = (plans, *(values[:, i] for i in range(values.shape[1])))
+        samples = _mix(snapshot.sample_modes)
+        executed = _mix(snapshot.executed_modes)
+        warning = f"\n\n⚠️ **{snapshot.mode_switch}**" if snapshot.mode_switch else ""
+        self.modes.content = f"samples (dominant mode): {samples}  \nexecuted (last 50 steps): {executed}{warning}"
+
+
+def _mix(shares: dict[str, float]) -> str:
+    parts = [f"{name} {share:.0%}" for name, share in shares.items() if share > 0 and name != "none"]
+    untouched = shares.get("none", 0.0)
+    return (", ".join(parts) or "no contact") + (f" (no contact: {untouched:.0%})" if untouched else "")
+
+
+def _one_line(error: Exception) -> str:
+    if isinstance(error, ValidationError):
+        return "; ".join(f"{'.'.join(map(str, e['loc'])) or 'value'}: {e['msg']}" for e in error.errors())
+    return str(error)
+
+
+def serve(preset_path: Path, backend: Backend, host: str, port: int, seconds: float | None = None) -> None:
+    """Run the page until interrupted (or for `seconds`, for smoke runs)."""
+    app = WorkbenchApp(load_preset(preset_path), backend, host, port)
+    app.start()
+    print(f"smpc2rl workbench: {app.url}  ({app.live.preset.name} on {backend}; Ctrl+C stops)", flush=True)
+    try:
+        deadline = time.monotonic() + seconds if seconds else None
+        while deadline is None or time.monotonic() < deadline:
+            time.sleep(0.5)
+    except KeyboardInterrupt:
+        pass
+    finally:
+        app.stop()

@@ -1,0 +1,156 @@
+"""The page's job panel: launch collection, training and export, and watch them run.
+
+Every launch first freezes the live settings (the same content gives the same file), so
+a job always cites an immutable preset. Jobs are read back from `runs/` once a second,
+so jobs started before a server restart, or from another tab, show up as well.
+"""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+from typing import TYPE_CHECKING
+
+import numpy as np
+import viser
+import viser.uplot as uplot
+
+from workbench.jobs import Job, JobManager, JobProgress
+
+if TYPE_CHECKING:
+    from workbench.ui.app import WorkbenchApp
+
+EXPORT_FORMATS = ("npz", "hdf5", "minari", "rerun")
+REFRESH_S = 1.0
+
+
+class JobsPanel:
+    def __init__(self, gui: viser.GuiApi, app: WorkbenchApp, manager: JobManager) -> None:
+        self.gui, self.app, self.manager = gui, app, manager
+        toy = app.live.preset.task == "toy_push"
+        self.folder = gui.add_folder("Jobs")
+        with self.folder:
+            self.samples = gui.add_number("Samples to collect", initial_value=2000 if toy else 20_000, min=1, step=1)
+            self.tiles = gui.add_number("Tiles", initial_value=8, min=1, max=4096, step=1, hint="episodes side by side")
+            gui.add_button("Collect").on_click(lambda _: self.collect())
+            self.steps = gui.add_number("Train env steps", initial_value=2000, min=1, step=1)
+            gui.add_button("Train").on_click(lambda _: self.train())
+            self.format = gui.add_dropdown("Export format", options=EXPORT_FORMATS, initial_value="npz")
+            gui.add_button("Export dataset").on_click(lambda _: self.export())
+            self.message = gui.add_markdown("")
+        self.panels: dict[str, JobPanel] = {}
+        self._refreshed = 0.0
+
+    # --- launching ------------------------------------------------------------------------
+    def _preset(self) -> Path | None:
+        path = self.app.presets.freeze()
+        if path is None:
+            self.message.content = "**Freeze failed**; see the preset panel."
+        return path
+
+    def collect(self) -> Job | None:
+        preset = self._preset()
+        if preset is None:
+            return None
+        samples, tiles = int(self.samples.value), int(self.tiles.value)
+        folder = self.manager.next_folder("collect", preset.stem)
+        args = [
+            "collect", "--preset", str(preset), "--samples", str(samples), "--tiles", str(tiles),
+            "--backend", self.app.backend, "--shard-samples", str(max(500, samples // 10)),
+            "--out", str(folder / "dataset"),
+        ]  # fmt: skip
+        return self._launch("collect", folder, args, folder / "dataset", samples)
+
+    def train(self) -> Job | None:
+        preset = self._preset()
+        if preset is None:
+            return None
+        dataset = self.latest_dataset(preset)
+        if dataset is None:
+            self.message.content = f"**No finished dataset for `{preset.name}`**: collect one first."
+            return None
+        steps = int(self.steps.value)
+        folder = self.manager.next_folder("train", preset.stem)
+        args = [
+            "train", "--preset", str(preset), "--dataset", str(dataset), "--steps", str(steps),
+            "--backend", self.app.backend, "--out", str(folder / "run"),
+        ]  # fmt: skip
+        return self._launch("train", folder, args, folder / "run", steps)
+
+    def export(self) -> Job | None:
+        preset = self._preset()
+        dataset = self.latest_dataset(preset) if preset else None
+        if dataset is None:
+            self.message.content = "**No finished dataset to export**: collect one first."
+            return None
+        kind = self.format.value
+        folder = self.manager.next_folder("export", preset.stem)
+        target = folder / f"dataset.{'h5' if kind == 'hdf5' else kind}"
+        args = ["export", str(dataset), "--to", kind, "--out", str(target)]
+        return self._launch("export", folder, args, target, 1)
+
+    def _launch(self, kind: str, folder: Path, args: list[str], output: Path, total: int) -> Job:
+        job = self.manager.launch(kind, folder, args, output, total)
+        self.message.content = f"Started `{job.id}`"
+        self.refresh(force=True)
+        return job
+
+    def latest_dataset(self, preset: Path) -> Path | None:
+        for job in reversed(self.manager.jobs()):
+            if job.kind == "collect" and str(preset) in job.args and self.manager.progress(job).state == "done":
+                return Path(job.output)
+        return None
+
+    # --- watching -------------------------------------------------------------------------
+    def refresh(self, force: bool = False) -> None:
+        if not force and time.monotonic() - self._refreshed < REFRESH_S:
+            return
+        self._refreshed = time.monotonic()
+        for job in self.manager.jobs():
+            if job.id not in self.panels:
+                with self.folder:
+                    self.panels[job.id] = JobPanel(self.gui, self.manager, job)
+            self.panels[job.id].update(self.manager.progress(job))
+
+
+class JobPanel:
+    def __init__(self, gui: viser.GuiApi, manager: JobManager, job: Job) -> None:
+        self.job = job
+        self.finished = False
+        with gui.add_folder(job.id, expand_by_default=True):
+            self.bar = gui.add_progress_bar(0.0, animated=True)
+            self.summary = gui.add_markdown("")
+            self.curve = None
+            if job.kind == "train":
+                self.curve = gui.add_uplot(
+                    data=(np.zeros(1), np.zeros(1)),
+                    series=(uplot.Series(label="env steps"), uplot.Series(label="success", stroke="green", width=2)),
+                    scales={"y": uplot.Scale(range=(0.0, 1.0))},
+                    title="policy success rate",
+                    aspect=2.0,
+                )
+            self.log = gui.add_markdown("")
+            self.cancel = gui.add_button("Cancel")
+            self.cancel.on_click(lambda _: manager.cancel(job))
+
+    def update(self, progress: JobProgress) -> None:
+        if self.finished:
+            return
+        self.bar.value = 100 * progress.fraction
+        self.bar.animated = progress.state == "running"
+        parts = [f"**{progress.state}**", f"{progress.done:,}/{progress.total:,}"]
+        if progress.rate:
+            parts.append(f"{progress.rate:,.1f}/s")
+        if progress.eta_s is not None and progress.state == "running":
+            parts.append(f"ETA {progress.eta_s:.0f} s")
+        if progress.success_rate is not None:
+            parts.append(f"success {progress.success_rate:.0%}")
+        self.summary.content = " · ".join(parts)
+        if self.curve is not None and progress.curve:
+            steps, success = zip(*progress.curve, strict=True)
+            self.curve.data = (np.array(steps, dtype=np.float64), np.array(success, dtype=np.float64))
+        tail = "\n".join(progress.log_tail.splitlines()[-8:])
+        self.log.content = f"```text\n{tail}\n```" if tail else ""
+        if progress.state != "running":
+            self.cancel.disabled = True
+            self.finished = True

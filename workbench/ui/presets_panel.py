@@ -1,0 +1,86 @@
+"""The page's preset panel: freeze the live settings into an immutable file, load one, diff.
+
+Freezing names the file after its content hash (`<name>-<hash8>.json`), so a frozen
+preset is never overwritten and every dataset or run made from it can cite it. A file
+that does not validate is listed too; loading it shows the validation error in the page.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import TYPE_CHECKING
+
+import viser
+
+from costs.registry import cost_model
+from workbench.presets import InvalidPreset, Preset, load_preset, save_preset
+from workbench.smpc import PlannerConfig
+
+if TYPE_CHECKING:
+    from workbench.ui.app import WorkbenchApp
+
+NONE = "(choose)"
+
+
+class PresetsPanel:
+    def __init__(self, gui: viser.GuiApi, app: WorkbenchApp, folder: Path) -> None:
+        self.app = app
+        self.folder = folder
+        with gui.add_folder("Presets"):
+            self.name = gui.add_text("Name", initial_value=f"{app.live.preset.task}_tuned")
+            freeze = gui.add_button("Freeze preset")
+            freeze.on_click(lambda _: self.freeze())
+            self.choice = gui.add_dropdown("Load", options=self._options(), initial_value=NONE)
+            self.choice.on_update(lambda _: self.load(self.choice.value))
+            refresh = gui.add_button("Refresh list")
+            refresh.on_click(lambda _: self.refresh())
+            self.message = gui.add_markdown("")
+            self.diff = gui.add_markdown(self.diff_text())
+
+    def _options(self) -> tuple[str, ...]:
+        return (NONE, *sorted(path.name for path in self.folder.glob("*.json")))
+
+    def refresh(self) -> None:
+        self.choice.options = self._options()
+
+    def freeze(self) -> Path | None:
+        """Write the live settings as a new preset; returns its path (None if rejected)."""
+        try:
+            draft = self.app.current_preset(self.name.value.strip() or "preset")
+            preset = Preset(**{**draft.model_dump(), "name": f"{draft.name}-{draft.content_hash[:8]}"})
+            path = save_preset(preset, self.folder)
+        except (InvalidPreset, ValueError) as error:
+            self.message.content = f"**Not frozen:** {error}"
+            return None
+        self.app.frozen = path
+        self.message.content = f"Frozen: `{path}`"
+        self.refresh()
+        self.diff.content = self.diff_text()
+        return path
+
+    def load(self, filename: str) -> None:
+        if filename == NONE:
+            return
+        path = self.folder / filename
+        try:
+            preset = load_preset(path)
+            self.app.apply_preset(preset)
+        except (InvalidPreset, ValueError) as error:
+            self.message.content = f"**Cannot load {filename}:** {error}"
+            return
+        self.app.frozen = path
+        self.message.content = f"Loaded `{filename}`"
+        self.diff.content = self.diff_text(preset)
+
+    def diff_text(self, preset: Preset | None = None) -> str:
+        """Markdown of what differs from the task's defaults (the live settings if no preset)."""
+        live = self.app.live
+        weights = preset.full_weights() if preset else live.cost.model_dump()
+        planner = (preset.planner if preset else live.config).model_dump()
+        defaults = cost_model(live.preset.task).model_dump()
+        rows = [f"| {k} | {defaults[k]:g} | {v:g} |" for k, v in weights.items() if v != defaults[k]]
+        base = PlannerConfig().model_dump()
+        rows += [f"| {k} | {base[k]} | {v} |" for k, v in planner.items() if v != base[k]]
+        if not rows:
+            return "Same as the task's defaults."
+        return "Differs from the defaults:\n\n| setting | default | here |\n|---|---|---|\n" + "\n".join(rows)
