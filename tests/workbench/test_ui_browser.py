@@ -1,0 +1,177 @@
+"""The workbench page in a real browser: Debian's Chromium, headless, driven by Playwright.
+
+The server is the real app (real planner thread on MuJoCo, real viser server, real job
+processes writing to a temporary `runs/`); the tests act only through the page and
+check the effects where they land: the planner's weight tensor, files on disk.
+Screenshots go to `$SMPC2RL_TEST_ARTIFACTS` (default `runs/test-artifacts/`).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import socket
+import time
+from collections.abc import Callable, Iterator
+from pathlib import Path
+
+import pytest
+
+playwright = pytest.importorskip("playwright.sync_api")
+
+from workbench.presets import load_preset  # noqa: E402
+from workbench.ui.app import WorkbenchApp  # noqa: E402
+
+CHROMIUM = shutil.which("chromium") or "/usr/bin/chromium"
+ROOT = Path(__file__).resolve().parents[2]
+ARTIFACTS = Path(os.environ.get("SMPC2RL_TEST_ARTIFACTS", ROOT / "runs" / "test-artifacts"))
+
+pytestmark = [
+    pytest.mark.slow,
+    pytest.mark.skipif(
+        not Path(CHROMIUM).exists(), reason="needs Debian's chromium (the README's test command installs it)"
+    ),
+]
+
+
+def _free_port() -> int:
+    with socket.socket() as probe:
+        probe.bind(("127.0.0.1", 0))
+        return probe.getsockname()[1]
+
+
+def _until(condition: Callable[[], object], timeout: float, what: str) -> object:
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        value = condition()
+        if value:
+            return value
+        time.sleep(0.1)
+    raise AssertionError(f"timed out after {timeout:.0f} s waiting for {what}")
+
+
+@pytest.fixture(scope="module")
+def app(tmp_path_factory: pytest.TempPathFactory) -> Iterator[WorkbenchApp]:
+    folder = tmp_path_factory.mktemp("workbench")
+    presets = folder / "presets"
+    presets.mkdir()
+    shutil.copy(ROOT / "presets" / "toy_push_cpu.json", presets)
+    (presets / "broken.json").write_text('{"name": "broken", "task": "toy_push", "planner": {"samples_per_tile": 0}}')
+    app = WorkbenchApp(
+        load_preset(presets / "toy_push_cpu.json"),
+        port=_free_port(),
+        presets_dir=presets,
+        runs_dir=folder / "runs",
+    )
+    app.start()
+    yield app
+    for job in app.jobs.manager.jobs():
+        app.jobs.manager.cancel(job)
+    app.stop()
+
+
+@pytest.fixture(scope="module")
+def browser() -> Iterator[object]:
+    with playwright.sync_playwright() as driver:
+        chromium = driver.chromium.launch(
+            executable_path=CHROMIUM, args=["--no-sandbox", "--use-gl=swiftshader", "--enable-unsafe-swiftshader"]
+        )
+        yield chromium
+        chromium.close()
+
+
+def _open(browser: object, app: WorkbenchApp) -> object:
+    page = browser.new_page(viewport={"width": 1400, "height": 900})
+    page.goto(app.url)
+    page.get_by_text("toy_push", exact=False).first.wait_for(timeout=30_000)
+    return page
+
+
+def _number_input(page: object, label: str) -> object:
+    """The number box next to a widget's label (viser labels break names with <wbr>)."""
+    row = page.locator("label", has_text=label).first.locator(
+        "xpath=ancestor::div[contains(@class, 'mantine-Flex-root')][1]"
+    )
+    return row.locator("input.mantine-NumberInput-input").first
+
+
+def _set_number(page: object, label: str, value: float) -> None:
+    box = _number_input(page, label)
+    box.fill(str(value))
+    box.press("Enter")
+    box.blur()
+
+
+def test_page_loads_and_a_slider_edit_reaches_the_planner(app: WorkbenchApp, browser: object) -> None:
+    page = _open(browser, app)
+    _until(lambda: app.live.plans > 2, 60, "the planner to replan")
+    _set_number(page, "puck_to_goal", 12.5)
+    index = type(app.live.cost).term_names().index("puck_to_goal")
+    _until(lambda: abs(float(app.live.smpc.weights[index]) - 12.5) < 1e-6, 20, "the new weight in the planner")
+    plans = app.live.plans
+    _until(lambda: app.live.plans > plans + 1, 30, "replans with the new weight")
+    ARTIFACTS.mkdir(parents=True, exist_ok=True)
+    page.screenshot(path=str(ARTIFACTS / "workbench-toy_push.png"))
+    page.close()
+
+
+def test_two_tabs_show_the_same_settings(app: WorkbenchApp, browser: object) -> None:
+    first, second = _open(browser, app), _open(browser, app)
+    _set_number(first, "effort", 0.4)
+    _until(lambda: _number_input(second, "effort").input_value() == "0.4", 20, "the second tab to follow")
+    index = type(app.live.cost).term_names().index("effort")
+    _until(lambda: abs(float(app.live.smpc.weights[index]) - 0.4) < 1e-6, 20, "the planner to follow")
+    first.close()
+    second.close()
+
+
+def test_freeze_writes_a_content_hashed_preset(app: WorkbenchApp, browser: object) -> None:
+    page = _open(browser, app)
+    _set_number(page, "pusher_behind_puck", 3.0)
+    _until(lambda: app.live.cost.pusher_behind_puck == 3.0, 20, "the edit")
+    page.get_by_role("button", name="Freeze preset").click()
+    path = _until(lambda: app.frozen, 20, "a frozen preset")
+    saved = json.loads(Path(path).read_text())
+    assert saved["weights"]["pusher_behind_puck"] == 3.0
+    assert Path(path).name.startswith("toy_push_tuned-")
+    page.get_by_text("Frozen:", exact=False).first.wait_for(timeout=10_000)
+    page.close()
+
+
+def test_a_broken_preset_shows_an_error_in_the_page(app: WorkbenchApp, browser: object) -> None:
+    page = _open(browser, app)
+    page.get_by_role("button", name="Refresh list").click()
+    row = page.locator("label", has_text="Load").first.locator(
+        "xpath=ancestor::div[contains(@class, 'mantine-Flex-root')][1]"
+    )
+    row.locator("input").first.click()
+    page.get_by_role("option", name="broken.json").click()
+    message = page.locator("p", has_text="Cannot load broken.json").first
+    message.wait_for(timeout=10_000)
+    assert "samples_per_tile" in message.inner_text()
+    plans = app.live.plans
+    _until(lambda: app.live.plans > plans, 30, "planning to go on")
+    page.close()
+
+
+def test_collect_button_starts_a_job_whose_progress_advances(app: WorkbenchApp, browser: object) -> None:
+    page = _open(browser, app)
+    _set_number(page, "Samples to collect", 400)
+    _set_number(page, "Tiles", 4)
+    page.get_by_role("button", name="Collect").click()
+    job = _until(lambda: app.jobs.manager.jobs(), 20, "a job folder")[-1]
+    assert job.kind == "collect" and "--samples" in job.args and "400" in job.args
+    page.get_by_text(job.id, exact=False).first.wait_for(timeout=20_000)
+    progress = Path(job.output) / "progress.json"
+    first = _until(lambda: progress.exists() and json.loads(progress.read_text())["samples"] > 0, 120, "progress")
+    assert first
+    before = json.loads(progress.read_text())["samples"]
+    _until(
+        lambda: json.loads(progress.read_text())["samples"] > before or app.jobs.manager.progress(job).state == "done",
+        120,
+        "more samples",
+    )
+    page.locator("p", has_text="/400").first.wait_for(timeout=10_000)  # the job panel's count
+    page.screenshot(path=str(ARTIFACTS / "workbench-collect-job.png"))
+    page.close()
