@@ -89,6 +89,14 @@ def _default_serve_preset(task: str | None, backend: str) -> Path:
     return cpu if backend == "mujoco" and cpu.exists() else PRESETS / f"{task}_default.json"
 
 
+def cmd_bench_ui(args: argparse.Namespace) -> int:
+    from workbench.bench_ui import bench_ui
+
+    preset = args.preset or _default_serve_preset(None, args.backend)
+    bench_ui(preset, args.backend, args.seconds, args.port, args.out)
+    return 0
+
+
 def cmd_bench(args: argparse.Namespace) -> int:
     from workbench import bench_sim
 
@@ -271,6 +279,14 @@ def build_parser() -> argparse.ArgumentParser:
     _planner_flags(bench_planning)
     bench_planning.add_argument("--out", help="append JSON lines here")
     bench_planning.set_defaults(run=cmd_bench_plan)
+
+    bench_page = bench_sub.add_parser("ui", help="replan rate of the workbench with and without rendering")
+    bench_page.add_argument("--preset", type=Path, help="default: what serve starts with")
+    bench_page.add_argument("--backend", choices=BACKENDS, default="mujoco")
+    bench_page.add_argument("--seconds", type=_seconds, default=20.0, help="per phase")
+    bench_page.add_argument("--port", type=int, default=8097)
+    bench_page.add_argument("--out", help="append JSON lines here")
+    bench_page.set_defaults(run=cmd_bench_ui)
 
     plan = sub.add_parser("plan", help="closed-loop SMPC episodes on a plant; success rate and timing")
     plan.add_argument("--task", choices=list(TASKS))

@@ -1,0 +1,62 @@
+"""The live planning session behind the page: edits land at the next replan, never mid-plan."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+import torch
+from pydantic import ValidationError
+
+from workbench.live import LivePlanner, _ghost_steps, _mode_switch
+from workbench.presets import load_preset
+
+PRESET = Path(__file__).resolve().parents[2] / "presets" / "toy_push_cpu.json"
+
+
+@pytest.fixture
+def live() -> LivePlanner:
+    preset = load_preset(PRESET)
+    return LivePlanner(preset.model_copy(update={"planner": preset.planner.model_copy(update={"samples_per_tile": 8})}))
+
+
+def test_a_weight_edit_waits_for_the_next_replan(live: LivePlanner) -> None:
+    live.run_once()
+    index = type(live.cost).term_names().index("effort")
+    live.set_weights({"effort": 1.5})
+    assert float(live.smpc.weights[index]) == pytest.approx(0.05)  # queued, not applied mid-plan
+    snapshot = live.run_once()
+    assert float(live.smpc.weights[index]) == pytest.approx(1.5)
+    assert snapshot.term_costs.keys() == set(type(live.cost).term_names())
+
+
+def test_bad_edits_are_rejected_at_once_naming_the_field(live: LivePlanner) -> None:
+    with pytest.raises(ValidationError, match="effort"):
+        live.set_weights({"effort": 99.0})
+    with pytest.raises(ValidationError, match="execution_steps"):
+        live.set_planner(execution_steps=500)
+
+
+def test_changing_k_rebuilds_the_rollouts_and_keeps_planning(live: LivePlanner) -> None:
+    live.run_once()
+    live.set_planner(samples_per_tile=12)
+    snapshot = live.run_once()
+    assert live.rollouts.nworld == 12 and snapshot.costs.shape == (12,)
+    assert snapshot.trace.points.shape[:3] == (1, 12, live.config.horizon_steps)
+
+
+def test_goal_edits_reach_the_plant_and_reset_replays_the_episode(live: LivePlanner) -> None:
+    start = live.plant.get_state().clone()
+    live.run_once()
+    live.set_goal((0.3, -0.2, 0.0))
+    live.run_once()
+    assert torch.allclose(live.plant.goal[0], torch.tensor([0.3, -0.2, 0.0]))
+    live.reset(randomize=False)
+    live._apply_pending()
+    assert torch.allclose(live.plant.get_state(), start)
+
+
+def test_ghosts_are_spread_over_the_horizon_and_mode_switches_warn() -> None:
+    assert _ghost_steps(50, 3) == (16, 32, 49)
+    assert _mode_switch([1, 1, 1]) is None
+    assert "arm, legs" in _mode_switch([1, 2, 1])

@@ -1,0 +1,75 @@
+"""`smpc2rl bench ui`: what drawing the page costs the planner.
+
+The workbench runs unpaced (as fast as it can plan) with a headless Chromium tab
+connected, first with scene rendering switched off, then on; the replan rates of the two
+phases are the cost of rendering (ghosts, traces, plant poses, plots at 30 Hz). Both
+phases share the machine with the browser, as a user's laptop would.
+"""
+
+from __future__ import annotations
+
+import json
+import shutil
+import time
+from contextlib import contextmanager
+from datetime import UTC, datetime
+from pathlib import Path
+
+from tasks.sim import Backend
+from workbench.bench_sim import device_name
+from workbench.presets import load_preset
+from workbench.ui.app import WorkbenchApp
+
+
+@contextmanager
+def _browser_tab(url: str):
+    """A headless Chromium tab on the page, if Playwright and Chromium are present."""
+    chromium = shutil.which("chromium")
+    try:
+        from playwright.sync_api import sync_playwright
+    except ImportError:
+        sync_playwright = None
+    if chromium is None or sync_playwright is None:
+        yield False
+        return
+    with sync_playwright() as driver:
+        browser = driver.chromium.launch(executable_path=chromium, args=["--no-sandbox", "--use-gl=swiftshader"])
+        page = browser.new_page(viewport={"width": 1400, "height": 900})
+        page.goto(url)
+        yield True
+        browser.close()
+
+
+def _replans_per_s(app: WorkbenchApp, seconds: float) -> float:
+    start_plans, started = app.live.plans, time.perf_counter()
+    time.sleep(seconds)
+    return (app.live.plans - start_plans) / (time.perf_counter() - started)
+
+
+def bench_ui(preset_path: Path, backend: Backend, seconds: float, port: int, out: str | None) -> dict:
+    app = WorkbenchApp(load_preset(preset_path), backend, port=port, realtime=False)
+    app.start()
+    try:
+        with _browser_tab(app.url) as browser:
+            time.sleep(min(5.0, seconds))  # page load, first plans
+            app.render_enabled = False
+            bare = _replans_per_s(app, seconds)
+            app.render_enabled = True
+            drawn = _replans_per_s(app, seconds)
+    finally:
+        app.stop()
+    row = {
+        "date": datetime.now(UTC).strftime("%Y-%m-%d"),
+        "preset": app.live.preset.name,
+        "backend": backend,
+        "device": device_name(backend, app.live.plant.device),
+        "browser_connected": browser,
+        "replans_per_s_without_rendering": round(bare, 3),
+        "replans_per_s_with_rendering": round(drawn, 3),
+        "rendering_cost": round(1 - drawn / bare, 3) if bare else None,
+    }
+    print(json.dumps(row))
+    if out:
+        with open(out, "a") as stream:
+            stream.write(json.dumps(row) + "\n")
+    return row
