@@ -97,6 +97,20 @@ def cmd_bench_ui(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_sim2sim(args: argparse.Namespace) -> int:
+    from deploy.sim2sim import Disturbances, sim2sim
+
+    disturbances = Disturbances(args.position_noise, args.velocity_noise, args.latency)
+    summary = sim2sim(args.policy, args.episodes, disturbances, args.seed)
+    print(json.dumps(summary, indent=1))
+    if args.out:
+        write_atomic(Path(args.out), json.dumps(summary, indent=1) + "\n")
+    if args.min_success is not None and summary["success_rate"] < args.min_success:
+        print(f"sim2sim: success {summary['success_rate']:.0%} is below --min-success {args.min_success:.0%}")
+        return 1
+    return 0
+
+
 def cmd_bench(args: argparse.Namespace) -> int:
     from workbench import bench_sim
 
@@ -333,6 +347,19 @@ def build_parser() -> argparse.ArgumentParser:
     policy.add_argument("--to", choices=("onnx", "torchscript"), required=True)
     policy.add_argument("--out", type=Path)
     policy.set_defaults(run=cmd_export_policy)
+
+    deploy = sub.add_parser("deploy", help="deployment checks of an exported policy")
+    deploy_sub = deploy.add_subparsers(dest="deploy_command", required=True)
+    check = deploy_sub.add_parser("sim2sim", help="the exported policy through the runtime on classic MuJoCo")
+    check.add_argument("--policy", type=Path, required=True, help="an exported .onnx or .ts.pt (with its .json)")
+    check.add_argument("--episodes", type=_positive_int, default=50)
+    check.add_argument("--position-noise", type=float, default=0.005, help="std on qpos (m, rad)")
+    check.add_argument("--velocity-noise", type=float, default=0.05, help="std on qvel")
+    check.add_argument("--latency", type=int, default=1, help="control cycles of state latency (0-4)")
+    check.add_argument("--seed", type=int, default=1000)
+    check.add_argument("--min-success", type=float, help="exit 1 below this success rate")
+    check.add_argument("--out", help="write the summary JSON here")
+    check.set_defaults(run=cmd_sim2sim)
 
     info = sub.add_parser("dataset-info", help="teacher success, completion times and contact modes of a dataset")
     info.add_argument("dataset", type=Path)

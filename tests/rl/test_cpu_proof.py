@@ -1,6 +1,8 @@
 """The paper's central claim at CPU scale: on toy_push, sparse-reward TD3 with the SMPC
 expert data mixed in learns the task within minutes, and the same budget without the
-expert data does not. One test asserts both (issue 6, item 5).
+expert data does not. One test asserts both (issue 6, item 5), then sends the learned
+policy through export and the sim-to-sim check (issue 8): ONNX, the deployment runtime,
+state noise and a cycle of latency on classic MuJoCo.
 
 Settings are the `toy_push_cpu` preset's: the paper's algorithm with budgets sized for
 two CPU cores (32 envs, batch 512, tau 0.1, gamma 0.97; see docs/BENCHMARKS.md).
@@ -15,6 +17,8 @@ from pathlib import Path
 import pytest
 import torch
 
+from deploy.export import export_policy
+from deploy.sim2sim import Disturbances, sim2sim
 from rl.run import train
 from workbench.collect import CollectSettings, collect
 from workbench.presets import load_preset
@@ -45,3 +49,7 @@ def test_expert_data_makes_sparse_td3_learn_and_its_absence_does_not(tmp_path: P
     print(f"success with expert data: {with_expert}\nwithout: {without_expert}")
     assert max(with_expert) >= 0.9
     assert max(without_expert) < 0.1
+    policy = export_policy(tmp_path / "with_expert" / "checkpoint.pt", "onnx")
+    check = sim2sim(policy, episodes=50, disturbances=Disturbances())
+    print(f"sim2sim: {check}")
+    assert check["success_rate"] >= 0.8 and check["safety_stops"] == 0

@@ -1,0 +1,157 @@
+"""Sim-to-sim: the exported policy, through the deployment runtime, on another simulator.
+
+`smpc2rl deploy sim2sim --policy P` loads the exported file (ONNX through onnxruntime,
+or TorchScript) and its metadata, and runs whole episodes through `deploy.runtime` on
+classic MuJoCo, the engine training does not use on a GPU. Between plant and policy
+sit what a real robot adds: Gaussian noise on the measured positions and velocities, a
+latency of whole control cycles (the state the policy sees is that many cycles old),
+and the object randomisation of the task (mass, size, friction), drawn anew per episode.
+Success and completion time are reported next to the training simulator's numbers from
+the run's last evaluation.
+"""
+
+from __future__ import annotations
+
+import json
+import statistics
+from collections import deque
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from deploy.runtime import Runtime, RuntimeReport, SimulatedRobot, StateSample
+from tasks.env import Env
+from tasks.registry import make_task
+from tasks.robots.base import CONTROL_DT
+
+
+@dataclass(frozen=True)
+class Disturbances:
+    position_noise_m: float = 0.005  # std on every qpos entry (quaternions are renormalised by MuJoCo)
+    velocity_noise: float = 0.05  # std on every qvel entry
+    latency_cycles: int = 1  # how many control cycles old the observed state is
+
+    def __post_init__(self) -> None:
+        for name in ("position_noise_m", "velocity_noise"):
+            if not 0 <= getattr(self, name) <= 1:
+                raise ValueError(f"{name}={getattr(self, name)} must lie in [0, 1]")
+        if not 0 <= self.latency_cycles <= 4:
+            raise ValueError(f"latency_cycles={self.latency_cycles} must lie in [0, 4] (the runtime stops at 0.1 s)")
+
+
+class ExportedPolicy(torch.nn.Module):
+    """An exported actor as the runtime's policy: float32 observations in, actions out."""
+
+    def __init__(self, path: Path) -> None:
+        super().__init__()
+        self.path = path
+        if path.suffix == ".onnx":
+            import onnxruntime
+
+            self.session = onnxruntime.InferenceSession(str(path), providers=["CPUExecutionProvider"])
+            self.module = None
+        else:
+            self.session = None
+            self.module = torch.jit.load(str(path))
+
+    def forward(self, observation: torch.Tensor) -> torch.Tensor:
+        if self.module is not None:
+            return self.module(observation.float())
+        (action,) = self.session.run(["action"], {"actor_obs": observation.float().cpu().numpy()})
+        return torch.from_numpy(action)
+
+
+class DisturbedSource:
+    """The plant's state as the policy gets it: noisy, and `latency_cycles` old."""
+
+    def __init__(self, robot: SimulatedRobot, disturbances: Disturbances, seed: int) -> None:
+        self.robot = robot
+        self.disturbances = disturbances
+        self.random = np.random.default_rng(seed)
+        self.queue: deque[StateSample] = deque(maxlen=disturbances.latency_cycles + 1)
+
+    def read(self) -> StateSample:
+        true = self.robot.read()
+        d = self.disturbances
+        noisy = StateSample(
+            stamp_s=true.stamp_s,
+            qpos=true.qpos + self.random.normal(0.0, d.position_noise_m, true.qpos.shape),
+            qvel=true.qvel + self.random.normal(0.0, d.velocity_noise, true.qvel.shape),
+            goal=true.goal,
+        )
+        self.queue.append(noisy)
+        return self.queue[0]
+
+
+def policy_metadata(policy: Path) -> dict:
+    path = policy.with_name(policy.name + ".json")
+    if not path.exists():
+        raise FileNotFoundError(f"{path} is missing: export the policy with `smpc2rl export-policy`")
+    return json.loads(path.read_text())
+
+
+def sim2sim(policy: Path, episodes: int, disturbances: Disturbances, seed: int = 1000) -> dict:
+    if episodes < 1:
+        raise ValueError(f"episodes={episodes} must be >= 1")
+    metadata = policy_metadata(policy)
+    task = make_task(metadata["task"], metadata["task_config"])
+    actor = ExportedPolicy(policy)
+    plant = Env(task, "mujoco", nworld=1, seed=seed)
+    shadow = Env(task, "mujoco", nworld=1, seed=seed + 1, model=plant.model)
+    clock = _SimClock()
+    successes, crashes, stops, times = 0, 0, 0, []
+    for episode in range(episodes):
+        plant.reset()
+        shadow.controller.reset(torch.arange(1))
+        robot = SimulatedRobot(plant, clock=clock)
+        source = DisturbedSource(robot, disturbances, seed + episode)
+        runtime = Runtime(shadow, actor, robot, source, clock=clock)
+        report = RuntimeReport()
+        for step in range(1, task.config.max_steps + 1):
+            if not runtime.cycle(report):
+                stops += 1
+                break
+            clock.now += CONTROL_DT
+            plant.sim.forward()
+            if bool(task.success(plant)[0]):
+                successes += 1
+                times.append(step * CONTROL_DT)
+                break
+            if bool(task.crashed(plant)[0]):
+                crashes += 1
+                break
+    training = _training_numbers(metadata)
+    return {
+        "policy": str(policy),
+        "task": task.name,
+        "engine": "mujoco (classic, CPU)",
+        "disturbances": asdict(disturbances),
+        "episodes": episodes,
+        "success_rate": successes / episodes,
+        "completion_time_mean_s": round(statistics.fmean(times), 3) if times else None,
+        "completion_time_std_s": round(statistics.pstdev(times), 3) if len(times) > 1 else 0.0,
+        "crashes": crashes,
+        "safety_stops": stops,
+        "training_simulator": training,
+    }
+
+
+class _SimClock:
+    """Simulated time for the runtime: the loop runs as fast as it can, latency stays exact."""
+
+    def __init__(self) -> None:
+        self.now = 0.0
+
+    def __call__(self) -> float:
+        return self.now
+
+
+def _training_numbers(metadata: dict) -> dict | None:
+    """The run's last evaluation in its own simulator (metrics.jsonl of the training run)."""
+    metrics = Path(metadata.get("training_run") or "") / "metrics.jsonl"
+    if not metrics.is_file():
+        return None
+    last = json.loads(metrics.read_text().splitlines()[-1])
+    return {key: last.get(key) for key in ("success_rate", "completion_time_mean_s", "completion_time_std_s")}
