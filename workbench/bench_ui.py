@@ -1,15 +1,18 @@
 """`smpc2rl bench ui`: what drawing the page costs the planner.
 
 The workbench runs unpaced (as fast as it can plan) with a headless Chromium tab
-connected, first with scene rendering switched off, then on; the replan rates of the two
-phases are the cost of rendering (ghosts, traces, plant poses, plots at 30 Hz). Both
-phases share the machine with the browser, as a user's laptop would.
+connected, with scene rendering switched off and on in alternating windows; the replan
+rates of the two are the cost of rendering (ghosts, traces, plant poses, plots at 30 Hz). Both
+phases share the machine with the browser, as a user's laptop would; headless Chromium
+renders WebGL in software on the CPU, so on a machine without a GPU the browser's own
+drawing is part of the cost. `--no-browser` measures the server's side alone.
 """
 
 from __future__ import annotations
 
 import json
 import shutil
+import statistics
 import time
 from contextlib import contextmanager
 from datetime import UTC, datetime
@@ -20,11 +23,13 @@ from workbench.bench_sim import device_name
 from workbench.presets import load_preset
 from workbench.ui.app import WorkbenchApp
 
+ROUNDS = 5
+
 
 @contextmanager
-def _browser_tab(url: str):
-    """A headless Chromium tab on the page, if Playwright and Chromium are present."""
-    chromium = shutil.which("chromium")
+def _browser_tab(url: str, wanted: bool):
+    """A headless Chromium tab on the page, if wanted and Playwright and Chromium are present."""
+    chromium = shutil.which("chromium") if wanted else None
     try:
         from playwright.sync_api import sync_playwright
     except ImportError:
@@ -46,16 +51,20 @@ def _replans_per_s(app: WorkbenchApp, seconds: float) -> float:
     return (app.live.plans - start_plans) / (time.perf_counter() - started)
 
 
-def bench_ui(preset_path: Path, backend: Backend, seconds: float, port: int, out: str | None) -> dict:
+def bench_ui(
+    preset_path: Path, backend: Backend, seconds: float, port: int, out: str | None, browser: bool = True
+) -> dict:
     app = WorkbenchApp(load_preset(preset_path), backend, port=port, realtime=False)
     app.start()
     try:
-        with _browser_tab(app.url) as browser:
+        with _browser_tab(app.url, browser) as connected:
             time.sleep(min(5.0, seconds))  # page load, first plans
-            app.render_enabled = False
-            bare = _replans_per_s(app, seconds)
-            app.render_enabled = True
-            drawn = _replans_per_s(app, seconds)
+            rates: dict[bool, list[float]] = {False: [], True: []}
+            for _ in range(ROUNDS):  # alternate, so slow drifts (episode phases, heat) hit both alike
+                for rendering in (False, True):
+                    app.render_enabled = rendering
+                    rates[rendering].append(_replans_per_s(app, seconds / ROUNDS))
+            bare, drawn = statistics.fmean(rates[False]), statistics.fmean(rates[True])
     finally:
         app.stop()
     row = {
@@ -63,7 +72,7 @@ def bench_ui(preset_path: Path, backend: Backend, seconds: float, port: int, out
         "preset": app.live.preset.name,
         "backend": backend,
         "device": device_name(backend, app.live.plant.device),
-        "browser_connected": browser,
+        "browser_connected": connected,
         "replans_per_s_without_rendering": round(bare, 3),
         "replans_per_s_with_rendering": round(drawn, 3),
         "rendering_cost": round(1 - drawn / bare, 3) if bare else None,

@@ -93,7 +93,7 @@ def cmd_bench_ui(args: argparse.Namespace) -> int:
     from workbench.bench_ui import bench_ui
 
     preset = args.preset or _default_serve_preset(None, args.backend)
-    bench_ui(preset, args.backend, args.seconds, args.port, args.out)
+    bench_ui(preset, args.backend, args.seconds, args.port, args.out, browser=not args.no_browser)
     return 0
 
 
@@ -299,6 +299,7 @@ def build_parser() -> argparse.ArgumentParser:
     bench_page.add_argument("--backend", choices=BACKENDS, default="mujoco")
     bench_page.add_argument("--seconds", type=_seconds, default=20.0, help="per phase")
     bench_page.add_argument("--port", type=int, default=8097)
+    bench_page.add_argument("--no-browser", action="store_true", help="no Chromium tab: the server's cost alone")
     bench_page.add_argument("--out", help="append JSON lines here")
     bench_page.set_defaults(run=cmd_bench_ui)
 
