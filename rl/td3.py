@@ -36,6 +36,7 @@ class Evaluation:
     completion_time_mean_s: float | None
     completion_time_std_s: float | None
     episodes: int
+    completion_times_s: tuple[float, ...] = ()  # of the successful episodes
 
 
 def evaluate(env: Env, actor: Actor, episodes: int) -> Evaluation:
@@ -61,7 +62,7 @@ def evaluate(env: Env, actor: Actor, episodes: int) -> Evaluation:
         done_total += batch
     mean = sum(times) / len(times) if times else None
     std = (sum((t - mean) ** 2 for t in times) / len(times)) ** 0.5 if times else None
-    return Evaluation(successes / episodes, mean, std, episodes)
+    return Evaluation(successes / episodes, mean, std, episodes, tuple(times))
 
 
 class TD3:

@@ -111,6 +111,23 @@ def cmd_sim2sim(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_run_preset(args: argparse.Namespace) -> int:
+    from workbench.run_preset import run_preset
+
+    preset = load_preset(args.preset)
+    out = args.out or Path("runs") / f"preset-{preset.name}-{preset.content_hash}"
+    _, verdicts = run_preset(preset, args.budget, out, args.backend)
+    print(f"report: {out / 'report.md'}")
+    for verdict in verdicts:
+        state = "pass" if verdict.passed else "MISSED"
+        print(f"  {verdict.name}: required {verdict.required}, measured {verdict.measured}: {state}")
+    missed = [v.name for v in verdicts if not v.passed]
+    if missed:
+        print(f"run-preset: thresholds missed: {', '.join(missed)}", file=sys.stderr)
+        return 1
+    return 0
+
+
 def cmd_bench(args: argparse.Namespace) -> int:
     from workbench import bench_sim
 
@@ -348,6 +365,13 @@ def build_parser() -> argparse.ArgumentParser:
     policy.add_argument("--to", choices=("onnx", "torchscript"), required=True)
     policy.add_argument("--out", type=Path)
     policy.set_defaults(run=cmd_export_policy)
+
+    preset_run = sub.add_parser("run-preset", help="preset -> teacher, dataset, TD3, eval, export, sim2sim, report")
+    preset_run.add_argument("preset", type=Path)
+    preset_run.add_argument("--budget", choices=("small", "paper"), default="small")
+    preset_run.add_argument("--backend", choices=BACKENDS, default="mujoco")
+    preset_run.add_argument("--out", type=Path, help="run folder (default: runs/preset-<name>-<hash>; reruns resume)")
+    preset_run.set_defaults(run=cmd_run_preset)
 
     deploy = sub.add_parser("deploy", help="deployment checks of an exported policy")
     deploy_sub = deploy.add_subparsers(dest="deploy_command", required=True)

@@ -1,0 +1,133 @@
+"""A preset run's report: `report.json`, and `report.md` with PNG plots a reviewer can judge.
+
+Plots: success rate and expert fraction over training, completion-time histograms of
+teacher and policy, and the contact-mode mix of the teacher's episodes and its dataset.
+matplotlib (the `report` extra) draws them off-screen.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+from workbench.presets import write_atomic
+
+
+def write_report(out: Path, report: dict, metrics: Path) -> None:
+    write_atomic(out / "report.json", json.dumps(report, indent=1) + "\n")
+    plots = out / "plots"
+    plots.mkdir(exist_ok=True)
+    records = [json.loads(line) for line in metrics.read_text().splitlines() if line.strip()]
+    _training_plot(records, plots / "training.png")
+    _times_plot(report, plots / "completion_times.png")
+    _modes_plot(report, plots / "contact_modes.png")
+    write_atomic(out / "report.md", _markdown(report))
+
+
+def _pyplot():
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def _training_plot(records: list[dict], path: Path) -> None:
+    plt = _pyplot()
+    figure, axis = plt.subplots(figsize=(6, 3.2), dpi=110)
+    steps = [r["env_steps"] for r in records]
+    axis.plot(steps, [r["success_rate"] for r in records], "o-", color="tab:green", label="policy success")
+    axis.plot(steps, [r["expert_fraction"] for r in records], "s--", color="tab:orange", label="expert fraction")
+    axis.set_xlabel("env steps (per env)")
+    axis.set_ylim(-0.02, 1.02)
+    axis.grid(alpha=0.3)
+    axis.legend(loc="center right")
+    axis.set_title("training: success rate and expert data mixed in")
+    figure.tight_layout()
+    figure.savefig(path)
+    plt.close(figure)
+
+
+def _times_plot(report: dict, path: Path) -> None:
+    plt = _pyplot()
+    figure, axis = plt.subplots(figsize=(6, 3.2), dpi=110)
+    teacher = report["teacher"].get("completion_times_s") or []
+    policy = report["policy"].get("policy_completion_times_s") or []
+    values = teacher + policy
+    if values:
+        bins = max(5, min(30, len(set(values))))
+        low, high = min(values), max(values)
+        edges = [low + (high - low) * i / bins for i in range(bins + 1)] if high > low else bins
+        axis.hist(teacher, bins=edges, alpha=0.6, color="tab:blue", label=f"SMPC teacher ({len(teacher)})")
+        axis.hist(policy, bins=edges, alpha=0.6, color="tab:green", label=f"policy ({len(policy)})")
+        axis.legend()
+    axis.set_xlabel("task completion time (s), successful episodes")
+    axis.set_ylabel("episodes")
+    axis.set_title("completion times")
+    figure.tight_layout()
+    figure.savefig(path)
+    plt.close(figure)
+
+
+def _modes_plot(report: dict, path: Path) -> None:
+    plt = _pyplot()
+    figure, axis = plt.subplots(figsize=(6, 3.0), dpi=110)
+    teacher = report["teacher"].get("contact_mode_shares") or {}
+    dataset = report["dataset"].get("contact_mode_shares") or {}
+    modes = [m for m in ("arm", "legs", "body", "mixed") if teacher.get(m) or dataset.get(m)] or ["arm"]
+    width = 0.38
+    positions = range(len(modes))
+    axis.bar([p - width / 2 for p in positions], [teacher.get(m, 0.0) for m in modes], width, label="teacher episodes")
+    axis.bar([p + width / 2 for p in positions], [dataset.get(m, 0.0) for m in modes], width, label="dataset")
+    axis.set_xticks(list(positions), modes)
+    axis.set_ylim(0, 1.05)
+    axis.set_ylabel("share of contact steps")
+    axis.set_title("contact-mode mix")
+    axis.legend()
+    figure.tight_layout()
+    figure.savefig(path)
+    plt.close(figure)
+
+
+def _markdown(report: dict) -> str:
+    teacher, policy, check = report["teacher"], report["policy"], report["sim2sim"]
+    rows = "\n".join(
+        f"| {v['name']} | {v['required']} | {_number(v['measured'])} | {'pass' if v['passed'] else '**FAIL**'} |"
+        for v in report["thresholds"]
+    )
+    return f"""# Preset run: {report["preset"]}
+
+Task `{report["task"]}`, preset hash `{report["preset_hash"]}`, budget `{report["budget"]}`,
+backend `{report["backend"]}`. Verdict: **{"passed" if report["passed"] else "FAILED"}**.
+
+| | success | completion time (s) |
+|---|---|---|
+| SMPC teacher ({teacher["episodes"]} episodes) | {teacher["success_rate"]:.0%} | {_time(teacher, "")} |
+| policy ({policy["episodes"]} episodes) | {policy["policy_success_rate"]:.0%} | {_time(policy, "policy_")} |
+| policy, sim-to-sim ({check["episodes"]} episodes) | {check["success_rate"]:.0%} | {_time(check, "")} |
+
+Thresholds (from the preset):
+
+| threshold | required | measured | |
+|---|---|---|---|
+{rows or "| (none) | | | |"}
+
+![training](plots/training.png)
+
+![completion times](plots/completion_times.png)
+
+![contact modes](plots/contact_modes.png)
+
+Sim-to-sim: {check["engine"]}, disturbances {check["disturbances"]}, safety stops {check["safety_stops"]}.
+Dataset: {report["dataset"].get("finished_episodes", "?")} teacher episodes.
+"""
+
+
+def _number(value: float | None) -> str:
+    return "n/a" if value is None else f"{value:.3g}"
+
+
+def _time(numbers: dict, prefix: str) -> str:
+    mean, std = numbers.get(f"{prefix}completion_time_mean_s"), numbers.get(f"{prefix}completion_time_std_s")
+    return "n/a" if mean is None else f"{mean:.2f} ± {std or 0.0:.2f}"

@@ -1,0 +1,153 @@
+"""`smpc2rl run-preset`: one preset from check to report, headless and resumable.
+
+Stages, each writing into the run folder (default `runs/preset-<name>-<hash>/`):
+teacher (SMPC episodes on a plant), dataset (tiled collection), train (TD3 with the
+expert data), eval (the policy), export (ONNX), sim2sim (the exported policy through the
+deployment runtime), then the report. A stage whose output already exists for the same
+preset hash and budget is skipped, so rerunning the command resumes; collection and
+training resume inside their stage as well. The preset's thresholds decide the exit code.
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+from collections.abc import Callable
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+import torch
+
+from costs.registry import cost_model
+from deploy.export import export_policy
+from deploy.sim2sim import Disturbances, sim2sim
+from rl.run import evaluate_checkpoint, train
+from tasks.registry import make_task
+from tasks.sim import Backend
+from workbench.collect import CollectSettings, collect
+from workbench.dataset import load_manifest
+from workbench.plan_loop import PlanningLoop
+from workbench.presets import Preset, write_atomic
+from workbench.report import write_report
+
+
+@dataclass(frozen=True)
+class Budget:
+    teacher_episodes: int
+    teacher_parallel: int
+    samples: int
+    tiles: int
+    train_steps: int
+    eval_episodes: int
+    sim2sim_episodes: int
+
+
+BUDGETS = {
+    # Two CPU cores, minutes: enough for toy_push end to end (CI runs it).
+    "small": Budget(16, 16, 6000, 16, 2000, 64, 50),
+    # The paper's scale (1M expert samples per task, ~4 GPU hours): a GPU run, resumable across calls.
+    "paper": Budget(50, 50, 1_000_000, 256, 100_000, 100, 100),
+}
+
+
+@dataclass(frozen=True)
+class Verdict:
+    name: str
+    required: float
+    measured: float | None
+    passed: bool
+
+
+def run_preset(preset: Preset, budget_name: str, out: Path, backend: Backend = "mujoco") -> tuple[dict, list[Verdict]]:
+    if budget_name not in BUDGETS:
+        raise ValueError(f"budget={budget_name!r} must be one of {', '.join(BUDGETS)}")
+    budget = BUDGETS[budget_name]
+    out.mkdir(parents=True, exist_ok=True)
+    key = {"preset_hash": preset.content_hash, "budget": budget_name, "backend": backend}
+    write_atomic(out / "preset.json", preset.model_dump_json(indent=2) + "\n")
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)  # MuJoCo's pool owns the cores, as in the CLI
+    try:
+        teacher = _stage(out / "teacher.json", key, lambda: _teacher(preset, budget, backend))
+        dataset = out / "dataset"
+        _stage(out / "dataset.done.json", key, lambda: _collect(preset, budget, backend, dataset))
+        run = out / "train"
+        _stage(out / "train.done.json", key, lambda: _train(preset, dataset, run, budget, backend))
+        checkpoint = run / "checkpoint.pt"
+        policy = evaluate_checkpoint(checkpoint, budget.eval_episodes, backend)
+        write_atomic(out / "eval.json", json.dumps({**key, **policy}, indent=1))
+        exported = export_policy(checkpoint, "onnx")
+        check = _stage(out / "sim2sim.json", key, lambda: sim2sim(exported, budget.sim2sim_episodes, Disturbances()))
+    finally:
+        torch.set_num_threads(threads)
+    verdicts = _verdicts(preset, teacher, policy)
+    report = {
+        **key,
+        "preset": preset.name,
+        "task": preset.task,
+        "budget_settings": asdict(budget),
+        "teacher": teacher,
+        "dataset": load_manifest(dataset).statistics.summary(),
+        "policy": {k: v for k, v in policy.items() if k not in key},
+        "sim2sim": check,
+        "thresholds": [asdict(v) for v in verdicts],
+        "passed": all(v.passed for v in verdicts),
+    }
+    write_report(out, report, run / "metrics.jsonl")
+    return report, verdicts
+
+
+def _stage(path: Path, key: dict, work: Callable[[], dict]) -> dict:
+    """Run a stage unless its output exists for the same key; return its output."""
+    if path.exists():
+        saved = json.loads(path.read_text())
+        if all(saved.get(k) == v for k, v in key.items()):
+            print(f"run-preset: {path.name} exists for this preset and budget; skipped", file=sys.stderr)
+            return saved
+    result = {**key, **work()}
+    write_atomic(path, json.dumps(result, indent=1))
+    return result
+
+
+def _teacher(preset: Preset, budget: Budget, backend: Backend) -> dict:
+    loop = PlanningLoop(
+        make_task(preset.task, preset.task_config),
+        cost_model(preset.task, preset.weights),
+        preset.planner,
+        backend,
+        parallel=min(budget.teacher_parallel, budget.teacher_episodes),
+    )
+    stats = loop.run(budget.teacher_episodes)
+    return {**stats.summary(), "completion_times_s": stats.completion_times_s}
+
+
+def _collect(preset: Preset, budget: Budget, backend: Backend, dataset: Path) -> dict:
+    settings = CollectSettings(samples=budget.samples, tiles=budget.tiles, backend=backend)
+    manifest = collect(preset, settings, dataset)
+    return {"samples": manifest.samples}
+
+
+def _train(preset: Preset, dataset: Path, run: Path, budget: Budget, backend: Backend) -> dict:
+    train(preset, dataset, run, budget.train_steps, backend=backend)
+    return {"env_steps": budget.train_steps}
+
+
+def _verdicts(preset: Preset, teacher: dict, policy: dict) -> list[Verdict]:
+    thresholds = preset.thresholds
+    verdicts = []
+    if thresholds.teacher_success is not None:
+        measured = teacher["success_rate"]
+        verdicts.append(
+            Verdict("teacher_success", thresholds.teacher_success, measured, measured >= thresholds.teacher_success)
+        )
+    if thresholds.policy_success is not None:
+        measured = policy["policy_success_rate"]
+        verdicts.append(
+            Verdict("policy_success", thresholds.policy_success, measured, measured >= thresholds.policy_success)
+        )
+    if thresholds.policy_time_ratio is not None:
+        policy_time, teacher_time = policy["policy_completion_time_mean_s"], teacher["completion_time_mean_s"]
+        ratio = policy_time / teacher_time if policy_time and teacher_time else None
+        passed = ratio is not None and ratio <= thresholds.policy_time_ratio
+        verdicts.append(Verdict("policy_time_ratio", thresholds.policy_time_ratio, ratio, passed))
+    return verdicts
