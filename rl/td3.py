@@ -199,7 +199,7 @@ class TD3:
         critic_loss.backward()
         self.critic_optimizer.step()
         q = q1.detach()
-        metrics = {"critic_loss": float(critic_loss), "q_mean": float(q.mean()), "q_min": float(q.min()),
+        metrics = {"critic_loss": float(critic_loss.detach()), "q_mean": float(q.mean()), "q_min": float(q.min()),
                    "q_max": float(q.max())}  # fmt: skip
         self.updates += 1
         if self.updates % config.policy_delay == 0:

@@ -44,7 +44,7 @@ class Budget:
 
 BUDGETS = {
     # Two CPU cores, minutes: enough for toy_push end to end (CI runs it).
-    "small": Budget(16, 16, 6000, 16, 2000, 64, 50),
+    "small": Budget(16, 16, 6000, 16, 4000, 64, 50),
     # The paper's scale (1M expert samples per task, ~4 GPU hours): a GPU run, resumable across calls.
     "paper": Budget(50, 50, 1_000_000, 256, 100_000, 100, 100),
 }

@@ -1,0 +1,48 @@
+"""`smpc2rl run-preset` on the toy preset, end to end on the CPU, then resumed."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from workbench.presets import load_preset
+from workbench.run_preset import _verdicts
+
+ROOT = Path(__file__).resolve().parents[2]
+PRESET = ROOT / "presets" / "toy_push_cpu.json"
+
+
+def _run(out: Path) -> subprocess.CompletedProcess:
+    command = [sys.executable, "-m", "workbench.cli", "run-preset", str(PRESET), "--budget", "small", "--out", str(out)]
+    return subprocess.run(command, capture_output=True, text=True, timeout=1200)
+
+
+@pytest.mark.slow
+def test_toy_preset_runs_end_to_end_meets_its_thresholds_and_resumes(tmp_path: Path) -> None:
+    out = tmp_path / "toy"
+    first = _run(out)
+    assert first.returncode == 0, first.stdout[-3000:] + first.stderr[-3000:]
+    report = json.loads((out / "report.json").read_text())
+    assert report["passed"] and report["preset_hash"] == load_preset(PRESET).content_hash
+    for plot in ("training", "completion_times", "contact_modes"):
+        assert (out / "plots" / f"{plot}.png").stat().st_size > 1000
+    assert "![training](plots/training.png)" in (out / "report.md").read_text()
+    assert report["sim2sim"]["success_rate"] >= 0.8
+    second = _run(out)
+    assert second.returncode == 0, second.stderr[-3000:]
+    for stage in ("teacher.json", "dataset.done.json", "train.done.json", "sim2sim.json"):
+        assert f"{stage} exists for this preset and budget; skipped" in second.stderr
+
+
+def test_missed_thresholds_are_named() -> None:
+    preset = load_preset(PRESET)
+    strict = preset.model_copy(update={"thresholds": preset.thresholds.model_copy(update={"policy_time_ratio": 0.5})})
+    teacher = {"success_rate": 1.0, "completion_time_mean_s": 0.4}
+    policy = {"policy_success_rate": 0.95, "policy_completion_time_mean_s": 0.3}
+    verdicts = {v.name: v for v in _verdicts(strict, teacher, policy)}
+    assert verdicts["teacher_success"].passed and verdicts["policy_success"].passed
+    assert not verdicts["policy_time_ratio"].passed and verdicts["policy_time_ratio"].measured == pytest.approx(0.75)
