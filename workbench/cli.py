@@ -197,9 +197,20 @@ def cmd_collect(args: argparse.Namespace) -> int:
     preset = load_preset(args.preset)
     out = args.out or Path("runs") / f"dataset-{preset.name}-{preset.content_hash}"
     settings = CollectSettings(
-        samples=args.samples, tiles=args.tiles, backend=args.backend, seed=args.seed, shard_samples=args.shard_samples
+        samples=args.samples,
+        tiles=args.tiles,
+        backend=args.backend,
+        seed=args.seed,
+        shard_samples=args.shard_samples,
+        first_episode_id=args.first_episode_id,
     )
-    manifest = collect(preset, settings, out)
+    if args.workers > 1:
+        from workbench.collect_parallel import collect_parallel
+
+        devices = args.devices.split(",") if args.devices else None
+        manifest = collect_parallel(args.preset, settings, out, args.workers, devices)
+    else:
+        manifest = collect(preset, settings, out)
     print(json.dumps({"dataset": str(out), "samples": manifest.samples, **manifest.statistics.summary()}, indent=1))
     return 0
 
@@ -338,6 +349,9 @@ def build_parser() -> argparse.ArgumentParser:
     collect.add_argument("--backend", choices=BACKENDS, default="mujoco")
     collect.add_argument("--seed", type=int, default=0)
     collect.add_argument("--shard-samples", type=_positive_int, default=20_000)
+    collect.add_argument("--workers", type=_positive_int, default=1, help="processes (one per GPU), one dataset")
+    collect.add_argument("--devices", help="with --workers: one CUDA device per worker, e.g. cuda:0,cuda:1")
+    collect.add_argument("--first-episode-id", type=int, default=0, help=argparse.SUPPRESS)
     collect.add_argument("--out", type=Path, help="dataset folder (resumed if it exists)")
     collect.set_defaults(run=cmd_collect)
 

@@ -46,6 +46,7 @@ class CollectSettings:
     seed: int = 0
     shard_samples: int = 20_000
     progress: bool = True
+    first_episode_id: int = 0  # workers of one parallel collection use disjoint ranges
 
 
 def _schema(env: Env) -> dict[str, FieldSpec]:
@@ -115,6 +116,7 @@ class Collector:
             control_dt_s=CONTROL_DT,
             object_qpos_address=None,
             fields={},
+            next_episode_id=settings.first_episode_id,
         )
         return manifest
 

@@ -1,0 +1,38 @@
+"""Collection by two worker processes into one dataset (the multi-GPU code path, on CPUs)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from workbench.collect import CollectSettings
+from workbench.collect_parallel import WORKER_EPISODE_STRIDE, collect_parallel
+from workbench.dataset import load_manifest, read_dataset
+
+PRESET = Path(__file__).resolve().parents[2] / "presets" / "toy_push_cpu.json"
+
+
+@pytest.mark.slow
+def test_two_workers_write_one_dataset_with_disjoint_episodes_and_resume(tmp_path: Path) -> None:
+    out = tmp_path / "parallel"
+    settings = CollectSettings(samples=300, tiles=4, shard_samples=100)
+    manifest = collect_parallel(PRESET, settings, out, workers=2)
+    workers = [load_manifest(out / "workers" / f"{i:02d}") for i in range(2)]
+    assert manifest.samples == sum(w.samples for w in workers) >= 300
+    assert all(w.samples >= 150 for w in workers)
+    assert workers[0].seed != workers[1].seed
+    _, arrays = read_dataset(out)  # every shard, through the merged manifest, checksums verified
+    episodes = np.unique(arrays["episode_id"])
+    first = episodes[episodes < WORKER_EPISODE_STRIDE]
+    second = episodes[episodes >= WORKER_EPISODE_STRIDE]
+    assert len(first) and len(second)
+    assert manifest.statistics.finished_episodes == sum(w.statistics.finished_episodes for w in workers)
+    again = collect_parallel(PRESET, settings, out, workers=2)  # resumes: target met, nothing new
+    assert again.samples == manifest.samples and len(again.shards) == len(manifest.shards)
+
+
+def test_one_device_per_worker_is_required() -> None:
+    with pytest.raises(ValueError, match="one per worker"):
+        collect_parallel(PRESET, CollectSettings(samples=10, tiles=1), Path("/nonexistent"), 2, ["cuda:0"])

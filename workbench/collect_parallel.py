@@ -1,0 +1,90 @@
+"""Collection spread over processes (one per GPU): disjoint seeds and episode ids, one dataset.
+
+Worker i runs `smpc2rl collect` into `DIR/workers/<i>/`, a complete dataset of its own
+(so each resumes on its own), with seed `seed + i * WORKER_SEED_STRIDE`, episode ids from
+`i * WORKER_EPISODE_STRIDE`, its share of the samples and, given devices, only its GPU
+visible. When all have finished, `DIR/manifest.json` lists every worker's shards (paths
+relative to DIR) with their checksums and the merged teacher statistics, so DIR reads
+like any dataset. Rerunning the command resumes the workers and merges again.
+"""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+from workbench.collect import CollectSettings
+from workbench.dataset import DatasetError, Manifest, ShardRecord, Statistics, load_manifest, save_manifest
+
+WORKER_SEED_STRIDE = 7_000_003
+WORKER_EPISODE_STRIDE = 1_000_000_000
+
+
+def collect_parallel(
+    preset_path: Path, settings: CollectSettings, out: Path, workers: int, devices: list[str] | None = None
+) -> Manifest:
+    if workers < 2:
+        raise ValueError(f"workers={workers} must be >= 2 (one worker: plain collect)")
+    if devices is not None and len(devices) != workers:
+        raise ValueError(f"devices lists {len(devices)} entries for {workers} workers; give one per worker")
+    parts = [out / "workers" / f"{i:02d}" for i in range(workers)]
+    running = []
+    for index, part in enumerate(parts):
+        share = settings.samples // workers + (1 if index < settings.samples % workers else 0)
+        command = [
+            sys.executable, "-m", "workbench.cli", "collect", "--preset", str(preset_path),
+            "--samples", str(share), "--tiles", str(settings.tiles), "--backend", settings.backend,
+            "--seed", str(settings.seed + index * WORKER_SEED_STRIDE),
+            "--first-episode-id", str(index * WORKER_EPISODE_STRIDE),
+            "--shard-samples", str(settings.shard_samples), "--out", str(part),
+        ]  # fmt: skip
+        environment = dict(os.environ)
+        if devices is not None:
+            environment["CUDA_VISIBLE_DEVICES"] = devices[index].removeprefix("cuda:")
+        part.mkdir(parents=True, exist_ok=True)
+        log = open(part / "worker.log", "a")  # noqa: SIM115 - closed after the worker exits
+        running.append((index, subprocess.Popen(command, env=environment, stdout=log, stderr=subprocess.STDOUT), log))
+    failed = []
+    for index, process, log in running:
+        if process.wait() != 0:
+            failed.append(index)
+        log.close()
+    if failed:
+        names = ", ".join(str(parts[i] / "worker.log") for i in failed)
+        raise DatasetError(f"collection workers {failed} failed; see {names}; rerun the command to resume")
+    return merge_workers(out, parts)
+
+
+def merge_workers(out: Path, parts: list[Path]) -> Manifest:
+    """Write DIR/manifest.json over the workers' datasets (atomic; the workers' stay)."""
+    manifests = [load_manifest(part) for part in parts]
+    first = manifests[0]
+    for part, manifest in zip(parts, manifests, strict=True):
+        if manifest.preset_hash != first.preset_hash or manifest.fields != first.fields:
+            raise DatasetError(f"{part} was collected with another preset or schema than {parts[0]}")
+    shards = [
+        ShardRecord(**{**record.model_dump(), "file": str(part.relative_to(out) / record.file)})
+        for part, manifest in zip(parts, manifests, strict=True)
+        for record in manifest.shards
+    ]
+    statistics = Statistics(
+        finished_episodes=sum(m.statistics.finished_episodes for m in manifests),
+        successful_episodes=sum(m.statistics.successful_episodes for m in manifests),
+        completion_times_s=[t for m in manifests for t in m.statistics.completion_times_s],
+        contact_mode_counts={
+            mode: sum(m.statistics.contact_mode_counts.get(mode, 0) for m in manifests)
+            for mode in sorted({mode for m in manifests for mode in m.statistics.contact_mode_counts})
+        },
+    )
+    merged = Manifest(
+        **{
+            **first.model_dump(),
+            "shards": [s.model_dump() for s in shards],
+            "statistics": statistics.model_dump(),
+            "next_episode_id": max(m.next_episode_id for m in manifests),
+        }
+    )
+    save_manifest(out, merged)
+    return merged
