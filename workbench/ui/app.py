@@ -9,6 +9,7 @@ drawing, contact modes, presets, and background jobs.
 
 from __future__ import annotations
 
+import sys
 import threading
 import time
 from collections import deque
@@ -282,3 +283,6 @@ def serve(preset_path: Path, backend: Backend, host: str, port: int, seconds: fl
         pass
     finally:
         app.stop()
+        print(f"smpc2rl workbench: {app.live.plans} replans, {app.live.episode} episodes restarted", flush=True)
+        if app.live.error:
+            print(app.live.error, file=sys.stderr, flush=True)
