@@ -1,15 +1,23 @@
 """The interactive planning session behind the web page: one plant episode, planned live.
 
-A background thread replans and executes N_e steps at a time, paced to real time so the
-page shows true motion; the readouts say how much faster the loop could run. Edits from
-the page (weights, planner settings, goal, reset, pause) are queued and applied at the
-top of the next replan, so an edit never lands halfway through a plan. After every
-executed step the thread publishes an immutable `Snapshot`, which the renderer reads
-without holding up the planner.
+Two threads, as on a robot: the executor steps the plant at 50 Hz of wall time, applying
+the current plan's action for the current step, and the planner replans as fast as it
+can. A replan takes time, so it does not start from the plant's state now but from the
+state the plant will be in when the new plan takes over: the planner simulates the
+current plan's next `lead` steps on a one-world predictor (the plant's model and object)
+and plans from there; the executor switches plans at that step. `lead` follows the
+measured replan time. Motion is therefore steady whatever the replan time, and no plan
+acts on a stale state; the readout says how much plant time one replan buys ("could run
+at"). Edits from the page (weights, planner settings, goal, reset) are
+queued and applied by the planner thread before its next replan, so an edit never lands
+halfway through a plan. The executor publishes an immutable `Snapshot` per step, which
+the renderer reads without holding up either thread. `run_once` is the same work done
+synchronously (single-stepping while paused, and the tests).
 """
 
 from __future__ import annotations
 
+import math
 import threading
 import time
 from collections import deque
@@ -32,6 +40,19 @@ from workbench.tiling import share_objects
 MODE_NAMES = {mode: mode.name.lower() for mode in ContactMode}
 # How many executed steps the mode-switch warning looks back over.
 MODE_WINDOW_STEPS = 50
+
+
+@dataclass(frozen=True)
+class PlanView:
+    """The latest replan: what the executor follows and the page shows."""
+
+    actions: torch.Tensor  # (T, d) the elite's actions, on the plant's device
+    first_step: int  # the plant step it starts at (its start state is the plant's at that step)
+    plan_ms: float
+    term_costs: dict[str, float]
+    costs: np.ndarray
+    trace: Trace
+    sample_modes: dict[str, float]
 
 
 @dataclass(frozen=True)
@@ -71,6 +92,8 @@ class LivePlanner:
         self.realtime = realtime
         self.ghost_count = ghost_count
         self.plant = Env(self.task, backend, nworld=1, seed=seed)
+        self.predictor = Env(self.task, backend, nworld=1, seed=seed + 2, model=self.plant.model)
+        share_objects(self.plant, self.predictor, torch.arange(1), 1)  # the episode's true object
         self._seed = seed
         self.config = preset.planner
         self.rollouts: Env | None = None
@@ -79,8 +102,14 @@ class LivePlanner:
         self._episode_start = self.plant.get_state()
         self.episode = 0
         self._pending: deque[Callable[[], None]] = deque()
-        self._lock = threading.Lock()
-        self._thread: threading.Thread | None = None
+        self._lock = threading.Lock()  # guards the edit queue
+        self._plant_lock = threading.Lock()  # the plant is shared by executor and planner
+        self._plant_step = 0  # executed plant steps, over all episodes
+        self._view: PlanView | None = None  # what the executor follows
+        self._next_view: PlanView | None = None  # takes over at its first_step
+        self._lead = self.config.execution_steps  # steps a replan is expected to take
+        self._episode_over = False
+        self._threads: list[threading.Thread] = []
         self._stop = threading.Event()
         self.paused = False
         self._single_steps = 0
@@ -98,6 +127,7 @@ class LivePlanner:
             share_objects(self.plant, self.rollouts, torch.arange(1), samples)
         previous = self.smpc
         self.smpc = SMPC(config, self.rollouts, self.cost, tiles=1, seed=self._seed)
+        self.smpc.warm_start_shift = 0  # plan_now shifts by the steps that really passed
         if previous is not None and previous.warm_start.shape == self.smpc.warm_start.shape:
             self.smpc.warm_start.copy_(previous.warm_start)
         self.config = config
@@ -126,7 +156,8 @@ class LivePlanner:
         goal = torch.tensor(position, dtype=torch.float32)
 
         def apply() -> None:
-            self.plant.goal[0] = goal.to(self.plant.goal)
+            with self._plant_lock:
+                self.plant.goal[0] = goal.to(self.plant.goal)
 
         self._enqueue(apply)
 
@@ -151,92 +182,171 @@ class LivePlanner:
 
     # --- episodes -------------------------------------------------------------------------
     def _restart(self, randomize: bool) -> None:
-        if randomize:
-            self.plant.reset()
-            self._episode_start = self.plant.get_state()
-        else:
-            self.plant.set_state(self._episode_start)
-        share_objects(self.plant, self.rollouts, torch.arange(1), self.config.samples_per_tile)
-        self.smpc.reset_warm_start()
-        self._executed_modes.clear()
-        self.episode += 1
+        with self._plant_lock:
+            if randomize:
+                self.plant.reset()
+                self._episode_start = self.plant.get_state()
+            else:
+                self.plant.set_state(self._episode_start)
+            share_objects(self.plant, self.rollouts, torch.arange(1), self.config.samples_per_tile)
+            share_objects(self.plant, self.predictor, torch.arange(1), 1)
+            self.smpc.reset_warm_start()
+            self._executed_modes.clear()
+            self._view = self._next_view = None  # planned for the old episode
+            self._episode_over = False
+            self.episode += 1
 
-    # --- the loop ------------------------------------------------------------------------
+    # --- the two loops -----------------------------------------------------------------------
     def start(self) -> None:
-        self._thread = threading.Thread(target=self._run, name="live-planner", daemon=True)
-        self._thread.start()
+        self._threads = [
+            threading.Thread(target=self._guarded(self._plan_loop), name="live-planner", daemon=True),
+            threading.Thread(target=self._guarded(self._execute_loop), name="live-executor", daemon=True),
+        ]
+        for thread in self._threads:
+            thread.start()
 
     def stop(self) -> None:
         self._stop.set()
-        if self._thread is not None:
-            self._thread.join(timeout=10)
+        for thread in self._threads:
+            thread.join(timeout=10)
 
-    def _run(self) -> None:
-        try:
-            while not self._stop.is_set():
-                if self.paused:
-                    with self._lock:
-                        stepping = self._single_steps > 0
-                        self._single_steps = max(0, self._single_steps - 1)
-                    if not stepping:
-                        self._apply_pending()
-                        time.sleep(0.02)
-                        continue
-                self.run_once()
-        except Exception as error:  # shown on the page; the server keeps serving
-            self.error = f"planner stopped: {type(error).__name__}: {error}"
-            raise
+    def _guarded(self, loop: Callable[[], None]) -> Callable[[], None]:
+        def run() -> None:
+            try:
+                loop()
+            except Exception as error:  # shown on the page; the server keeps serving
+                self.error = f"planner stopped: {type(error).__name__}: {error}"
+                self._stop.set()
+                raise
 
-    def run_once(self) -> Snapshot:
-        """One replan and its N_e executed steps (paced to real time if asked)."""
+        return run
+
+    def _plan_loop(self) -> None:
+        while not self._stop.is_set():
+            if self.paused:
+                with self._lock:
+                    stepping = self._single_steps > 0
+                    self._single_steps = max(0, self._single_steps - 1)
+                if stepping:
+                    self.run_once()
+                else:
+                    self._apply_pending()
+                    time.sleep(0.02)
+                continue
+            self.plan_now()
+
+    def _execute_loop(self) -> None:
+        tick = time.perf_counter()
+        while not self._stop.is_set():
+            if not self.paused:
+                self.execute_step()
+            tick = max(tick + CONTROL_DT, time.perf_counter() - CONTROL_DT)  # no catching up after a stall
+            time.sleep(max(0.0, tick - time.perf_counter()))
+
+    # --- the work ------------------------------------------------------------------------------
+    def plan_now(self) -> PlanView:
+        """Apply queued edits, then replan from the plant's current state."""
         self._apply_pending()
-        smpc, plant, config = self.smpc, self.plant, self.config
-        ghosts = _ghost_steps(config.horizon_steps, self.ghost_count)
+        if self._episode_over:
+            self._restart(randomize=True)
+        smpc, config = self.smpc, self.config
+        with self._plant_lock:
+            state, now = self.plant.get_state(), self._plant_step
+            current = self._next_view or self._view
         started = time.perf_counter()
-        plan = smpc.plan(plant.get_state(), ghost_steps=ghosts)
+        if current is None:  # a new episode: plan from the state now; the plant waits for it
+            first = now
+        else:
+            first = now + self._lead
+            state = self._predict(state, current, now, self._lead)
+            smpc.advance_warm_start(first - current.first_step)
+        plan = smpc.plan(state, ghost_steps=_ghost_steps(config.horizon_steps, self.ghost_count))
         plan_s = time.perf_counter() - started
-        self.plans += 1
+        # Next time, look as far ahead as this replan took (10% margin), within the horizon.
+        needed = math.ceil(1.1 * plan_s / CONTROL_DT)
+        self._lead = max(1, min(config.horizon_steps - config.execution_steps, needed))
         weights = smpc.weights.cpu()
         terms = (plan.term_costs[0, plan.elite[0]].cpu() * weights).tolist()
-        term_costs = dict(zip(type(self.cost).term_names(), terms, strict=True))
         trace = _to_host(plan.trace)
-        sample_modes = _shares(trace.modes[0].tolist())
-        costs = plan.costs[0].cpu().numpy()
-        execute_s, status, ticks = 0.0, "planning", time.perf_counter()
-        for step in range(config.execution_steps):
-            stepped = time.perf_counter()
-            result = plant.step(plan.actions[:, step])
-            execute_s += time.perf_counter() - stepped
+        view = PlanView(
+            actions=plan.actions[0],
+            first_step=first,
+            plan_ms=1000 * plan_s,
+            term_costs=dict(zip(type(self.cost).term_names(), terms, strict=True)),
+            costs=plan.costs[0].cpu().numpy(),
+            trace=trace,
+            sample_modes=_shares(trace.modes[0].tolist()),
+        )
+        with self._plant_lock:
+            if self._view is None:
+                self._view = view
+            else:
+                self._next_view = view
+        self.plans += 1
+        return view
+
+    def _predict(self, state: torch.Tensor, view: PlanView, now: int, steps: int) -> torch.Tensor:
+        """The plant's state `steps` steps from `now` under `view`, simulated on the predictor."""
+        self.predictor.set_state(state)
+        for offset in range(steps):
+            self.predictor.step(_action_at(view, now + offset)[None], observe=False)
+        return self.predictor.get_state()
+
+    def execute_step(self) -> Snapshot | None:
+        """One 50 Hz plant step with the latest plan's action for this step."""
+        with self._plant_lock:
+            if self._next_view is not None and self._plant_step >= self._next_view.first_step:
+                self._view, self._next_view = self._next_view, None
+            view = self._view
+            if view is None or self._episode_over:
+                return None
+            result = self.plant.step(_action_at(view, self._plant_step)[None])
+            self._plant_step += 1
             mode = int(result.contact_mode[0])
             if mode:
                 self._executed_modes.append(mode)
-            finished = bool(result.terminated[0] | result.truncated[0])
-            status = _status(result, float(plant.steps[0]) * CONTROL_DT)
+            time_s = float(self.plant.steps[0]) * CONTROL_DT
+            status = _status(result, time_s)
+            if bool(result.terminated[0] | result.truncated[0]):
+                self._outcomes.append(f"episode {self.episode}: {status}")
+                self._episode_over = True  # the planner thread starts the next one
             self.snapshot = Snapshot(
-                qpos=plant.sim.qpos[0].double().cpu().numpy(),
-                goal=plant.goal[0].cpu().numpy(),
+                qpos=self.plant.sim.qpos[0].double().cpu().numpy(),
+                goal=self.plant.goal[0].cpu().numpy(),
                 episode=self.episode,
-                episode_time_s=float(plant.steps[0]) * CONTROL_DT,
+                episode_time_s=time_s,
                 status=status,
-                plan_ms=1000 * plan_s,
-                real_time_factor=config.execution_steps * CONTROL_DT / max(plan_s + execute_s, 1e-9),
-                term_costs=term_costs,
-                total_cost=float(sum(terms)),
-                costs=costs,
-                trace=trace,
-                sample_modes=sample_modes,
+                plan_ms=view.plan_ms,
+                real_time_factor=self.config.execution_steps * CONTROL_DT / max(view.plan_ms / 1000, 1e-9),
+                term_costs=view.term_costs,
+                total_cost=float(sum(view.term_costs.values())),
+                costs=view.costs,
+                trace=view.trace,
+                sample_modes=view.sample_modes,
                 executed_modes=_shares(list(self._executed_modes)),
                 mode_switch=_mode_switch(list(self._executed_modes)),
                 outcomes=tuple(self._outcomes),
             )
-            if self.realtime:
-                ticks += CONTROL_DT
-                time.sleep(max(0.0, ticks - time.perf_counter()))
-            if finished:
-                self._outcomes.append(f"episode {self.episode}: {status}")
-                self._restart(randomize=True)
+            return self.snapshot
+
+    def run_once(self) -> Snapshot:
+        """Synchronously: one replan, then its N_e steps (paced to real time if asked)."""
+        self.plan_now()
+        tick = time.perf_counter()
+        for _ in range(self.config.execution_steps):
+            self.execute_step()
+            if self._episode_over:
                 break
+            if self.realtime:
+                tick += CONTROL_DT
+                time.sleep(max(0.0, tick - time.perf_counter()))
         return self.snapshot
+
+
+def _action_at(view: PlanView, step: int) -> torch.Tensor:
+    """The plan's action for a plant step; past its horizon, hold the command (zero delta)."""
+    index = step - view.first_step
+    return view.actions[index] if 0 <= index < len(view.actions) else torch.zeros_like(view.actions[0])
 
 
 def _ghost_steps(horizon: int, count: int) -> tuple[int, ...]:

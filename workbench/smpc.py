@@ -132,6 +132,10 @@ class SMPC:
         self._invalid = torch.zeros(worlds, dtype=torch.bool, device=self.device)
         self._rollout_step: Callable[[], tuple[StepResult, torch.Tensor]] | None = None
         self.capture = capture
+        # Steps the warm start moves forward after each plan: the N_e steps a synchronous
+        # caller executes. An asynchronous caller sets 0 and calls advance_warm_start with
+        # the steps that really passed.
+        self.warm_start_shift = config.execution_steps
 
     # --- live settings ------------------------------------------------------------------
     def set_weights(self, weights: dict[str, float]) -> None:
@@ -139,6 +143,11 @@ class SMPC:
         validated = type(self.cost)(**{**self.cost.model_dump(), **weights})
         self.cost = validated
         self.weights.copy_(validated.weights_tensor(self.device))
+
+    def advance_warm_start(self, steps: int) -> None:
+        """Move every tile's warm start `steps` control steps forward in time."""
+        if steps > 0:
+            self.warm_start = self.spline.shifted_knots(self.warm_start, steps).clamp(-1, 1)
 
     def reset_warm_start(self, tiles: torch.Tensor | None = None) -> None:
         """Forget the warm start of tiles whose problem changed (new episode, moved goal)."""
@@ -195,7 +204,7 @@ class SMPC:
         costs = torch.where(invalid, torch.full_like(costs, float("inf")), costs).reshape(m, k)
         elite = torch.argmin(costs, dim=1)
         rows = torch.arange(m, device=self.device)
-        self.warm_start = self.spline.shifted_knots(self.update(knots, costs), config.execution_steps).clamp(-1, 1)
+        self.warm_start = self.spline.shifted_knots(self.update(knots, costs), self.warm_start_shift).clamp(-1, 1)
         chosen = rows * k + elite
         executed = _elite_steps(recorded, chosen) if record else None
         trace = tracer.finish(m, k, chosen) if tracer is not None else None

@@ -60,3 +60,17 @@ def test_ghosts_are_spread_over_the_horizon_and_mode_switches_warn() -> None:
     assert _ghost_steps(50, 3) == (16, 32, 49)
     assert _mode_switch([1, 1, 1]) is None
     assert "arm, legs" in _mode_switch([1, 2, 1])
+
+
+def test_a_replan_starts_from_the_state_the_plant_reaches_when_it_takes_over(live: LivePlanner) -> None:
+    live.plan_now()  # a new episode: planned from the state now
+    for _ in range(3):
+        live.execute_step()
+    lead = live._lead  # as long as the first replan took
+    view = live.plan_now()  # planned ahead: from the predicted state at view.first_step
+    assert lead >= 1 and view.first_step == 3 + lead
+    while live._plant_step < view.first_step:
+        live.execute_step()
+    assert torch.allclose(live.plant.get_state(), live.predictor.get_state(), atol=1e-5)
+    live.execute_step()
+    assert live._view is view  # the executor switched plans at that step
