@@ -5,7 +5,8 @@ connected, with scene rendering switched off and on in alternating windows; the 
 rates of the two are the cost of rendering (ghosts, traces, plant poses, plots at 30 Hz). Both
 phases share the machine with the browser, as a user's laptop would; headless Chromium
 renders WebGL in software on the CPU, so on a machine without a GPU the browser's own
-drawing is part of the cost. `--no-browser` measures the server's side alone.
+drawing is part of the cost. `--no-browser` measures the server's side alone. The gaps
+between plant snapshots (median, 95th percentile) say how steadily the scene moves.
 """
 
 from __future__ import annotations
@@ -45,9 +46,16 @@ def _browser_tab(url: str, wanted: bool):
         browser.close()
 
 
-def _replans_per_s(app: WorkbenchApp, seconds: float) -> float:
+def _replans_per_s(app: WorkbenchApp, seconds: float, gaps: list[float]) -> float:
+    """Replans per second over the window; appends the gaps between plant snapshots."""
     start_plans, started = app.live.plans, time.perf_counter()
-    time.sleep(seconds)
+    last, seen = app.live.snapshot, time.perf_counter()
+    while time.perf_counter() - started < seconds:
+        if app.live.snapshot is not last:
+            now = time.perf_counter()
+            gaps.append(now - seen)
+            last, seen = app.live.snapshot, now
+        time.sleep(0.002)
     return (app.live.plans - start_plans) / (time.perf_counter() - started)
 
 
@@ -60,10 +68,11 @@ def bench_ui(
         with _browser_tab(app.url, browser) as connected:
             time.sleep(min(5.0, seconds))  # page load, first plans
             rates: dict[bool, list[float]] = {False: [], True: []}
+            gaps: list[float] = []
             for _ in range(ROUNDS):  # alternate, so slow drifts (episode phases, heat) hit both alike
                 for rendering in (False, True):
                     app.render_enabled = rendering
-                    rates[rendering].append(_replans_per_s(app, seconds / ROUNDS))
+                    rates[rendering].append(_replans_per_s(app, seconds / ROUNDS, gaps))
             bare, drawn = statistics.fmean(rates[False]), statistics.fmean(rates[True])
     finally:
         app.stop()
@@ -76,6 +85,9 @@ def bench_ui(
         "replans_per_s_without_rendering": round(bare, 3),
         "replans_per_s_with_rendering": round(drawn, 3),
         "rendering_cost": round(1 - drawn / bare, 3) if bare else None,
+        # How steadily the plant (and so the drawing) moves: gaps between executed steps.
+        "plant_update_gap_median_ms": round(1000 * statistics.median(gaps), 1) if gaps else None,
+        "plant_update_gap_p95_ms": round(1000 * sorted(gaps)[int(0.95 * len(gaps))], 1) if gaps else None,
     }
     print(json.dumps(row))
     if out:
