@@ -73,6 +73,7 @@ class Snapshot:
     sample_modes: dict[str, float]  # share of this plan's rollouts by dominant contact mode
     executed_modes: dict[str, float]  # share of recent executed contact steps by mode
     mode_switch: str | None  # a warning when the executed behaviour changed mode
+    object_size_scale: float = 1.0  # the episode's randomised object size (drawn to scale)
     outcomes: tuple[str, ...] = field(default=())
 
 
@@ -325,6 +326,7 @@ class LivePlanner:
                 sample_modes=view.sample_modes,
                 executed_modes=_shares(list(self._executed_modes)),
                 mode_switch=_mode_switch(list(self._executed_modes)),
+                object_size_scale=float(self.plant.scales[0, 1]),
                 outcomes=tuple(self._outcomes),
             )
             return self.snapshot

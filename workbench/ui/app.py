@@ -95,6 +95,8 @@ class WorkbenchApp:
         scene.add_icosphere("/goal/marker", radius=0.06, color=(250, 190, 0))
         self.goal.on_update(lambda _: self.live.set_goal(tuple(float(v) for v in self.goal.position)))
         self.traces = None
+        body = self.live.task.object_body
+        self._object_body = model.body(body).id if body is not None else None
 
     # --- planner panel ----------------------------------------------------------------------
     def _build_planner_panel(self) -> None:
@@ -194,9 +196,12 @@ class WorkbenchApp:
     def _draw(self, snapshot: Snapshot) -> None:
         with self.server.atomic():
             self.plant_drawing.show(snapshot.qpos)
-            if snapshot.episode != self._goal_episode:  # a new episode brings a new goal
+            if snapshot.episode != self._goal_episode:  # a new episode: new goal, new object size
                 self.goal.position = snapshot.goal
                 self._goal_episode = snapshot.episode
+                if self._object_body is not None:
+                    for drawing in (self.plant_drawing, *self.ghosts):
+                        drawing.scale_body(self._object_body, snapshot.object_size_scale)
             if snapshot.trace is not self._last_trace:
                 self._last_trace = snapshot.trace
                 self._draw_plan(snapshot)

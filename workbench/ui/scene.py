@@ -65,9 +65,12 @@ class ModelDrawing:
     """One copy of the model's moving bodies under `root` (the plant, or a ghost)."""
 
     def __init__(self, server: viser.ViserServer, model: mujoco.MjModel, root: str, opacity: float = 1.0) -> None:
+        self.server = server
         self.model = model
         self.data = mujoco.MjData(model)
         self.frames: dict[int, viser.FrameHandle] = {}
+        self.meshes: dict[int, tuple[viser.MeshHandle, np.ndarray, dict]] = {}  # geom -> handle, vertices, rest
+        self._scales: dict[int, float] = {}
         static = root == "/plant"  # world-body geoms (walls, markers) are drawn once, with the plant
         for geom in drawn_geoms(model):
             body = int(model.geom_bodyid[geom])
@@ -80,16 +83,29 @@ class ModelDrawing:
             if body and body not in self.frames:
                 self.frames[body] = server.scene.add_frame(f"{root}/body{body}", show_axes=False)
             parent = f"{root}/body{body}" if body else f"{root}/static"
-            server.scene.add_mesh_simple(
-                f"{parent}/geom{geom}",
-                vertices=np.asarray(mesh.vertices, dtype=np.float32),
-                faces=np.asarray(mesh.faces, dtype=np.uint32),
-                color=tuple(int(255 * c) for c in rgba[:3]),
-                opacity=min(float(rgba[3]), opacity) if opacity < 1 or rgba[3] < 1 else None,
-                position=model.geom_pos[geom],
-                wxyz=model.geom_quat[geom],
-                cast_shadow=opacity == 1.0,
-            )
+            vertices = np.asarray(mesh.vertices, dtype=np.float32)
+            rest = {
+                "name": f"{parent}/geom{geom}",
+                "faces": np.asarray(mesh.faces, dtype=np.uint32),
+                "color": tuple(int(255 * c) for c in rgba[:3]),
+                "opacity": min(float(rgba[3]), opacity) if opacity < 1 or rgba[3] < 1 else None,
+                "position": model.geom_pos[geom],
+                "wxyz": model.geom_quat[geom],
+                "cast_shadow": opacity == 1.0,
+            }
+            self.meshes[geom] = (server.scene.add_mesh_simple(vertices=vertices, **rest), vertices, rest)
+
+    def scale_body(self, body: int, scale: float) -> None:
+        """Draw a body's geoms `scale` times their nominal size, as the episode's randomised
+        object is simulated (geom sizes scaled about each geom's own frame)."""
+        if self._scales.get(body, 1.0) == scale:
+            return
+        self._scales[body] = scale
+        for geom, (handle, vertices, rest) in list(self.meshes.items()):
+            if int(self.model.geom_bodyid[geom]) == body:
+                handle.remove()
+                scaled = self.server.scene.add_mesh_simple(vertices=vertices * scale, **rest)
+                self.meshes[geom] = (scaled, vertices, rest)
 
     def show(self, qpos: np.ndarray) -> None:
         self.data.qpos[:] = qpos
