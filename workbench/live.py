@@ -6,13 +6,15 @@ can. A replan takes time, so it does not start from the plant's state now but fr
 state the plant will be in when the new plan takes over: the planner simulates the
 current plan's next `lead` steps on a one-world predictor (the plant's model and object)
 and plans from there; the executor switches plans at that step. `lead` follows the
-measured replan time. Motion is therefore steady whatever the replan time, and no plan
-acts on a stale state; the readout says how much plant time one replan buys ("could run
-at"). Edits from the page (weights, planner settings, goal, reset) are
-queued and applied by the planner thread before its next replan, so an edit never lands
-halfway through a plan. The executor publishes an immutable `Snapshot` per step, which
-the renderer reads without holding up either thread. `run_once` is the same work done
-synchronously (single-stepping while paused, and the tests).
+measured replan time. When a replan takes longer than N_e steps, the plant slows down so
+that every replan still covers N_e steps (as a synchronous loop would) instead of
+running open loop on an old plan. Motion is therefore steady, and no plan acts on a
+stale state; the readout says how much plant time one replan buys ("could run at").
+Edits from the page (weights, planner settings, goal, reset) are queued and applied by
+the planner thread before its next replan, so an edit never lands halfway through a
+plan. The executor publishes an immutable `Snapshot` per step, which the renderer reads
+without holding up either thread. `run_once` is the same work done synchronously
+(single-stepping while paused, and the tests).
 """
 
 from __future__ import annotations
@@ -74,6 +76,7 @@ class Snapshot:
     executed_modes: dict[str, float]  # share of recent executed contact steps by mode
     mode_switch: str | None  # a warning when the executed behaviour changed mode
     object_size_scale: float = 1.0  # the episode's randomised object size (drawn to scale)
+    plant_rate: float = 1.0  # how fast the plant runs now, as a fraction of real time
     outcomes: tuple[str, ...] = field(default=())
 
 
@@ -108,7 +111,8 @@ class LivePlanner:
         self._plant_step = 0  # executed plant steps, over all episodes
         self._view: PlanView | None = None  # what the executor follows
         self._next_view: PlanView | None = None  # takes over at its first_step
-        self._lead = self.config.execution_steps  # steps a replan is expected to take
+        self._lead = self.config.execution_steps  # plant steps a replan is expected to take
+        self.step_period_s = CONTROL_DT  # the executor's tick: stretched when planning is slow
         self._episode_over = False
         self._threads: list[threading.Thread] = []
         self._stop = threading.Event()
@@ -241,7 +245,8 @@ class LivePlanner:
         while not self._stop.is_set():
             if not self.paused:
                 self.execute_step()
-            tick = max(tick + CONTROL_DT, time.perf_counter() - CONTROL_DT)  # no catching up after a stall
+            period = self.step_period_s
+            tick = max(tick + period, time.perf_counter() - period)  # no catching up after a stall
             time.sleep(max(0.0, tick - time.perf_counter()))
 
     # --- the work ------------------------------------------------------------------------------
@@ -263,9 +268,12 @@ class LivePlanner:
             smpc.advance_warm_start(first - current.first_step)
         plan = smpc.plan(state, ghost_steps=_ghost_steps(config.horizon_steps, self.ghost_count))
         plan_s = time.perf_counter() - started
-        # Next time, look as far ahead as this replan took (10% margin), within the horizon.
-        needed = math.ceil(1.1 * plan_s / CONTROL_DT)
-        self._lead = max(1, min(config.horizon_steps - config.execution_steps, needed))
+        # Pace for the next replan (10% margin): real time while a replan takes less than
+        # N_e steps; beyond that the plant slows down so that each replan still covers N_e
+        # steps, rather than running open loop on an old plan. Look ahead as far as it takes.
+        budget = 1.1 * plan_s
+        self.step_period_s = max(CONTROL_DT, budget / config.execution_steps)
+        self._lead = max(1, min(config.execution_steps, math.ceil(budget / self.step_period_s)))
         weights = smpc.weights.cpu()
         terms = (plan.term_costs[0, plan.elite[0]].cpu() * weights).tolist()
         trace = _to_host(plan.trace)
@@ -327,6 +335,7 @@ class LivePlanner:
                 executed_modes=_shares(list(self._executed_modes)),
                 mode_switch=_mode_switch(list(self._executed_modes)),
                 object_size_scale=float(self.plant.scales[0, 1]),
+                plant_rate=CONTROL_DT / self.step_period_s,
                 outcomes=tuple(self._outcomes),
             )
             return self.snapshot

@@ -250,6 +250,7 @@ class WorkbenchApp:
             f"**{live.preset.task}** on {self.backend} · episode {snapshot.episode} · "
             f"t = {snapshot.episode_time_s:.1f} s · {snapshot.status}  \n"
             f"plan {snapshot.plan_ms:.0f} ms · could run at **{snapshot.real_time_factor:.2f}x real time** · "
+            f"plant at {min(1.0, snapshot.plant_rate):.2f}x · "
             f"K = {live.config.samples_per_tile} · total cost {snapshot.total_cost:.1f}"
             + ("  \n" + " · ".join(snapshot.outcomes[-3:]) if snapshot.outcomes else "")
         )
