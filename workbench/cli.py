@@ -437,7 +437,7 @@ def main(argv: list[str] | None = None) -> int:
     started = time.perf_counter()
     try:
         code = args.run(args)
-    except (assets.AssetError, InvalidPreset, ValidationError, ValueError, DatasetError) as error:
+    except (assets.AssetError, InvalidPreset, ValidationError, ValueError, DatasetError, FileNotFoundError) as error:
         print(f"error: {error}", file=sys.stderr)
         return 2
     if args.command != "assets":
