@@ -19,7 +19,7 @@ from costs.registry import cost_model
 from tasks.registry import make_task
 from tasks.robots.base import CONTROL_DT
 from tasks.sim import Backend
-from workbench.bench_sim import device_name
+from workbench.bench_sim import append_row, device_name
 from workbench.plan_loop import PlanningLoop
 from workbench.smpc import PlannerConfig
 
@@ -63,7 +63,5 @@ def bench_plan(
         "real_time_factor": round(config.execution_steps * CONTROL_DT / statistics.fmean(loop_times), 3),
     }
     print(json.dumps(row))
-    if out:
-        with open(out, "a") as stream:
-            stream.write(json.dumps(row) + "\n")
+    append_row(out, row)
     return row

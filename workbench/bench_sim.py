@@ -39,6 +39,13 @@ def device_name(backend: Backend, device: torch.device) -> str:
     return f"{platform.processor() or platform.machine()} ({cores} cores)"
 
 
+def append_row(out: str | None, row: dict) -> None:
+    """Append one result as a JSON line (the benchmarks' shared output format)."""
+    if out:
+        with open(out, "a") as stream:
+            stream.write(json.dumps(row) + "\n")
+
+
 def bench_one(
     scene: str, backend: Backend, nworld: int, calls: int, nsubsteps: int, nthread: int | None = None
 ) -> SimBenchRow:
@@ -85,7 +92,5 @@ def run(
                 rows.append(row)
                 cells = (row.backend, row.device, row.scene, row.nworld, f"{row.steps_per_second:,.0f}")
                 print("| " + " | ".join(map(str, cells)) + " |")
-                if out:
-                    with open(out, "a") as stream:
-                        stream.write(json.dumps({"date": stamp, **asdict(row)}) + "\n")
+                append_row(out, {"date": stamp, **asdict(row)})
     return rows

@@ -20,7 +20,7 @@ from datetime import UTC, datetime
 from pathlib import Path
 
 from tasks.sim import Backend
-from workbench.bench_sim import device_name
+from workbench.bench_sim import append_row, device_name
 from workbench.presets import load_preset
 from workbench.ui.app import WorkbenchApp
 
@@ -90,7 +90,5 @@ def bench_ui(
         "plant_update_gap_p95_ms": round(1000 * sorted(gaps)[int(0.95 * len(gaps))], 1) if gaps else None,
     }
     print(json.dumps(row))
-    if out:
-        with open(out, "a") as stream:
-            stream.write(json.dumps(row) + "\n")
+    append_row(out, row)
     return row

@@ -102,9 +102,7 @@ def cmd_sim2sim(args: argparse.Namespace) -> int:
 
     disturbances = Disturbances(args.position_noise, args.velocity_noise, args.latency)
     summary = sim2sim(args.policy, args.episodes, disturbances, args.seed)
-    print(json.dumps(summary, indent=1))
-    if args.out:
-        write_atomic(Path(args.out), json.dumps(summary, indent=1) + "\n")
+    _emit(summary, args.out)
     if args.min_success is not None and summary["success_rate"] < args.min_success:
         print(f"sim2sim: success {summary['success_rate']:.0%} is below --min-success {args.min_success:.0%}")
         return 1
@@ -185,10 +183,16 @@ def cmd_plan(args: argparse.Namespace) -> int:
         "samples_per_tile": config.samples_per_tile,
         **stats.summary(),
     }
-    print(json.dumps(summary, indent=1))
-    if args.out:
-        write_atomic(Path(args.out), json.dumps(summary, indent=1) + "\n")
+    _emit(summary, args.out)
     return 0
+
+
+def _emit(summary: dict, out: str | None) -> None:
+    """Print a command's summary and, with --out, write it there atomically."""
+    text = json.dumps(summary, indent=1)
+    print(text)
+    if out:
+        write_atomic(Path(out), text + "\n")
 
 
 def cmd_collect(args: argparse.Namespace) -> int:

@@ -81,6 +81,11 @@ class Preset(BaseModel):
         return cost_model(self.task, self.weights).model_dump()
 
 
+def describe_errors(error: ValidationError, subject: str = "value") -> str:
+    """A pydantic error as one line: `field.path: message; ...` (the field named first)."""
+    return "; ".join(f"{'.'.join(map(str, e['loc'])) or subject}: {e['msg']}" for e in error.errors())
+
+
 def load_preset(path: str | Path) -> Preset:
     path = Path(path)
     try:
@@ -88,8 +93,7 @@ def load_preset(path: str | Path) -> Preset:
     except FileNotFoundError:
         raise InvalidPreset(f"preset {path} does not exist") from None
     except ValidationError as error:
-        problems = "; ".join(f"{'.'.join(map(str, e['loc'])) or 'preset'}: {e['msg']}" for e in error.errors())
-        raise InvalidPreset(f"preset {path} is invalid: {problems}") from None
+        raise InvalidPreset(f"preset {path} is invalid: {describe_errors(error, 'preset')}") from None
 
 
 def write_atomic(path: Path, text: str) -> None:

@@ -8,6 +8,8 @@ matplotlib (the `report` extra) draws them off-screen.
 from __future__ import annotations
 
 import json
+from collections.abc import Iterator
+from contextlib import contextmanager
 from pathlib import Path
 
 from workbench.presets import write_atomic
@@ -24,70 +26,65 @@ def write_report(out: Path, report: dict, metrics: Path) -> None:
     write_atomic(out / "report.md", _markdown(report))
 
 
-def _pyplot():
+@contextmanager
+def _figure(path: Path, title: str, height: float = 3.2) -> Iterator[object]:
+    """An off-screen axis to draw on; laid out, saved to `path` and closed on exit."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    return plt
+    figure, axis = plt.subplots(figsize=(6, height), dpi=110)
+    try:
+        yield axis
+        axis.set_title(title)
+        figure.tight_layout()
+        figure.savefig(path)
+    finally:
+        plt.close(figure)
 
 
 def _training_plot(records: list[dict], path: Path) -> None:
-    plt = _pyplot()
-    figure, axis = plt.subplots(figsize=(6, 3.2), dpi=110)
-    steps = [r["env_steps"] for r in records]
-    axis.plot(steps, [r["success_rate"] for r in records], "o-", color="tab:green", label="policy success")
-    axis.plot(steps, [r["expert_fraction"] for r in records], "s--", color="tab:orange", label="expert fraction")
-    axis.set_xlabel("env steps (per env)")
-    axis.set_ylim(-0.02, 1.02)
-    axis.grid(alpha=0.3)
-    axis.legend(loc="center right")
-    axis.set_title("training: success rate and expert data mixed in")
-    figure.tight_layout()
-    figure.savefig(path)
-    plt.close(figure)
+    with _figure(path, "training: success rate and expert data mixed in") as axis:
+        steps = [r["env_steps"] for r in records]
+        axis.plot(steps, [r["success_rate"] for r in records], "o-", color="tab:green", label="policy success")
+        axis.plot(steps, [r["expert_fraction"] for r in records], "s--", color="tab:orange", label="expert fraction")
+        axis.set_xlabel("env steps (per env)")
+        axis.set_ylim(-0.02, 1.02)
+        axis.grid(alpha=0.3)
+        axis.legend(loc="center right")
 
 
 def _times_plot(report: dict, path: Path) -> None:
-    plt = _pyplot()
-    figure, axis = plt.subplots(figsize=(6, 3.2), dpi=110)
-    teacher = report["teacher"].get("completion_times_s") or []
-    policy = report["policy"].get("policy_completion_times_s") or []
-    values = teacher + policy
-    if values:
-        bins = max(5, min(30, len(set(values))))
-        low, high = min(values), max(values)
-        edges = [low + (high - low) * i / bins for i in range(bins + 1)] if high > low else bins
-        axis.hist(teacher, bins=edges, alpha=0.6, color="tab:blue", label=f"SMPC teacher ({len(teacher)})")
-        axis.hist(policy, bins=edges, alpha=0.6, color="tab:green", label=f"policy ({len(policy)})")
-        axis.legend()
-    axis.set_xlabel("task completion time (s), successful episodes")
-    axis.set_ylabel("episodes")
-    axis.set_title("completion times")
-    figure.tight_layout()
-    figure.savefig(path)
-    plt.close(figure)
+    with _figure(path, "completion times") as axis:
+        teacher = report["teacher"].get("completion_times_s") or []
+        policy = report["policy"].get("policy_completion_times_s") or []
+        values = teacher + policy
+        if values:
+            bins = max(5, min(30, len(set(values))))
+            low, high = min(values), max(values)
+            edges = [low + (high - low) * i / bins for i in range(bins + 1)] if high > low else bins
+            axis.hist(teacher, bins=edges, alpha=0.6, color="tab:blue", label=f"SMPC teacher ({len(teacher)})")
+            axis.hist(policy, bins=edges, alpha=0.6, color="tab:green", label=f"policy ({len(policy)})")
+            axis.legend()
+        axis.set_xlabel("task completion time (s), successful episodes")
+        axis.set_ylabel("episodes")
 
 
 def _modes_plot(report: dict, path: Path) -> None:
-    plt = _pyplot()
-    figure, axis = plt.subplots(figsize=(6, 3.0), dpi=110)
-    teacher = report["teacher"].get("contact_mode_shares") or {}
-    dataset = report["dataset"].get("contact_mode_shares") or {}
-    modes = [m for m in ("arm", "legs", "body", "mixed") if teacher.get(m) or dataset.get(m)] or ["arm"]
-    width = 0.38
-    positions = range(len(modes))
-    axis.bar([p - width / 2 for p in positions], [teacher.get(m, 0.0) for m in modes], width, label="teacher episodes")
-    axis.bar([p + width / 2 for p in positions], [dataset.get(m, 0.0) for m in modes], width, label="dataset")
-    axis.set_xticks(list(positions), modes)
-    axis.set_ylim(0, 1.05)
-    axis.set_ylabel("share of contact steps")
-    axis.set_title("contact-mode mix")
-    axis.legend()
-    figure.tight_layout()
-    figure.savefig(path)
-    plt.close(figure)
+    with _figure(path, "contact-mode mix", height=3.0) as axis:
+        teacher = report["teacher"].get("contact_mode_shares") or {}
+        dataset = report["dataset"].get("contact_mode_shares") or {}
+        modes = [m for m in ("arm", "legs", "body", "mixed") if teacher.get(m) or dataset.get(m)] or ["arm"]
+        width = 0.38
+        positions = range(len(modes))
+        for side, shares, label in ((-1, teacher, "teacher episodes"), (1, dataset, "dataset")):
+            offsets = [p + side * width / 2 for p in positions]
+            axis.bar(offsets, [shares.get(m, 0.0) for m in modes], width, label=label)
+        axis.set_xticks(list(positions), modes)
+        axis.set_ylim(0, 1.05)
+        axis.set_ylabel("share of contact steps")
+        axis.legend()
 
 
 def _markdown(report: dict) -> str:

@@ -23,7 +23,7 @@ from pydantic import ValidationError
 from tasks.sim import Backend
 from workbench.jobs import JobManager
 from workbench.live import LivePlanner, Snapshot
-from workbench.presets import Preset, load_preset
+from workbench.presets import Preset, describe_errors, load_preset
 from workbench.smpc import PlannerConfig
 from workbench.ui.controls import add_field_widgets
 from workbench.ui.jobs_panel import JobsPanel
@@ -271,9 +271,7 @@ def _mix(shares: dict[str, float]) -> str:
 
 
 def _one_line(error: Exception) -> str:
-    if isinstance(error, ValidationError):
-        return "; ".join(f"{'.'.join(map(str, e['loc'])) or 'value'}: {e['msg']}" for e in error.errors())
-    return str(error)
+    return describe_errors(error) if isinstance(error, ValidationError) else str(error)
 
 
 def serve(preset_path: Path, backend: Backend, host: str, port: int, seconds: float | None = None) -> None:

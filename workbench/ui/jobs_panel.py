@@ -110,7 +110,9 @@ class JobsPanel:
             if job.id not in self.panels:
                 with self.folder:
                     self.panels[job.id] = JobPanel(self.gui, self.manager, job)
-            self.panels[job.id].update(self.manager.progress(job))
+            panel = self.panels[job.id]
+            if not panel.finished:  # an ended job's files no longer change
+                panel.update(self.manager.progress(job))
 
 
 class JobPanel:
@@ -134,8 +136,6 @@ class JobPanel:
             self.cancel.on_click(lambda _: manager.cancel(job))
 
     def update(self, progress: JobProgress) -> None:
-        if self.finished:
-            return
         self.bar.value = 100 * progress.fraction
         self.bar.animated = progress.state == "running"
         parts = [f"**{progress.state}**", f"{progress.done:,}/{progress.total:,}"]
