@@ -42,6 +42,10 @@ class TD3Config(BaseModel):
     eval_interval: int = Field(default=500, ge=1, description="environment steps between evaluations")
     eval_episodes: int = Field(default=64, ge=1)
     checkpoint_interval: int = Field(default=2000, ge=1)
+    checkpoint_buffer: bool = Field(
+        default=True,
+        description="keep the online buffer in checkpoints; off for GPU-size buffers (a resume refills it)",
+    )
 
 
 def for_task(task: str, **overrides: object) -> TD3Config:

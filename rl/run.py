@@ -34,8 +34,11 @@ def train(
     env_steps: int,
     backend: Backend = "mujoco",
     seed: int = 0,
+    max_wall_s: float | None = None,
     **overrides: object,
 ) -> dict:
+    """Train into `out` (resuming its checkpoint); returns the last update's metrics plus
+    `env_steps` and `complete` (False when `max_wall_s` ended the call first)."""
     config = td3_config(preset, **overrides)
     expert = load_replay(dataset) if dataset is not None and config.expert_mixing else None
     teacher = load_manifest(dataset).statistics.summary() if dataset is not None else None
@@ -52,8 +55,8 @@ def train(
         "config": config.model_dump(mode="json"),
     }
     write_atomic(out / "run.json", json.dumps(run, indent=1) + "\n")
-    agent.train(env_steps)
-    return agent.last_metrics
+    metrics = agent.train(env_steps, max_wall_s=max_wall_s)
+    return {**metrics, "env_steps": agent.env_steps, "complete": not agent.stopped_early}
 
 
 def load_actor(checkpoint: Path, device: str = "cpu") -> tuple[Actor, dict]:

@@ -119,7 +119,8 @@ class TD3:
         )[:, None]
         self.env_steps = 0
         self.updates = 0
-        self.last_metrics: dict = {}
+        self.last_metrics: dict[str, torch.Tensor] = {}
+        self.stopped_early = False  # the last train() call ended at its wall-clock limit
 
     # --- acting -----------------------------------------------------------------------------
     def _critic_input(self, batch: dict[str, torch.Tensor], key: str) -> torch.Tensor:
@@ -188,7 +189,9 @@ class TD3:
         bootstrap = batch["discount"] * (1.0 - batch["terminated"])
         return reward + bootstrap * torch.minimum(target_q1, target_q2)
 
-    def update(self) -> dict[str, float]:
+    def update(self) -> dict[str, torch.Tensor]:
+        """One critic update (and every `policy_delay`-th an actor update); the metrics stay
+        on the device, so the loop does not wait for the GPU after every update."""
         config = self.config
         batch = self.batch()
         critic_obs = self._critic_input(batch, "critic_obs")
@@ -199,8 +202,7 @@ class TD3:
         critic_loss.backward()
         self.critic_optimizer.step()
         q = q1.detach()
-        metrics = {"critic_loss": float(critic_loss.detach()), "q_mean": float(q.mean()), "q_min": float(q.min()),
-                   "q_max": float(q.max())}  # fmt: skip
+        metrics = {"critic_loss": critic_loss.detach(), "q_mean": q.mean(), "q_min": q.min(), "q_max": q.max()}
         self.updates += 1
         if self.updates % config.policy_delay == 0:
             action = self.actor(batch["actor_obs"])
@@ -208,7 +210,7 @@ class TD3:
             self.actor_optimizer.zero_grad(set_to_none=True)
             actor_loss.backward()
             self.actor_optimizer.step()
-            metrics["actor_loss"] = float(actor_loss.detach())
+            metrics["actor_loss"] = actor_loss.detach()
         self._polyak()
         return metrics
 
@@ -222,15 +224,18 @@ class TD3:
                 target_buffer.copy_(buffer)
 
     # --- the loop -----------------------------------------------------------------------------
-    def train(self, total_env_steps: int, progress: bool = True) -> dict:
+    def train(self, total_env_steps: int, progress: bool = True, max_wall_s: float | None = None) -> dict:
+        """Train up to `total_env_steps`; with `max_wall_s`, stop earlier, checkpointed, once this
+        call has run that long (a resume continues), so a run fits a machine's time slot."""
         config = self.config
         self.out.mkdir(parents=True, exist_ok=True)
         started = time.perf_counter()
         steps_at_start, updates_at_start = self.env_steps, self.updates
         metrics_path = self.out / "metrics.jsonl"
+        self.stopped_early = False
         while self.env_steps < total_env_steps:
             self.explore()
-            if self.env_steps >= config.learning_starts:
+            if self.buffer.size >= max(1, config.learning_starts * config.num_envs):  # a resume may refill it
                 for _ in range(config.gradient_steps):
                     self.last_metrics = self.update()
             if self.env_steps % config.eval_interval == 0 or self.env_steps == total_env_steps:
@@ -243,9 +248,17 @@ class TD3:
                         f"expert {record['expert_fraction']:.2f}, {record['env_steps_per_s']:.0f} env steps/s",
                         flush=True,
                     )
-            if self.env_steps % config.checkpoint_interval == 0 or self.env_steps == total_env_steps:
+            out_of_time = max_wall_s is not None and time.perf_counter() - started >= max_wall_s
+            if self.env_steps % config.checkpoint_interval == 0 or self.env_steps == total_env_steps or out_of_time:
                 self.save(self.out / "checkpoint.pt")
-        return self.last_metrics
+            if out_of_time and self.env_steps < total_env_steps:
+                self.stopped_early = True
+                print(f"stopped at step {self.env_steps}/{total_env_steps}: wall-clock limit {max_wall_s:.0f} s")
+                break
+        return self.metrics()
+
+    def metrics(self) -> dict[str, float]:
+        return {name: float(value) for name, value in self.last_metrics.items()}
 
     def _evaluate_and_log(self, started: float, steps_at_start: int, updates_at_start: int) -> dict:
         evaluation = evaluate(self.eval_env, self.actor, self.config.eval_episodes)
@@ -263,7 +276,7 @@ class TD3:
             "env_steps_per_s": (self.env_steps - steps_at_start) * self.config.num_envs / elapsed,
             "gradient_steps_per_s": (self.updates - updates_at_start) / elapsed,
             "wall_s": elapsed,
-            **self.last_metrics,
+            **self.metrics(),
         }
 
     # --- checkpoints --------------------------------------------------------------------------
@@ -281,7 +294,7 @@ class TD3:
             "env_steps": self.env_steps,
             "updates": self.updates,
             "mixing": self.mixing,
-            "buffer": self.buffer.state_dict(),
+            "buffer": self.buffer.state_dict() if self.config.checkpoint_buffer else None,
             "generator": self.generator.get_state(),
         }
         scratch = path.with_suffix(".pt.partial")
@@ -294,5 +307,6 @@ class TD3:
             getattr(self, name).load_state_dict(state[name])
         self.env_steps, self.updates, self.mixing = state["env_steps"], state["updates"], state["mixing"]
         self.mixing = self.mixing and self.expert is not None
-        self.buffer.load_state_dict(state["buffer"])
+        if state["buffer"] is not None:
+            self.buffer.load_state_dict(state["buffer"])
         self.generator.set_state(state["generator"])

@@ -20,6 +20,7 @@ from tasks import assets
 from tasks.registry import TASKS
 from tasks.scenes import SCENES
 from tasks.sim import BACKENDS
+from workbench.budgets import BUDGETS
 from workbench.dataset import DatasetError
 from workbench.presets import InvalidPreset, load_preset, write_atomic
 from workbench.smpc import PlannerConfig
@@ -51,6 +52,16 @@ def _seconds(text: str) -> float:
     value = float(text)
     if not 0 < value <= 3600:
         raise argparse.ArgumentTypeError(f"{text}: must lie in (0, 3600] seconds")
+    return value
+
+
+def _wall_seconds(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a number of seconds") from None
+    if not 0 < value <= 7 * 86400:
+        raise argparse.ArgumentTypeError(f"{text}: must lie in (0, 604800] seconds")
     return value
 
 
@@ -114,7 +125,7 @@ def cmd_run_preset(args: argparse.Namespace) -> int:
 
     preset = load_preset(args.preset)
     out = args.out or Path("runs") / f"preset-{preset.name}-{preset.content_hash}"
-    _, verdicts = run_preset(preset, args.budget, out, args.backend)
+    _, verdicts = run_preset(preset, args.budget, out, args.backend, args.train_wall_s)
     print(f"report: {out / 'report.md'}")
     for verdict in verdicts:
         state = "pass" if verdict.passed else "MISSED"
@@ -253,7 +264,7 @@ def cmd_train(args: argparse.Namespace) -> int:
     overrides = {"num_envs": args.num_envs, "batch_size": args.batch_size}
     if args.no_expert:
         overrides["expert_mixing"] = False
-    metrics = train(preset, args.dataset, out, args.steps, args.backend, args.seed, **overrides)
+    metrics = train(preset, args.dataset, out, args.steps, args.backend, args.seed, args.max_wall_s, **overrides)
     print(json.dumps({"run": str(out), **metrics}, indent=1))
     return 0
 
@@ -369,6 +380,9 @@ def build_parser() -> argparse.ArgumentParser:
     training.add_argument("--num-envs", type=_positive_int)
     training.add_argument("--batch-size", type=_positive_int)
     training.add_argument("--no-expert", action="store_true", help="ablation: no expert mixing")
+    training.add_argument(
+        "--max-wall-s", type=_wall_seconds, help="stop (checkpointed) after this many seconds; rerun to resume"
+    )
     training.set_defaults(run=cmd_train)
 
     evaluation = sub.add_parser("eval", help="evaluate a checkpoint without exploration noise")
@@ -386,7 +400,12 @@ def build_parser() -> argparse.ArgumentParser:
 
     preset_run = sub.add_parser("run-preset", help="preset -> teacher, dataset, TD3, eval, export, sim2sim, report")
     preset_run.add_argument("preset", type=Path)
-    preset_run.add_argument("--budget", choices=("small", "paper"), default="small")
+    preset_run.add_argument("--budget", choices=tuple(BUDGETS), default="small")
+    preset_run.add_argument(
+        "--train-wall-s",
+        type=_wall_seconds,
+        help="end this call's training after so many seconds and report on the checkpoint; rerun to resume",
+    )
     preset_run.add_argument("--backend", choices=BACKENDS, default="mujoco")
     preset_run.add_argument("--out", type=Path, help="run folder (default: runs/preset-<name>-<hash>; reruns resume)")
     preset_run.set_defaults(run=cmd_run_preset)

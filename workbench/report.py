@@ -89,6 +89,9 @@ def _modes_plot(report: dict, path: Path) -> None:
 
 def _markdown(report: dict) -> str:
     teacher, policy, check = report["teacher"], report["policy"], report["sim2sim"]
+    training = report.get("training") or {}
+    steps, target = training.get("env_steps"), training.get("target_env_steps")
+    progress = "complete" if training.get("complete", True) else "**incomplete** (stopped by its wall-clock limit)"
     rows = "\n".join(
         f"| {v['name']} | {v['required']} | {_number(v['measured'])} | {'pass' if v['passed'] else '**FAIL**'} |"
         for v in report["thresholds"]
@@ -116,6 +119,9 @@ Thresholds (from the preset):
 
 ![contact modes](plots/contact_modes.png)
 
+Training: {steps} of {target} env steps, {progress}; its last call ran
+{_number(training.get("last_call_wall_s"))} s at {_number(training.get("last_call_env_steps_per_s"))} env steps/s
+(transitions) and {_number(training.get("last_call_gradient_steps_per_s"))} gradient steps/s.
 Sim-to-sim: {check["engine"]}, disturbances {check["disturbances"]}, safety stops {check["safety_stops"]}.
 Dataset: {report["dataset"].get("finished_episodes", "?")} teacher episodes.
 """

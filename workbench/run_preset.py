@@ -24,30 +24,12 @@ from deploy.sim2sim import Disturbances, sim2sim
 from rl.run import evaluate_checkpoint, train
 from tasks.registry import make_task
 from tasks.sim import Backend
+from workbench.budgets import BUDGETS, Budget
 from workbench.collect import CollectSettings, collect
 from workbench.dataset import load_manifest
 from workbench.plan_loop import PlanningLoop
 from workbench.presets import Preset, write_atomic
 from workbench.report import write_report
-
-
-@dataclass(frozen=True)
-class Budget:
-    teacher_episodes: int
-    teacher_parallel: int
-    samples: int
-    tiles: int
-    train_steps: int
-    eval_episodes: int
-    sim2sim_episodes: int
-
-
-BUDGETS = {
-    # Two CPU cores, minutes: enough for toy_push end to end (CI runs it).
-    "small": Budget(16, 16, 6000, 16, 4000, 64, 50),
-    # The paper's scale (1M expert samples per task, ~4 GPU hours): a GPU run, resumable across calls.
-    "paper": Budget(50, 50, 1_000_000, 256, 100_000, 100, 100),
-}
 
 
 @dataclass(frozen=True)
@@ -58,7 +40,11 @@ class Verdict:
     passed: bool
 
 
-def run_preset(preset: Preset, budget_name: str, out: Path, backend: Backend = "mujoco") -> tuple[dict, list[Verdict]]:
+def run_preset(
+    preset: Preset, budget_name: str, out: Path, backend: Backend = "mujoco", train_wall_s: float | None = None
+) -> tuple[dict, list[Verdict]]:
+    """Run (or resume) every stage; with `train_wall_s` this call's training stops after that
+    long and the later stages judge the checkpoint reached so far (`training.complete`)."""
     if budget_name not in BUDGETS:
         raise ValueError(f"budget={budget_name!r} must be one of {', '.join(BUDGETS)}")
     budget = BUDGETS[budget_name]
@@ -72,12 +58,15 @@ def run_preset(preset: Preset, budget_name: str, out: Path, backend: Backend = "
         dataset = out / "dataset"
         _stage(out / "dataset.done.json", key, lambda: _collect(preset, budget, backend, dataset))
         run = out / "train"
-        _stage(out / "train.done.json", key, lambda: _train(preset, dataset, run, budget, backend))
+        training = _train_stage(out / "train.done.json", key, preset, dataset, run, budget, backend, train_wall_s)
         checkpoint = run / "checkpoint.pt"
         policy = evaluate_checkpoint(checkpoint, budget.eval_episodes, backend)
         write_atomic(out / "eval.json", json.dumps({**key, **policy}, indent=1))
         exported = export_policy(checkpoint, "onnx")
-        check = _stage(out / "sim2sim.json", key, lambda: sim2sim(exported, budget.sim2sim_episodes, Disturbances()))
+        policy_key = {**key, "policy_env_steps": training["env_steps"]}  # a resumed training re-checks
+        check = _stage(
+            out / "sim2sim.json", policy_key, lambda: sim2sim(exported, budget.sim2sim_episodes, Disturbances())
+        )
     finally:
         torch.set_num_threads(threads)
     verdicts = _verdicts(preset, teacher, policy)
@@ -88,6 +77,7 @@ def run_preset(preset: Preset, budget_name: str, out: Path, backend: Backend = "
         "budget_settings": asdict(budget),
         "teacher": teacher,
         "dataset": load_manifest(dataset).statistics.summary(),
+        "training": training,
         "policy": {k: v for k, v in policy.items() if k not in key},
         "sim2sim": check,
         "thresholds": [asdict(v) for v in verdicts],
@@ -127,9 +117,35 @@ def _collect(preset: Preset, budget: Budget, backend: Backend, dataset: Path) ->
     return {"samples": manifest.samples}
 
 
-def _train(preset: Preset, dataset: Path, run: Path, budget: Budget, backend: Backend) -> dict:
-    train(preset, dataset, run, budget.train_steps, backend=backend)
-    return {"env_steps": budget.train_steps}
+def _train_stage(
+    done: Path,
+    key: dict,
+    preset: Preset,
+    dataset: Path,
+    run: Path,
+    budget: Budget,
+    backend: Backend,
+    wall_s: float | None,
+) -> dict:
+    """Like `_stage`, but a call stopped by its wall-clock limit is not marked done."""
+    if done.exists():
+        saved = json.loads(done.read_text())
+        if all(saved.get(k) == v for k, v in key.items()):
+            print(f"run-preset: {done.name} exists for this preset and budget; skipped", file=sys.stderr)
+            return saved
+    result = train(preset, dataset, run, budget.train_steps, backend=backend, max_wall_s=wall_s)
+    lines = (run / "metrics.jsonl").read_text().splitlines()
+    last = json.loads(lines[-1]) if lines else {}
+    training = {
+        **key,
+        "env_steps": result["env_steps"],
+        "target_env_steps": budget.train_steps,
+        "complete": result["complete"],
+        **{f"last_call_{name}": last.get(name) for name in ("env_steps_per_s", "gradient_steps_per_s", "wall_s")},
+    }
+    if training["complete"]:
+        write_atomic(done, json.dumps(training, indent=1))
+    return training
 
 
 def _verdicts(preset: Preset, teacher: dict, policy: dict) -> list[Verdict]:

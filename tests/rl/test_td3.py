@@ -143,6 +143,25 @@ def test_checkpoint_resumes_where_training_stopped(tmp_path: Path, expert: Path)
         assert key in record
 
 
+def test_a_wall_clock_limit_stops_training_checkpointed_and_a_resume_refills_the_buffer(
+    tmp_path: Path, expert: Path
+) -> None:
+    agent = _agent(tmp_path, expert, checkpoint_buffer=False, checkpoint_interval=1000)
+    agent.train(10_000, progress=False, max_wall_s=0.5)
+    assert agent.stopped_early and 0 < agent.env_steps < 10_000
+    saved = torch.load(tmp_path / "run" / "checkpoint.pt", weights_only=False)
+    assert saved["buffer"] is None and saved["env_steps"] == agent.env_steps
+    resumed = _agent(tmp_path, expert, checkpoint_buffer=False, checkpoint_interval=1000)
+    resumed.load(tmp_path / "run" / "checkpoint.pt")
+    assert resumed.buffer.size == 0 and resumed.env_steps == agent.env_steps
+    updates = resumed.updates
+    resumed.train(agent.env_steps + 5, progress=False)
+    assert not resumed.stopped_early and resumed.env_steps == agent.env_steps + 5
+    # Learning waits until the empty buffer holds learning_starts steps again: 2 of the 5.
+    assert resumed.updates - updates == 4
+    assert resumed.buffer.size == 5 * SMALL["num_envs"]
+
+
 def test_train_and_eval_commands_run_on_the_toy_task(tmp_path: Path, expert: Path) -> None:
     preset = Preset(name="toy_cli", task="toy_push", training=SMALL)
     path = save_preset(preset, tmp_path)
