@@ -14,6 +14,7 @@ from pathlib import Path
 import torch
 
 from rl.config import TD3Config, for_task
+from rl.distributed import SINGLE, Group
 from rl.networks import Actor
 from rl.td3 import TD3, evaluate
 from tasks.env import Env
@@ -35,14 +36,18 @@ def train(
     backend: Backend = "mujoco",
     seed: int = 0,
     max_wall_s: float | None = None,
+    group: Group = SINGLE,
+    device: str | None = None,
     **overrides: object,
 ) -> dict:
     """Train into `out` (resuming its checkpoint); returns the last update's metrics plus
-    `env_steps` and `complete` (False when `max_wall_s` ended the call first)."""
+    `env_steps` and `complete` (False when `max_wall_s` ended the call first). Under
+    torchrun, `group` and `device` are this rank's (`rl.distributed.from_torchrun`)."""
     config = td3_config(preset, **overrides)
     expert = load_replay(dataset) if dataset is not None and config.expert_mixing else None
     teacher = load_manifest(dataset).statistics.summary() if dataset is not None else None
-    agent = TD3(make_task(preset.task, preset.task_config), config, out, expert=expert, backend=backend, seed=seed)
+    task = make_task(preset.task, preset.task_config)
+    agent = TD3(task, config, out, expert=expert, backend=backend, seed=seed, device=device, group=group)
     checkpoint = out / "checkpoint.pt"
     if checkpoint.exists():
         agent.load(checkpoint)
@@ -54,7 +59,8 @@ def train(
         "teacher": teacher,
         "config": config.model_dump(mode="json"),
     }
-    write_atomic(out / "run.json", json.dumps(run, indent=1) + "\n")
+    if group.leader:
+        write_atomic(out / "run.json", json.dumps({**run, "learners": group.world_size}, indent=1) + "\n")
     metrics = agent.train(env_steps, max_wall_s=max_wall_s)
     return {**metrics, "env_steps": agent.env_steps, "complete": not agent.stopped_early}
 

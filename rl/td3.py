@@ -4,6 +4,8 @@ Many environments step together; every environment step adds one transition per 
 to the online buffer and runs `gradient_steps` updates. While expert mixing is on, a
 share `expert_fraction` of every batch comes from the SMPC dataset; it is switched off
 for good the first time the evaluated success rate reaches `phase_out_threshold`.
+Under torchrun each rank is one data-parallel learner (`rl.distributed`): its own
+environments and buffer, gradients averaged, rank 0 evaluating and checkpointing.
 Only termination (success or crash) stops the bootstrap; a time-limit truncation
 bootstraps from the true next observation, which the environment hands over before it
 resets the world.
@@ -22,6 +24,7 @@ import torch.nn.functional as F
 
 from rl.buffer import ExpertBuffer, ReplayBuffer
 from rl.config import TD3Config
+from rl.distributed import SINGLE, Group
 from rl.networks import Actor, Critic
 from rl.nstep import NStepWindow, nstep_dataset
 from tasks.base import Task
@@ -75,6 +78,7 @@ class TD3:
         backend: Backend = "mujoco",
         seed: int = 0,
         device: str | None = None,
+        group: Group = SINGLE,
     ) -> None:
         if abs(config.gamma - task.config.gamma) > 1e-12:
             raise ValueError(
@@ -83,11 +87,16 @@ class TD3:
             )
         self.config = config
         self.out = out
+        self.group = group
         self.device = torch.device(device or ("cuda" if torch.cuda.is_available() else "cpu"))
         torch.manual_seed(seed)
+        seed += 1009 * group.rank  # each rank its own environments and batches
         self.generator = torch.Generator().manual_seed(seed)
-        self.env = Env(task, backend, nworld=config.num_envs, seed=seed)
-        self.eval_env = Env(task, backend, nworld=min(config.eval_episodes, 64), seed=seed + 7, model=self.env.model)
+        sim_device = str(self.device) if backend == "warp" and self.device.type == "cuda" else None
+        self.env = Env(task, backend, nworld=config.num_envs, seed=seed, device=sim_device)
+        self.eval_env = Env(
+            task, backend, nworld=min(config.eval_episodes, 64), seed=seed + 7, model=self.env.model, device=sim_device
+        )
         actor_obs, critic_obs = self.env.observe()
         self.actor_obs, self.critic_obs = actor_obs, critic_obs
         actor_size = actor_obs.shape[1]
@@ -96,6 +105,8 @@ class TD3:
         q_min = -2.0 * config.reward_scale / (1.0 - config.gamma) if config.bounded_critic else None
         self.actor = Actor(actor_size, action_size, config.actor_hidden).to(self.device)
         self.critic = Critic(critic_size, action_size, config.critic_hidden, q_min, config.reward_scale).to(self.device)
+        group.broadcast_module(self.actor)
+        group.broadcast_module(self.critic)
         self.actor_target = copy.deepcopy(self.actor).requires_grad_(False)
         self.critic_target = copy.deepcopy(self.critic).requires_grad_(False)
         self.actor_optimizer = torch.optim.Adam(self.actor.parameters(), lr=config.actor_lr)
@@ -132,12 +143,11 @@ class TD3:
     def explore(self) -> None:
         """One step of every environment with exploration noise; stores the transitions."""
         observation = self.actor_obs.to(self.device)
-        self.actor.normalizer.update(observation)
-        self.critic.normalizer.update(
-            self._critic_input({"critic_obs": self.critic_obs, "actor_obs": self.actor_obs}, "critic_obs").to(
-                self.device
-            )
+        critic_observation = self._critic_input(
+            {"critic_obs": self.critic_obs, "actor_obs": self.actor_obs}, "critic_obs"
         )
+        self.actor.normalizer.update(self.group.gather_rows(observation))
+        self.critic.normalizer.update(self.group.gather_rows(critic_observation.to(self.device)))
         action = self.actor(observation)
         noise = torch.randn(action.shape, generator=self.generator).to(self.device) * self.noise_std
         action = (action + noise).clamp(-1.0, 1.0)
@@ -200,6 +210,7 @@ class TD3:
         critic_loss = F.mse_loss(q1, target) + F.mse_loss(q2, target)
         self.critic_optimizer.zero_grad(set_to_none=True)
         critic_loss.backward()
+        self.group.average_gradients(self.critic)
         self.critic_optimizer.step()
         q = q1.detach()
         metrics = {"critic_loss": critic_loss.detach(), "q_mean": q.mean(), "q_min": q.min(), "q_max": q.max()}
@@ -209,6 +220,7 @@ class TD3:
             actor_loss = -self.critic(critic_obs, action)[0].mean() + config.action_regularization * (action**2).mean()
             self.actor_optimizer.zero_grad(set_to_none=True)
             actor_loss.backward()
+            self.group.average_gradients(self.actor)
             self.actor_optimizer.step()
             metrics["actor_loss"] = actor_loss.detach()
         self._polyak()
@@ -240,20 +252,24 @@ class TD3:
                     self.last_metrics = self.update()
             if self.env_steps % config.eval_interval == 0 or self.env_steps == total_env_steps:
                 record = self._evaluate_and_log(started, steps_at_start, updates_at_start)
-                with metrics_path.open("a") as stream:
-                    stream.write(json.dumps(record) + "\n")
-                if progress:
+                if self.group.leader:
+                    with metrics_path.open("a") as stream:
+                        stream.write(json.dumps(record) + "\n")
+                if progress and self.group.leader:
                     print(
                         f"step {self.env_steps}/{total_env_steps}: success {record['success_rate']:.0%}, "
                         f"expert {record['expert_fraction']:.2f}, {record['env_steps_per_s']:.0f} env steps/s",
                         flush=True,
                     )
             out_of_time = max_wall_s is not None and time.perf_counter() - started >= max_wall_s
-            if self.env_steps % config.checkpoint_interval == 0 or self.env_steps == total_env_steps or out_of_time:
+            out_of_time = bool(self.group.broadcast_value(out_of_time, self.device))  # rank 0's clock decides
+            checkpoint_due = self.env_steps % config.checkpoint_interval == 0 or self.env_steps == total_env_steps
+            if (checkpoint_due or out_of_time) and self.group.leader:
                 self.save(self.out / "checkpoint.pt")
             if out_of_time and self.env_steps < total_env_steps:
                 self.stopped_early = True
-                print(f"stopped at step {self.env_steps}/{total_env_steps}: wall-clock limit {max_wall_s:.0f} s")
+                if self.group.leader:
+                    print(f"stopped at step {self.env_steps}/{total_env_steps}: wall-clock limit {max_wall_s:.0f} s")
                 break
         return self.metrics()
 
@@ -261,19 +277,26 @@ class TD3:
         return {name: float(value) for name, value in self.last_metrics.items()}
 
     def _evaluate_and_log(self, started: float, steps_at_start: int, updates_at_start: int) -> dict:
-        evaluation = evaluate(self.eval_env, self.actor, self.config.eval_episodes)
-        if self.mixing and evaluation.success_rate >= self.config.phase_out_threshold:
+        """Rank 0 evaluates; every rank takes its success rate for the phase-out decision."""
+        if self.group.leader:
+            evaluation = evaluate(self.eval_env, self.actor, self.config.eval_episodes)
+        else:
+            evaluation = Evaluation(0.0, None, None, 0)
+        success_rate = self.group.broadcast_value(evaluation.success_rate, self.device)
+        if self.mixing and success_rate >= self.config.phase_out_threshold:
             self.mixing = False  # phase the expert data out, for good
         elapsed = max(time.perf_counter() - started, 1e-9)
+        transitions = (self.env_steps - steps_at_start) * self.config.num_envs * self.group.world_size
         return {
             "env_steps": self.env_steps,
-            "transitions": self.env_steps * self.config.num_envs,
+            "transitions": self.env_steps * self.config.num_envs * self.group.world_size,
             "updates": self.updates,
             "success_rate": evaluation.success_rate,
             "completion_time_mean_s": evaluation.completion_time_mean_s,
             "completion_time_std_s": evaluation.completion_time_std_s,
             "expert_fraction": self.config.expert_fraction if self.mixing else 0.0,
-            "env_steps_per_s": (self.env_steps - steps_at_start) * self.config.num_envs / elapsed,
+            "env_steps_per_s": transitions / elapsed,
+            "learners": self.group.world_size,
             "gradient_steps_per_s": (self.updates - updates_at_start) / elapsed,
             "wall_s": elapsed,
             **self.metrics(),
@@ -294,7 +317,8 @@ class TD3:
             "env_steps": self.env_steps,
             "updates": self.updates,
             "mixing": self.mixing,
-            "buffer": self.buffer.state_dict() if self.config.checkpoint_buffer else None,
+            # Data-parallel ranks each hold their own shard: none is saved, a resume refills them.
+            "buffer": self.buffer.state_dict() if self.config.checkpoint_buffer and not self.group.active else None,
             "generator": self.generator.get_state(),
         }
         scratch = path.with_suffix(".pt.partial")

@@ -219,11 +219,18 @@ def cmd_collect(args: argparse.Namespace) -> int:
         shard_samples=args.shard_samples,
         first_episode_id=args.first_episode_id,
     )
-    if args.workers > 1:
+    workers, devices = args.workers, args.devices.split(",") if args.devices else None
+    if args.gpus is not None:
+        from workbench.collect_parallel import gpu_devices
+
+        if args.backend != "warp":
+            raise ValueError(f"--gpus {args.gpus} collects on CUDA: it needs --backend warp, not {args.backend}")
+        devices = gpu_devices(args.gpus, torch.cuda.device_count())
+        workers = len(devices)
+    if workers > 1:
         from workbench.collect_parallel import collect_parallel
 
-        devices = args.devices.split(",") if args.devices else None
-        manifest = collect_parallel(args.preset, settings, out, args.workers, devices)
+        manifest = collect_parallel(args.preset, settings, out, workers, devices)
     else:
         manifest = collect(preset, settings, out)
     print(json.dumps({"dataset": str(out), "samples": manifest.samples, **manifest.statistics.summary()}, indent=1))
@@ -257,6 +264,9 @@ def cmd_export(args: argparse.Namespace) -> int:
 
 
 def cmd_train(args: argparse.Namespace) -> int:
+    """Also the entry of every rank under torchrun (`torchrun --nproc-per-node N -m
+    workbench.cli train ...`): each rank steps --num-envs environments of its own."""
+    from rl.distributed import from_torchrun
     from rl.run import train
 
     preset = load_preset(args.preset)
@@ -264,8 +274,12 @@ def cmd_train(args: argparse.Namespace) -> int:
     overrides = {"num_envs": args.num_envs, "batch_size": args.batch_size}
     if args.no_expert:
         overrides["expert_mixing"] = False
-    metrics = train(preset, args.dataset, out, args.steps, args.backend, args.seed, args.max_wall_s, **overrides)
-    print(json.dumps({"run": str(out), **metrics}, indent=1))
+    group, device = from_torchrun()
+    metrics = train(
+        preset, args.dataset, out, args.steps, args.backend, args.seed, args.max_wall_s, group, device, **overrides
+    )
+    if group.leader:
+        print(json.dumps({"run": str(out), "learners": group.world_size, **metrics}, indent=1))
     return 0
 
 
@@ -366,6 +380,7 @@ def build_parser() -> argparse.ArgumentParser:
     collect.add_argument("--shard-samples", type=_positive_int, default=20_000)
     collect.add_argument("--workers", type=_positive_int, default=1, help="processes (one per GPU), one dataset")
     collect.add_argument("--devices", help="with --workers: one CUDA device per worker, e.g. cuda:0,cuda:1")
+    collect.add_argument("--gpus", help="'all' or N: one worker per GPU (sets --workers and --devices)")
     collect.add_argument("--first-episode-id", type=int, default=0, help=argparse.SUPPRESS)
     collect.add_argument("--out", type=Path, help="dataset folder (resumed if it exists)")
     collect.set_defaults(run=cmd_collect)

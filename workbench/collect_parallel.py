@@ -22,6 +22,21 @@ WORKER_SEED_STRIDE = 7_000_003
 WORKER_EPISODE_STRIDE = 1_000_000_000
 
 
+def gpu_devices(spec: str, available: int) -> list[str]:
+    """`--gpus all` or `--gpus N`: the CUDA devices, one worker each."""
+    if available < 1:
+        raise ValueError(f"--gpus {spec}: no CUDA device is visible on this machine")
+    if spec == "all":
+        return [f"cuda:{i}" for i in range(available)]
+    try:
+        count = int(spec)
+    except ValueError:
+        raise ValueError(f"--gpus {spec!r} must be 'all' or a count in [1, {available}]") from None
+    if not 1 <= count <= available:
+        raise ValueError(f"--gpus {count} must lie in [1, {available}] (the visible CUDA devices)")
+    return [f"cuda:{i}" for i in range(count)]
+
+
 def collect_parallel(
     preset_path: Path, settings: CollectSettings, out: Path, workers: int, devices: list[str] | None = None
 ) -> Manifest:

@@ -2,13 +2,16 @@
 
 from __future__ import annotations
 
+import subprocess
+import sys
 from pathlib import Path
 
 import numpy as np
 import pytest
+import torch
 
 from workbench.collect import CollectSettings
-from workbench.collect_parallel import WORKER_EPISODE_STRIDE, collect_parallel
+from workbench.collect_parallel import WORKER_EPISODE_STRIDE, collect_parallel, gpu_devices
 from workbench.dataset import load_manifest, read_dataset
 
 PRESET = Path(__file__).resolve().parents[2] / "presets" / "toy_push_cpu.json"
@@ -36,3 +39,21 @@ def test_two_workers_write_one_dataset_with_disjoint_episodes_and_resume(tmp_pat
 def test_one_device_per_worker_is_required() -> None:
     with pytest.raises(ValueError, match="one per worker"):
         collect_parallel(PRESET, CollectSettings(samples=10, tiles=1), Path("/nonexistent"), 2, ["cuda:0"])
+
+
+def test_gpus_all_means_one_worker_per_visible_device() -> None:
+    assert gpu_devices("all", 4) == ["cuda:0", "cuda:1", "cuda:2", "cuda:3"]
+    assert gpu_devices("2", 4) == ["cuda:0", "cuda:1"]
+    for spec, available, message in (("all", 0, "no CUDA device"), ("5", 4, r"\[1, 4\]"), ("most", 2, "'all'")):
+        with pytest.raises(ValueError, match=message):
+            gpu_devices(spec, available)
+
+
+def test_collect_with_gpus_on_a_machine_without_them_names_the_problem(tmp_path: Path) -> None:
+    command = [sys.executable, "-m", "workbench.cli", "collect", "--preset", str(PRESET), "--samples", "10",
+               "--gpus", "all", "--backend", "warp", "--out", str(tmp_path / "ds")]  # fmt: skip
+    result = subprocess.run(command, capture_output=True, text=True, timeout=120)
+    if torch.cuda.is_available():
+        pytest.skip("this machine has CUDA devices")
+    assert result.returncode != 0 and "no CUDA device is visible" in result.stderr
+    assert not (tmp_path / "ds").exists()
