@@ -5,7 +5,8 @@ factor of the closed loop (N_e executed steps of plant time per replan plus thei
 execution), and the ratio of the bare physics time for the same number of steps
 (K worlds x T steps x substeps, stepping only) to the replan time: 1.0 would mean the
 planner costs nothing beyond physics. `--eager` turns off the CUDA graph of the control
-step, the baseline it is measured against.
+step, the baseline it is measured against; `--rollout-iterations` caps the solver in the
+sample worlds (see `PlanningLoop`).
 """
 
 from __future__ import annotations
@@ -25,9 +26,23 @@ from workbench.smpc import PlannerConfig
 
 
 def bench_plan(
-    task_name: str, backend: Backend, config: PlannerConfig, replans: int, out: str | None, capture: bool = True
+    task_name: str,
+    backend: Backend,
+    config: PlannerConfig,
+    replans: int,
+    out: str | None,
+    capture: bool = True,
+    rollout_solver_iterations: int | None = None,
 ) -> dict:
-    loop = PlanningLoop(make_task(task_name), cost_model(task_name), config, backend, parallel=1, capture=capture)
+    loop = PlanningLoop(
+        make_task(task_name),
+        cost_model(task_name),
+        config,
+        backend,
+        parallel=1,
+        capture=capture,
+        rollout_solver_iterations=rollout_solver_iterations,
+    )
     plant, smpc = loop.plant, loop.smpc
     smpc.plan(plant.get_state())  # compile / capture / warm caches
     plan_times, loop_times = [], []
@@ -57,6 +72,7 @@ def bench_plan(
         "samples_per_tile": config.samples_per_tile,
         "horizon_steps": config.horizon_steps,
         "execution_steps": config.execution_steps,
+        "rollout_solver_iterations": loop.rollouts.model.opt.iterations,
         "replan_ms": round(1000 * plan_time, 2),
         "bare_physics_ms": round(1000 * physics, 2),
         "physics_to_replan_ratio": round(physics / plan_time, 3),

@@ -151,6 +151,12 @@ def cmd_bench(args: argparse.Namespace) -> int:
     return 0
 
 
+def _rollout_iterations_flag(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument(
+        "--rollout-iterations", type=_positive_int, help="cap the solver's iterations in the sample worlds only"
+    )
+
+
 def _planner_config(args: argparse.Namespace, base: PlannerConfig) -> PlannerConfig:
     overrides = {
         name: getattr(args, name)
@@ -183,6 +189,7 @@ def cmd_plan(args: argparse.Namespace) -> int:
         args.backend,
         args.parallel,
         args.seed,
+        rollout_solver_iterations=args.rollout_iterations,
     )
     stats = loop.run(args.episodes)
     summary = {
@@ -192,6 +199,7 @@ def cmd_plan(args: argparse.Namespace) -> int:
         "date": datetime.now(UTC).strftime("%Y-%m-%d"),
         "parallel": args.parallel,
         "samples_per_tile": config.samples_per_tile,
+        "rollout_solver_iterations": loop.rollouts.model.opt.iterations,
         **stats.summary(),
     }
     _emit(summary, args.out)
@@ -301,7 +309,8 @@ def cmd_bench_plan(args: argparse.Namespace) -> int:
     from workbench.bench_plan import bench_plan
 
     for task in args.tasks:
-        bench_plan(task, args.backend, _planner_config(args, PlannerConfig()), args.replans, args.out, not args.eager)
+        config = _planner_config(args, PlannerConfig())
+        bench_plan(task, args.backend, config, args.replans, args.out, not args.eager, args.rollout_iterations)
     return 0
 
 
@@ -348,6 +357,7 @@ def build_parser() -> argparse.ArgumentParser:
     bench_planning.add_argument("--replans", type=_positive_int, default=10)
     bench_planning.add_argument("--eager", action="store_true", help="no CUDA graph of the control step (baseline)")
     _planner_flags(bench_planning)
+    _rollout_iterations_flag(bench_planning)
     bench_planning.add_argument("--out", help="append JSON lines here")
     bench_planning.set_defaults(run=cmd_bench_plan)
 
@@ -369,6 +379,7 @@ def build_parser() -> argparse.ArgumentParser:
     plan.add_argument("--seed", type=int, default=0)
     plan.add_argument("--out", help="write the summary JSON here")
     _planner_flags(plan)
+    _rollout_iterations_flag(plan)
     plan.set_defaults(run=cmd_plan)
 
     collect = sub.add_parser("collect", help="tiled SMPC expert collection into a dataset folder")

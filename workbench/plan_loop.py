@@ -9,6 +9,7 @@ that goes non-finite is reset and counted as diverged.
 
 from __future__ import annotations
 
+import copy
 import statistics
 import sys
 import time
@@ -79,11 +80,20 @@ class PlanningLoop:
         seed: int = 0,
         nthread: int | None = None,
         capture: bool = True,
+        rollout_solver_iterations: int | None = None,
     ) -> None:
+        """`rollout_solver_iterations` caps the constraint solver's iterations in the sample
+        worlds only (the plant keeps the scene's own): on the GPU the K worlds iterate until
+        the slowest converges, so the cap bounds a replan's cost, at the price of a planning
+        model that differs from the plant in contact-rich states."""
         self.task = task
         self.plant = Env(task, backend, nworld=parallel, seed=seed, nthread=nthread)
         worlds = parallel * config.samples_per_tile
-        self.rollouts = Env(task, backend, nworld=worlds, seed=seed + 1, nthread=nthread, model=self.plant.model)
+        model = self.plant.model
+        if rollout_solver_iterations is not None:
+            model = copy.deepcopy(model)
+            model.opt.iterations = rollout_solver_iterations
+        self.rollouts = Env(task, backend, nworld=worlds, seed=seed + 1, nthread=nthread, model=model)
         self.smpc = SMPC(config, self.rollouts, cost, tiles=parallel, seed=seed, capture=capture)
         self.parallel = parallel
         share_objects(self.plant, self.rollouts, torch.arange(parallel), config.samples_per_tile)

@@ -138,3 +138,12 @@ def test_captured_control_step_plans_like_the_eager_one(task: str) -> None:
     for captured, eager in zip(*plans, strict=True):
         torch.testing.assert_close(captured.costs, eager.costs, rtol=1e-4, atol=1e-4)
         assert torch.equal(captured.elite, eager.elite)
+
+
+def test_a_rollout_solver_cap_changes_the_sample_worlds_only() -> None:
+    config = PlannerConfig(samples_per_tile=4, horizon_steps=10, control_points=3, execution_steps=2)
+    loop = PlanningLoop(make_task("toy_push"), cost_model("toy_push"), config, rollout_solver_iterations=3)
+    assert loop.rollouts.model.opt.iterations == 3
+    assert loop.plant.model.opt.iterations == make_task("toy_push").build_model().opt.iterations != 3
+    plan = loop.smpc.plan(loop.plant.get_state())
+    assert torch.isfinite(plan.costs).all()
