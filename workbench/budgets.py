@@ -24,7 +24,7 @@ BUDGETS = {
     "small": Budget(16, 16, 6000, 16, 4000, 64, 50),
     # One GPU for about half an hour: a Spot task's dataset in minutes, training split into
     # calls with --train-wall-s (each call reports on the checkpoint it reached).
-    "gpu": Budget(50, 50, 200_000, 64, 20_000, 100, 100),
+    "gpu": Budget(50, 50, 150_000, 64, 20_000, 100, 100),
     # The paper's scale (1M expert samples per task, ~4 GPU hours): a GPU run, resumable across calls.
     "paper": Budget(50, 50, 1_000_000, 256, 100_000, 100, 100),
 }
