@@ -261,8 +261,9 @@ class TD3:
                         f"expert {record['expert_fraction']:.2f}, {record['env_steps_per_s']:.0f} env steps/s",
                         flush=True,
                     )
-            out_of_time = max_wall_s is not None and time.perf_counter() - started >= max_wall_s
-            out_of_time = bool(self.group.broadcast_value(out_of_time, self.device))  # rank 0's clock decides
+            out_of_time = False
+            if max_wall_s is not None:  # rank 0's clock decides for every rank
+                out_of_time = bool(self.group.broadcast_value(time.perf_counter() - started >= max_wall_s, self.device))
             checkpoint_due = self.env_steps % config.checkpoint_interval == 0 or self.env_steps == total_env_steps
             if (checkpoint_due or out_of_time) and self.group.leader:
                 self.save(self.out / "checkpoint.pt")
@@ -286,7 +287,7 @@ class TD3:
         if self.mixing and success_rate >= self.config.phase_out_threshold:
             self.mixing = False  # phase the expert data out, for good
         elapsed = max(time.perf_counter() - started, 1e-9)
-        transitions = (self.env_steps - steps_at_start) * self.config.num_envs * self.group.world_size
+        new_transitions = (self.env_steps - steps_at_start) * self.config.num_envs * self.group.world_size
         return {
             "env_steps": self.env_steps,
             "transitions": self.env_steps * self.config.num_envs * self.group.world_size,
@@ -295,7 +296,7 @@ class TD3:
             "completion_time_mean_s": evaluation.completion_time_mean_s,
             "completion_time_std_s": evaluation.completion_time_std_s,
             "expert_fraction": self.config.expert_fraction if self.mixing else 0.0,
-            "env_steps_per_s": transitions / elapsed,
+            "env_steps_per_s": new_transitions / elapsed,
             "learners": self.group.world_size,
             "gradient_steps_per_s": (self.updates - updates_at_start) / elapsed,
             "wall_s": elapsed,

@@ -58,7 +58,9 @@ def run_preset(
         dataset = out / "dataset"
         _stage(out / "dataset.done.json", key, lambda: _collect(preset, budget, backend, dataset))
         run = out / "train"
-        training = _train_stage(out / "train.done.json", key, preset, dataset, run, budget, backend, train_wall_s)
+        training = _stage(
+            out / "train.done.json", key, lambda: _train(preset, dataset, run, budget, backend, train_wall_s)
+        )
         checkpoint = run / "checkpoint.pt"
         policy = evaluate_checkpoint(checkpoint, budget.eval_episodes, backend)
         write_atomic(out / "eval.json", json.dumps({**key, **policy}, indent=1))
@@ -88,14 +90,16 @@ def run_preset(
 
 
 def _stage(path: Path, key: dict, work: Callable[[], dict]) -> dict:
-    """Run a stage unless its output exists for the same key; return its output."""
+    """Run a stage unless its output exists for the same key; return its output. An output
+    saying `complete: false` (training stopped by its wall clock) is returned, not kept."""
     if path.exists():
         saved = json.loads(path.read_text())
         if all(saved.get(k) == v for k, v in key.items()):
             print(f"run-preset: {path.name} exists for this preset and budget; skipped", file=sys.stderr)
             return saved
     result = {**key, **work()}
-    write_atomic(path, json.dumps(result, indent=1))
+    if result.get("complete", True):
+        write_atomic(path, json.dumps(result, indent=1))
     return result
 
 
@@ -117,35 +121,16 @@ def _collect(preset: Preset, budget: Budget, backend: Backend, dataset: Path) ->
     return {"samples": manifest.samples}
 
 
-def _train_stage(
-    done: Path,
-    key: dict,
-    preset: Preset,
-    dataset: Path,
-    run: Path,
-    budget: Budget,
-    backend: Backend,
-    wall_s: float | None,
-) -> dict:
-    """Like `_stage`, but a call stopped by its wall-clock limit is not marked done."""
-    if done.exists():
-        saved = json.loads(done.read_text())
-        if all(saved.get(k) == v for k, v in key.items()):
-            print(f"run-preset: {done.name} exists for this preset and budget; skipped", file=sys.stderr)
-            return saved
+def _train(preset: Preset, dataset: Path, run: Path, budget: Budget, backend: Backend, wall_s: float | None) -> dict:
     result = train(preset, dataset, run, budget.train_steps, backend=backend, max_wall_s=wall_s)
     lines = (run / "metrics.jsonl").read_text().splitlines()
     last = json.loads(lines[-1]) if lines else {}
-    training = {
-        **key,
+    return {
         "env_steps": result["env_steps"],
         "target_env_steps": budget.train_steps,
         "complete": result["complete"],
         **{f"last_call_{name}": last.get(name) for name in ("env_steps_per_s", "gradient_steps_per_s", "wall_s")},
     }
-    if training["complete"]:
-        write_atomic(done, json.dumps(training, indent=1))
-    return training
 
 
 def _verdicts(preset: Preset, teacher: dict, policy: dict) -> list[Verdict]:

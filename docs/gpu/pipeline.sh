@@ -1,18 +1,11 @@
 #!/usr/bin/env bash
 # The whole GPU session's work, started detached (setsid) so it outlives the calls that
 # poll it. Everything lands in /tmp/w; collect.sh copies the small files to $OUT.
-W=/tmp/w; mkdir -p $W
-REPO=$(pwd)
-export PYTHONPATH=/tmp/site:$REPO SMPC2RL_ASSET_CACHE=$REPO/.assets PYTHONUNBUFFERED=1
-P=presets/spot_box_push_default.json
-START=$(date +%s); DEADLINE=$((START + ${BUDGET_S:-1260}))
-echo "start $(date -u +%FT%TZ)" > $W/timeline.txt
-mark() { echo "$(($(date +%s) - START)) s: $*" >> $W/timeline.txt; }
-nvidia-smi --query-gpu=name,memory.total,driver_version --format=csv > $W/gpu.txt 2>&1
+source "$(dirname "$0")/common.sh"
 # 1. warm-up and interactive speed (compiles the Spot+box kernels on first use)
 python -m workbench.cli bench plan --tasks spot_box_push --backend warp --replans 20 --out $W/bench_plan.jsonl > $W/bench_plan.log 2>&1
 mark "bench plan rc=$?"
-CAPS="10 4"; [ ${BUDGET_S:-1260} -lt 1000 ] && CAPS=""
+CAPS="10 4"; [ $BUDGET_S -lt 1000 ] && CAPS=""
 for n in $CAPS; do
   python -m workbench.cli bench plan --tasks spot_box_push --backend warp --replans 20 --rollout-iterations $n --out $W/bench_plan.jsonl >> $W/bench_plan.log 2>&1
 done

@@ -1,18 +1,9 @@
 #!/usr/bin/env bash
 # A short GPU slot: speed rows and throughput, no full preset run. Detached (setsid).
-W=/tmp/w; mkdir -p $W
-REPO=$(pwd)
-export PYTHONPATH=/tmp/site:$REPO SMPC2RL_ASSET_CACHE=$REPO/.assets PYTHONUNBUFFERED=1
-P=presets/spot_box_push_default.json
-START=$(date +%s); DEADLINE=$((START + ${BUDGET_S:-700}))
-echo "start $(date -u +%FT%TZ)" > $W/timeline.txt
-mark() { echo "$(($(date +%s) - START)) s: $*" >> $W/timeline.txt; }
-nvidia-smi --query-gpu=name,memory.total,driver_version --format=csv > $W/gpu.txt 2>&1
+source "$(dirname "$0")/common.sh"
 python -m workbench.cli bench plan --tasks spot_box_push --backend warp --replans 20 --out $W/bench_plan.jsonl > $W/bench_plan.log 2>&1
 mark "bench plan rc=$?"
-for n in 10; do
-  python -m workbench.cli bench plan --tasks spot_box_push --backend warp --replans 20 --rollout-iterations $n --out $W/bench_plan.jsonl >> $W/bench_plan.log 2>&1
-done
+python -m workbench.cli bench plan --tasks spot_box_push --backend warp --replans 20 --rollout-iterations 10 --out $W/bench_plan.jsonl >> $W/bench_plan.log 2>&1
 mark "bench plan capped rc=$?"
 T0=$(date +%s)
 timeout $((DEADLINE - T0 - 150)) python -m workbench.cli collect --preset $P --samples 60000 --tiles 64 --backend warp --shard-samples 10000 --out $W/box/dataset > $W/collect.log 2>&1
@@ -22,6 +13,5 @@ WALL=$((DEADLINE - $(date +%s) - 40)); [ $WALL -lt 60 ] && WALL=60
 python -m workbench.cli train --preset $P --dataset $W/box/dataset --steps 20000 --backend warp --max-wall-s $WALL --out $W/box/train > $W/train.log 2>&1
 mark "train rc=$?"
 timeout 30 python -m workbench.cli export-policy $W/box/train/checkpoint.pt --to onnx >> $W/train.log 2>&1
-wait
 mark "all done"
 touch $W/ALL_DONE

@@ -10,7 +10,6 @@ import subprocess
 import sys
 from pathlib import Path
 
-import pytest
 import torch
 import torch.distributed as dist
 import torch.multiprocessing as mp
@@ -19,24 +18,14 @@ from rl.config import TD3Config
 from rl.distributed import Group
 from rl.td3 import TD3
 from tasks.registry import make_task
-from workbench.collect import CollectSettings, collect
 from workbench.dataset import load_replay
 from workbench.presets import Preset, save_preset
-from workbench.smpc import PlannerConfig
 
 SMALL = {
     "num_envs": 4, "batch_size": 32, "gradient_steps": 2, "buffer_size": 5_000, "actor_hidden": (16,),
     "critic_hidden": (16,), "eval_interval": 5, "eval_episodes": 2, "learning_starts": 2, "checkpoint_interval": 5,
     "checkpoint_buffer": False,
 }  # fmt: skip
-
-
-@pytest.fixture(scope="module")
-def expert(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    preset = Preset(name="toy_ddp", task="toy_push", planner=PlannerConfig(samples_per_tile=8, horizon_steps=20))
-    out = tmp_path_factory.mktemp("expert") / "toy"
-    collect(preset, CollectSettings(samples=100, tiles=2, shard_samples=100, progress=False), out)
-    return out
 
 
 def _free_port() -> int:

@@ -17,23 +17,13 @@ from rl.config import TD3Config, for_task
 from rl.networks import Critic
 from rl.td3 import TD3
 from tasks.registry import make_task
-from workbench.collect import CollectSettings, collect
 from workbench.dataset import load_replay
 from workbench.presets import Preset, save_preset
-from workbench.smpc import PlannerConfig
 
 SMALL = {
     "num_envs": 8, "batch_size": 64, "gradient_steps": 1, "buffer_size": 10_000, "actor_hidden": (32,),
     "critic_hidden": (32,), "eval_interval": 10, "eval_episodes": 4, "learning_starts": 2, "checkpoint_interval": 10,
 }  # fmt: skip
-
-
-@pytest.fixture(scope="module")
-def expert(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    preset = Preset(name="toy_td3", task="toy_push", planner=PlannerConfig(samples_per_tile=16, horizon_steps=30))
-    out = tmp_path_factory.mktemp("expert") / "toy"
-    collect(preset, CollectSettings(samples=200, tiles=4, shard_samples=200, progress=False), out)
-    return out
 
 
 def _agent(tmp_path: Path, expert: Path | None, **overrides: object) -> TD3:
