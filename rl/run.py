@@ -1,9 +1,10 @@
 """Training and evaluation runs as the CLI starts them: preset + dataset -> run folder.
 
-A run folder holds `checkpoint.pt` (everything needed to resume), `metrics.jsonl` (one
-line per evaluation) and `run.json` (preset, dataset and teacher numbers). Calling
-`train` again on the same folder resumes from its checkpoint and trains up to the new
-step count, so a long run can be split into several shorter ones.
+A run folder holds `checkpoint.pt` (everything needed to resume), `best.pt` (the best
+evaluated policy so far, without buffer), `metrics.jsonl` (one line per evaluation) and
+`run.json` (preset, dataset and teacher numbers). Calling `train` again on the same
+folder resumes from its checkpoint and trains up to the new step count, so a long run
+can be split into several shorter ones.
 """
 
 from __future__ import annotations
@@ -85,6 +86,8 @@ def evaluate_checkpoint(checkpoint: Path, episodes: int, backend: Backend = "muj
     teacher = json.loads(run_file.read_text()).get("teacher") if run_file.exists() else None
     return {
         "task": task.name,
+        "checkpoint": checkpoint.name,
+        "checkpoint_env_steps": state["env_steps"],
         "episodes": episodes,
         "policy_success_rate": result.success_rate,
         "policy_completion_time_mean_s": result.completion_time_mean_s,

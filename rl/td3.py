@@ -130,6 +130,7 @@ class TD3:
         )[:, None]
         self.env_steps = 0
         self.updates = 0
+        self.best: tuple[float, float] | None = None  # (success rate, -mean time) of best.pt
         self.last_metrics: dict[str, torch.Tensor] = {}
         self.stopped_early = False  # the last train() call ended at its wall-clock limit
 
@@ -255,6 +256,7 @@ class TD3:
                 if self.group.leader:
                     with metrics_path.open("a") as stream:
                         stream.write(json.dumps(record) + "\n")
+                    self._keep_if_best(record)
                 if progress and self.group.leader:
                     print(
                         f"step {self.env_steps}/{total_env_steps}: success {record['success_rate']:.0%}, "
@@ -304,7 +306,20 @@ class TD3:
         }
 
     # --- checkpoints --------------------------------------------------------------------------
-    def save(self, path: Path) -> None:
+    def _keep_if_best(self, record: dict) -> None:
+        """Training curves of sparse-reward TD3 wander (a later policy can be slower than an
+        earlier one), so the best evaluation so far is kept as `best.pt`: highest success
+        rate, then shortest mean completion time. Its numbers come from the training-time
+        evaluation episodes; `eval` on it with another seed gives the unbiased ones."""
+        time_s = record["completion_time_mean_s"]
+        score = (record["success_rate"], -time_s if time_s is not None else float("-inf"))
+        if self.best is None or score > self.best:
+            self.best = score
+            self.save(self.out / "best.pt", with_buffer=False)
+
+    def save(self, path: Path, with_buffer: bool = True) -> None:
+        # Data-parallel ranks each hold their own shard: none is saved, a resume refills them.
+        keep_buffer = with_buffer and self.config.checkpoint_buffer and not self.group.active
         state = {
             "config": self.config.model_dump(mode="json"),
             "task": self.env.task.name,
@@ -318,8 +333,8 @@ class TD3:
             "env_steps": self.env_steps,
             "updates": self.updates,
             "mixing": self.mixing,
-            # Data-parallel ranks each hold their own shard: none is saved, a resume refills them.
-            "buffer": self.buffer.state_dict() if self.config.checkpoint_buffer and not self.group.active else None,
+            "buffer": self.buffer.state_dict() if keep_buffer else None,
+            "best": self.best,
             "generator": self.generator.get_state(),
         }
         scratch = path.with_suffix(".pt.partial")
@@ -332,6 +347,7 @@ class TD3:
             getattr(self, name).load_state_dict(state[name])
         self.env_steps, self.updates, self.mixing = state["env_steps"], state["updates"], state["mixing"]
         self.mixing = self.mixing and self.expert is not None
+        self.best = tuple(state["best"]) if state.get("best") is not None else None
         if state["buffer"] is not None:
             self.buffer.load_state_dict(state["buffer"])
         self.generator.set_state(state["generator"])

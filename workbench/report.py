@@ -91,6 +91,7 @@ def _markdown(report: dict) -> str:
     teacher, policy, check = report["teacher"], report["policy"], report["sim2sim"]
     training = report.get("training") or {}
     steps, target = training.get("env_steps"), training.get("target_env_steps")
+    chosen = f"`{policy.get('checkpoint', 'checkpoint.pt')}` (step {policy.get('checkpoint_env_steps', steps)})"
     progress = "complete" if training.get("complete", True) else "**incomplete** (stopped by its wall-clock limit)"
     rows = "\n".join(
         f"| {v['name']} | {v['required']} | {_number(v['measured'])} | {'pass' if v['passed'] else '**FAIL**'} |"
@@ -104,7 +105,7 @@ backend `{report["backend"]}`. Verdict: **{"passed" if report["passed"] else "FA
 | | success | completion time (s) |
 |---|---|---|
 | SMPC teacher ({teacher["episodes"]} episodes) | {teacher["success_rate"]:.0%} | {_time(teacher, "")} |
-| policy ({policy["episodes"]} episodes) | {policy["policy_success_rate"]:.0%} | {_time(policy, "policy_")} |
+| policy {chosen} ({policy["episodes"]} episodes) | {policy["policy_success_rate"]:.0%} | {_time(policy, "policy_")} |
 | policy, sim-to-sim ({check["episodes"]} episodes) | {check["success_rate"]:.0%} | {_time(check, "")} |
 
 Thresholds (from the preset):
@@ -122,6 +123,8 @@ Thresholds (from the preset):
 Training: {steps} of {target} env steps, {progress}; its last call ran
 {_number(training.get("last_call_wall_s"))} s at {_number(training.get("last_call_env_steps_per_s"))} env steps/s
 (transitions) and {_number(training.get("last_call_gradient_steps_per_s"))} gradient steps/s.
+The policy is the best the training's own evaluations saw (`best.pt`), measured again here
+on other seeds.
 Sim-to-sim: {check["engine"]}, disturbances {check["disturbances"]}, safety stops {check["safety_stops"]}.
 Dataset: {report["dataset"].get("finished_episodes", "?")} teacher episodes.
 """

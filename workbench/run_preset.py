@@ -61,7 +61,7 @@ def run_preset(
         training = _stage(
             out / "train.done.json", key, lambda: _train(preset, dataset, run, budget, backend, train_wall_s)
         )
-        checkpoint = run / "checkpoint.pt"
+        checkpoint = _chosen_policy(run)
         policy = evaluate_checkpoint(checkpoint, budget.eval_episodes, backend)
         write_atomic(out / "eval.json", json.dumps({**key, **policy}, indent=1))
         exported = export_policy(checkpoint, "onnx")
@@ -101,6 +101,13 @@ def _stage(path: Path, key: dict, work: Callable[[], dict]) -> dict:
     if result.get("complete", True):
         write_atomic(path, json.dumps(result, indent=1))
     return result
+
+
+def _chosen_policy(run: Path) -> Path:
+    """The best policy the training evaluated (`best.pt`), re-measured on other seeds here;
+    the last checkpoint where a run predates best.pt."""
+    best = run / "best.pt"
+    return best if best.exists() else run / "checkpoint.pt"
 
 
 def _teacher(preset: Preset, budget: Budget, backend: Backend) -> dict:

@@ -133,6 +133,29 @@ def test_checkpoint_resumes_where_training_stopped(tmp_path: Path, expert: Path)
         assert key in record
 
 
+def test_best_pt_keeps_the_highest_success_then_the_fastest_policy_across_a_resume(tmp_path: Path) -> None:
+    agent = _agent(tmp_path, None)
+    best = tmp_path / "run" / "best.pt"
+    best.parent.mkdir()
+
+    def offer(step: int, success: float, time_s: float | None) -> int:
+        agent.env_steps = step
+        agent._keep_if_best({"success_rate": success, "completion_time_mean_s": time_s})
+        return torch.load(best, weights_only=False)["env_steps"]
+
+    assert offer(10, 0.0, None) == 10
+    assert offer(20, 0.5, 4.0) == 20
+    assert offer(30, 0.5, 4.5) == 20  # as successful, slower: kept out
+    assert offer(40, 0.5, 3.0) == 40
+    assert offer(50, 0.25, 1.0) == 40  # faster but less successful: kept out
+    agent.save(tmp_path / "run" / "checkpoint.pt")
+    resumed = _agent(tmp_path, None)
+    resumed.load(tmp_path / "run" / "checkpoint.pt")
+    agent = resumed
+    assert offer(60, 0.5, 3.5) == 40 and offer(70, 1.0, 5.0) == 70
+    assert torch.load(best, weights_only=False)["buffer"] is None
+
+
 def test_a_wall_clock_limit_stops_training_checkpointed_and_a_resume_refills_the_buffer(
     tmp_path: Path, expert: Path
 ) -> None:
