@@ -8,3 +8,4 @@ START=$(date +%s); DEADLINE=$((START + ${BUDGET_S:?set BUDGET_S, the seconds thi
 echo "start $(date -u +%FT%TZ)" > $W/timeline.txt
 mark() { echo "$(($(date +%s) - START)) s: $*" >> $W/timeline.txt; }
 nvidia-smi --query-gpu=name,memory.total,driver_version --format=csv > $W/gpu.txt 2>&1
+echo "kernel cache at start: $(ls ~/.cache/warp/*/ 2>/dev/null | grep -c '^wp_') modules" >> $W/timeline.txt

@@ -39,6 +39,7 @@ python -m workbench.cli run-preset $P --budget gpu --backend warp --out $W/box -
 mark "run-preset rc=$?"; touch $W/rp.done
 wait
 du -sh ~/.cache/warp >> $W/timeline.txt 2>&1
+echo "kernel cache at the end: $(ls ~/.cache/warp/*/ | grep -c '^wp_') modules" >> $W/timeline.txt
 tar czf /tmp/warpcache.tgz -C ~/.cache warp 2>/dev/null; ls -la /tmp/warpcache.tgz >> $W/timeline.txt
 mark "all done"
 touch $W/ALL_DONE
