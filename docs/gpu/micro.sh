@@ -1,0 +1,13 @@
+#!/usr/bin/env bash
+# A slot of a few minutes: the issue-4 question only (does the rollout solver cap buy
+# interactive speed?). Detached (setsid); BUDGET_S as in common.sh.
+source "$(dirname "$0")/common.sh"
+for n in "" 10 4; do
+  LEFT=$((DEADLINE - $(date +%s))); [ $LEFT -lt 20 ] && break
+  timeout $LEFT python -m workbench.cli bench plan --tasks spot_box_push --backend warp --replans 20 \
+    ${n:+--rollout-iterations $n} --out $W/bench_plan.jsonl >> $W/bench_plan.log 2>&1
+  mark "bench plan ${n:-uncapped} rc=$?"
+done
+echo "kernel cache at the end: $(ls ~/.cache/warp/*/ | grep -c '^wp_') modules" >> $W/timeline.txt
+mark "all done"
+touch $W/ALL_DONE
