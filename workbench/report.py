@@ -91,7 +91,11 @@ def _markdown(report: dict) -> str:
     teacher, policy, check = report["teacher"], report["policy"], report["sim2sim"]
     training = report.get("training") or {}
     steps, target = training.get("env_steps"), training.get("target_env_steps")
-    chosen = f"`{policy.get('checkpoint', 'checkpoint.pt')}` (step {policy.get('checkpoint_env_steps', steps)})"
+    chosen = f"`{policy['checkpoint']}` (step {policy['checkpoint_env_steps']})"
+    if policy["checkpoint"] == "best.pt":
+        choice = "The policy is the best the training's own evaluations saw, measured again here on other seeds."
+    else:
+        choice = "The policy is the last checkpoint (the run predates best.pt)."
     progress = "complete" if training.get("complete", True) else "**incomplete** (stopped by its wall-clock limit)"
     rows = "\n".join(
         f"| {v['name']} | {v['required']} | {_number(v['measured'])} | {'pass' if v['passed'] else '**FAIL**'} |"
@@ -123,8 +127,7 @@ Thresholds (from the preset):
 Training: {steps} of {target} env steps, {progress}; its last call ran
 {_number(training.get("last_call_wall_s"))} s at {_number(training.get("last_call_env_steps_per_s"))} env steps/s
 (transitions) and {_number(training.get("last_call_gradient_steps_per_s"))} gradient steps/s.
-The policy is the best the training's own evaluations saw (`best.pt`), measured again here
-on other seeds.
+{choice}
 Sim-to-sim: {check["engine"]}, disturbances {check["disturbances"]}, safety stops {check["safety_stops"]}.
 Dataset: {report["dataset"].get("finished_episodes", "?")} teacher episodes.
 """

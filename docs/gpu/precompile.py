@@ -56,8 +56,7 @@ def main(out: Path, tasks: list[str]) -> None:
     cache = Path(wp.config.kernel_cache_dir)
     out.parent.mkdir(parents=True, exist_ok=True)
     with tarfile.open(out, "w:gz") as bundle:
-        for artifact in files:
-            folder = artifact.parent
+        for folder in sorted({artifact.parent for artifact in files}):  # cubin and PTX share one
             for path in folder.iterdir():
                 if path.suffix in (".cubin", ".ptx", ".meta"):
                     bundle.add(path, arcname=str(Path("warp") / cache.name / folder.name / path.name))
