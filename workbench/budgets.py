@@ -22,6 +22,8 @@ class Budget:
 BUDGETS = {
     # Two CPU cores, minutes: enough for toy_push end to end (CI runs it).
     "small": Budget(16, 16, 6000, 16, 4000, 64, 50),
+    # Two CPU cores, about an hour: a Spot task end to end (spot_reach_cpu learns at this scale).
+    "cpu": Budget(32, 16, 20_000, 8, 40_000, 64, 50),
     # One GPU for about half an hour: a Spot task's dataset in minutes, training split into
     # calls with --train-wall-s (each call reports on the checkpoint it reached).
     "gpu": Budget(50, 50, 150_000, 64, 20_000, 100, 100),
