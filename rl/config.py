@@ -11,6 +11,8 @@ from __future__ import annotations
 
 from pydantic import BaseModel, ConfigDict, Field
 
+from rl.precision import Precision
+
 
 class TD3Config(BaseModel):
     model_config = ConfigDict(frozen=True, extra="forbid")
@@ -42,6 +44,10 @@ class TD3Config(BaseModel):
     eval_interval: int = Field(default=500, ge=1, description="environment steps between evaluations")
     eval_episodes: int = Field(default=64, ge=1)
     checkpoint_interval: int = Field(default=2000, ge=1)
+    precision: Precision = Field(
+        default="fp32",
+        description="learner matmuls: fp32 (exact), tf32 (CUDA tensor cores) or bf16 (autocast, as FastTD3)",
+    )
     checkpoint_buffer: bool = Field(
         default=True,
         description="keep the online buffer in checkpoints; off for GPU-size buffers (a resume refills it)",

@@ -58,7 +58,7 @@ class Actor(nn.Module):
         self.net = mlp(observation_size, hidden, action_size)
 
     def forward(self, observation: torch.Tensor) -> torch.Tensor:
-        return torch.tanh(self.net(self.normalizer(observation)))
+        return torch.tanh(self.net(self.normalizer(observation)).float())  # fp32 out under autocast too
 
 
 class Critic(nn.Module):
@@ -88,4 +88,4 @@ class Critic(nn.Module):
 
     def forward(self, observation: torch.Tensor, action: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         x = torch.cat([self.normalizer(observation), action], dim=1)
-        return self._bound(self.q1(x)).squeeze(1), self._bound(self.q2(x)).squeeze(1)
+        return self._bound(self.q1(x).float()).squeeze(1), self._bound(self.q2(x).float()).squeeze(1)

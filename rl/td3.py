@@ -27,6 +27,7 @@ from rl.config import TD3Config
 from rl.distributed import SINGLE, Group
 from rl.networks import Actor, Critic
 from rl.nstep import NStepWindow, nstep_dataset
+from rl.precision import learner_precision
 from tasks.base import Task
 from tasks.env import Env
 from tasks.robots.base import CONTROL_DT
@@ -203,6 +204,10 @@ class TD3:
     def update(self) -> dict[str, torch.Tensor]:
         """One critic update (and every `policy_delay`-th an actor update); the metrics stay
         on the device, so the loop does not wait for the GPU after every update."""
+        with learner_precision(self.config.precision, self.device):
+            return self._update()
+
+    def _update(self) -> dict[str, torch.Tensor]:
         config = self.config
         batch = self.batch()
         critic_obs = self._critic_input(batch, "critic_obs")
@@ -229,12 +234,14 @@ class TD3:
 
     @torch.no_grad()
     def _polyak(self) -> None:
-        tau = self.config.tau
-        for network, target in ((self.actor, self.actor_target), (self.critic, self.critic_target)):
-            for parameter, target_parameter in zip(network.parameters(), target.parameters(), strict=True):
-                target_parameter.lerp_(parameter, tau)
-            for buffer, target_buffer in zip(network.buffers(), target.buffers(), strict=True):
-                target_buffer.copy_(buffer)
+        """All target parameters in one fused lerp: a loop of one small kernel per tensor
+        cost a launch each on the GPU, 8 updates per environment step."""
+        pairs = ((self.actor, self.actor_target), (self.critic, self.critic_target))
+        online = [p for network, _ in pairs for p in network.parameters()]
+        target = [p for _, network in pairs for p in network.parameters()]
+        torch._foreach_lerp_(target, online, self.config.tau)
+        # the normalisers' statistics: copied, not averaged (buffers are re-bound on update)
+        torch._foreach_copy_([b for _, n in pairs for b in n.buffers()], [b for n, _ in pairs for b in n.buffers()])
 
     # --- the loop -----------------------------------------------------------------------------
     def train(self, total_env_steps: int, progress: bool = True, max_wall_s: float | None = None) -> dict:

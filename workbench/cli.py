@@ -314,6 +314,26 @@ def cmd_bench_plan(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_bench_learner(args: argparse.Namespace) -> int:
+    from workbench.bench_learner import bench_learner
+
+    bench_learner(load_preset(args.preset), args.precisions, args.updates, args.out, args.batch_size, args.device)
+    return 0
+
+
+def _precisions(text: str) -> list[str]:
+    from typing import get_args
+
+    from rl.precision import Precision
+
+    names = text.split(",")
+    allowed = get_args(Precision)
+    for name in names:
+        if name not in allowed:
+            raise argparse.ArgumentTypeError(f"{name!r} is not one of {', '.join(allowed)}")
+    return names
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="smpc2rl", description=__doc__)
     sub = parser.add_subparsers(dest="command", required=True)
@@ -360,6 +380,17 @@ def build_parser() -> argparse.ArgumentParser:
     _rollout_iterations_flag(bench_planning)
     bench_planning.add_argument("--out", help="append JSON lines here")
     bench_planning.set_defaults(run=cmd_bench_plan)
+
+    bench_learning = bench_sub.add_parser("learner", help="TD3 gradient steps/s alone, per learner precision")
+    bench_learning.add_argument("--preset", type=Path, required=True, help="its task and training settings")
+    bench_learning.add_argument(
+        "--precisions", type=_precisions, default=["fp32", "tf32", "bf16"], help="comma-separated, baseline first"
+    )
+    bench_learning.add_argument("--updates", type=_positive_int, default=50, help="timed updates per precision")
+    bench_learning.add_argument("--batch-size", type=_positive_int, help="default: the preset's")
+    bench_learning.add_argument("--device", help="default: cuda when there is one")
+    bench_learning.add_argument("--out", help="append JSON lines here")
+    bench_learning.set_defaults(run=cmd_bench_learner)
 
     bench_page = bench_sub.add_parser("ui", help="replan rate of the workbench with and without rendering")
     bench_page.add_argument("--preset", type=Path, help="default: what serve starts with")

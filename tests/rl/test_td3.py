@@ -225,3 +225,41 @@ def test_n_step_returns_stop_at_episode_ends() -> None:
     assert emitted[0] is None
     assert float(emitted[1]["reward"]) == -1.0 and float(emitted[1]["terminated"]) == 1.0
     assert float(emitted[2]["reward"]) == 0.0 and float(emitted[2]["discount"]) == 0.5  # the success step alone
+
+
+def test_target_networks_move_tau_of_the_way_and_copy_the_normalisers(tmp_path: Path) -> None:
+    agent = _agent(tmp_path, None, tau=0.25)
+    with torch.no_grad():
+        for parameter in [*agent.actor.parameters(), *agent.critic.parameters()]:
+            parameter.add_(1.0)
+    agent.critic.normalizer.update(torch.randn(32, agent.critic.normalizer.mean.shape[0]) + 3.0)
+    before = [p.clone() for p in [*agent.actor_target.parameters(), *agent.critic_target.parameters()]]
+    agent._polyak()
+    online = [*agent.actor.parameters(), *agent.critic.parameters()]
+    after = [*agent.actor_target.parameters(), *agent.critic_target.parameters()]
+    for old, new, source in zip(before, after, online, strict=True):
+        torch.testing.assert_close(new, old + 0.25 * (source - old))
+    torch.testing.assert_close(agent.critic_target.normalizer.mean, agent.critic.normalizer.mean)
+
+
+@pytest.mark.parametrize("precision", ["tf32", "bf16"])
+def test_learner_precision_keeps_updates_finite_and_inside_the_bound(tmp_path: Path, precision: str) -> None:
+    """tf32 has no CPU kernels, so on the CPU it must be exactly fp32; bf16 autocast runs on
+    both and must keep the critic's output (computed in fp32) inside its bound."""
+    runs = {}
+    for name in ("fp32", precision):
+        torch.manual_seed(0)
+        agent = _agent(tmp_path / name, None, precision=name, batch_size=256)
+        for _ in range(20):
+            agent.explore()
+        metrics = [agent.update() for _ in range(10)][-1]
+        assert all(torch.isfinite(value).all() for value in metrics.values())
+        assert float(metrics["q_min"]) >= -2.0 - 1e-6 and float(metrics["q_max"]) <= 0.0
+        runs[name] = [p.detach().clone() for p in agent.critic.parameters()]
+    if precision == "tf32":
+        for exact, other in zip(runs["fp32"], runs["tf32"], strict=True):
+            torch.testing.assert_close(other, exact, rtol=0, atol=0)
+    else:
+        assert any(not torch.equal(a, b) for a, b in zip(runs["fp32"], runs["bf16"], strict=True))
+    with pytest.raises(ValidationError, match="precision"):
+        TD3Config(precision="fp16")

@@ -1,0 +1,90 @@
+"""`smpc2rl bench learner`: TD3 gradient steps per second, apart from the simulator.
+
+A GPU training run at the paper's settings is bound by its learner (8 updates of batch
+8192 per environment step), so the update is what to speed up; this times it alone, for
+each learner precision in turn, in one process and on one device, the first precision
+listed being the baseline. The replay buffer holds random transitions of the task's
+true sizes: an update's cost does not depend on the values. The `transitions_per_s`
+column is the ceiling that learner puts on a training run: updates/s divided by the
+updates per environment step, times the environments.
+"""
+
+from __future__ import annotations
+
+import json
+import tempfile
+import time
+from datetime import UTC, datetime
+from pathlib import Path
+
+import torch
+
+from rl.precision import Precision
+from rl.run import td3_config
+from rl.td3 import TD3
+from tasks.registry import make_task
+from workbench.bench_sim import append_row, device_name
+from workbench.presets import Preset
+
+WARMUP_UPDATES = 10
+
+
+def _fill_with_random_transitions(agent: TD3, count: int) -> None:
+    data = agent.buffer.data
+    batch = {name: torch.randn((count, *tensor.shape[1:]), device=tensor.device) for name, tensor in data.items()}
+    batch["action"] = batch["action"].clamp(-1.0, 1.0)
+    batch["reward"] = -(torch.rand(count, device=batch["reward"].device) > 0.01).float()
+    batch["terminated"] = (torch.rand(count, device=batch["terminated"].device) < 0.01).float()
+    batch["discount"] = torch.full((count,), agent.config.gamma, device=batch["discount"].device)
+    agent.buffer.add(batch)
+
+
+def _synchronize(device: torch.device) -> None:
+    if device.type == "cuda":
+        torch.cuda.synchronize(device)
+
+
+def bench_learner(
+    preset: Preset,
+    precisions: list[Precision],
+    updates: int,
+    out: str | None,
+    batch_size: int | None = None,
+    device: str | None = None,
+) -> list[dict]:
+    rows = []
+    for precision in precisions:
+        config = td3_config(preset, batch_size=batch_size, precision=precision)
+        buffer_size = 4 * config.batch_size  # the update's cost does not depend on the capacity
+        small = config.model_copy(update={"num_envs": 1, "eval_episodes": 1, "buffer_size": buffer_size})
+        with tempfile.TemporaryDirectory() as folder:
+            agent = TD3(make_task(preset.task, preset.task_config), small, Path(folder), device=device)
+        _fill_with_random_transitions(agent, buffer_size)
+        for _ in range(WARMUP_UPDATES):
+            agent.update()
+        _synchronize(agent.device)
+        started = time.perf_counter()
+        for _ in range(updates):
+            metrics = agent.update()
+        _synchronize(agent.device)
+        seconds = time.perf_counter() - started
+        assert all(torch.isfinite(value).all() for value in metrics.values()), f"{precision}: non-finite update"
+        per_s = updates / seconds
+        row = {
+            "date": datetime.now(UTC).date().isoformat(),
+            "preset": preset.name,
+            "task": preset.task,
+            "device": device_name("mujoco", agent.device),
+            "precision": precision,
+            "batch_size": config.batch_size,
+            "critic_hidden": list(config.critic_hidden),
+            "actor_hidden": list(config.actor_hidden),
+            "updates": updates,
+            "updates_per_s": round(per_s, 1),
+            "ms_per_update": round(1000.0 / per_s, 2),
+            "transitions_per_s_ceiling": round(per_s / config.gradient_steps * config.num_envs),
+        }
+        print(json.dumps(row), flush=True)
+        append_row(out, row)
+        rows.append(row)
+    return rows
