@@ -32,6 +32,20 @@ def test_bench_sim_prints_a_table_row_and_appends_json(tmp_path: Path) -> None:
     assert row["scene"] == "spot_box" and row["nworld"] == 2 and row["steps_per_second"] > 0
 
 
+def test_bench_learner_times_each_precision_with_fp32_first(tmp_path: Path) -> None:
+    out = tmp_path / "learner.jsonl"
+    preset = "presets/toy_push_cpu.json"
+    result = smpc2rl(
+        "bench", "learner", "--preset", preset, "--precisions", "fp32,bf16", "--updates", "3", "--out", str(out)
+    )
+    assert result.returncode == 0, result.stderr
+    rows = [json.loads(line) for line in out.read_text().splitlines()]
+    assert [row["precision"] for row in rows] == ["fp32", "bf16"]
+    assert all(row["updates_per_s"] > 0 and row["batch_size"] == 512 for row in rows)
+    result = smpc2rl("bench", "learner", "--preset", preset, "--precisions", "fp32,fp16")
+    assert result.returncode == 2 and "'fp16' is not one of fp32, tf32, bf16" in result.stderr
+
+
 def test_bad_flags_name_the_field_and_the_allowed_values() -> None:
     result = smpc2rl("bench", "sim", "--backends", "jax")
     assert result.returncode == 2
