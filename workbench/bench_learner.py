@@ -68,7 +68,8 @@ def bench_learner(
             metrics = agent.update()
         _synchronize(agent.device)
         seconds = time.perf_counter() - started
-        assert all(torch.isfinite(value).all() for value in metrics.values()), f"{precision}: non-finite update"
+        if not all(torch.isfinite(value).all() for value in metrics.values()):
+            raise FloatingPointError(f"precision={precision}: an update produced a non-finite loss or Q value")
         per_s = updates / seconds
         row = {
             "date": datetime.now(UTC).date().isoformat(),
