@@ -9,3 +9,27 @@ echo "start $(date -u +%FT%TZ)" > $W/timeline.txt
 mark() { echo "$(($(date +%s) - START)) s: $*" >> $W/timeline.txt; }
 nvidia-smi --query-gpu=name,memory.total,driver_version --format=csv > $W/gpu.txt 2>&1
 echo "kernel cache at start: $(ls ~/.cache/warp/*/ 2>/dev/null | grep -c '^wp_') modules" >> $W/timeline.txt
+# After `bench learner`: if a precision updates >= 1.3x faster than fp32 on this card, train
+# in it, through a copy of the preset (P then points at the copy; collection and run-preset
+# both use P, so their preset hashes agree).
+pick_precision() {
+  local fast
+  fast=$(python - "$W/bench_learner.jsonl" <<'PY' 2>/dev/null || echo fp32
+import json, sys
+rows = [json.loads(line) for line in open(sys.argv[1])]
+base = next(r for r in rows if r["precision"] == "fp32")["updates_per_s"]
+best = max(rows, key=lambda r: r["updates_per_s"])
+print(best["precision"] if best["updates_per_s"] >= 1.3 * base else "fp32")
+PY
+)
+  mark "learner precision: ${fast:-fp32}"
+  [ "${fast:-fp32}" = fp32 ] && return
+  python - "$P" "$fast" > $W/preset_$fast.json <<'PY'
+import json, sys
+preset = json.load(open(sys.argv[1]))
+preset["name"] += "_" + sys.argv[2]
+preset["training"] = {**preset.get("training", {}), "precision": sys.argv[2]}
+print(json.dumps(preset, indent=2))
+PY
+  P=$W/preset_$fast.json
+}

@@ -3,6 +3,7 @@
 source "$(dirname "$0")/common.sh"
 python -m workbench.cli bench learner --preset $P --precisions fp32,tf32,bf16 --updates 50 --out $W/bench_learner.jsonl > $W/bench_learner.log 2>&1
 mark "bench learner rc=$?"
+pick_precision
 python -m workbench.cli bench plan --tasks spot_box_push --backend warp --replans 20 --out $W/bench_plan.jsonl > $W/bench_plan.log 2>&1
 mark "bench plan rc=$?"
 python -m workbench.cli bench plan --tasks spot_box_push --backend warp --replans 20 --rollout-iterations 10 --out $W/bench_plan.jsonl >> $W/bench_plan.log 2>&1
