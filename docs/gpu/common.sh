@@ -9,6 +9,11 @@ echo "start $(date -u +%FT%TZ)" > $W/timeline.txt
 mark() { echo "$(($(date +%s) - START)) s: $*" >> $W/timeline.txt; }
 nvidia-smi --query-gpu=name,memory.total,driver_version --format=csv > $W/gpu.txt 2>&1
 echo "kernel cache at start: $(ls ~/.cache/warp/*/ 2>/dev/null | grep -c '^wp_') modules" >> $W/timeline.txt
+# The learner's updates/s on this card, per precision (first in every slot, ~1 minute).
+measure_learner() {
+  python -m workbench.cli bench learner --preset $P --precisions fp32,tf32,bf16 --updates 50 --out $W/bench_learner.jsonl > $W/bench_learner.log 2>&1
+  mark "bench learner rc=$?"
+}
 # After `bench learner`: if a precision updates >= 1.3x faster than fp32 on this card, train
 # in it, through a copy of the preset (P then points at the copy; collection and run-preset
 # both use P, so their preset hashes agree).

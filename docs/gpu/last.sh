@@ -4,8 +4,7 @@
 # Needs the holosoma packs unpacked into .assets (see GPU_RUNBOOK, G1).
 BUDGET_S=${BUDGET_S:-480}
 source "$(dirname "$0")/common.sh"
-python -m workbench.cli bench learner --preset $P --precisions fp32,tf32,bf16 --updates 50 --out $W/bench_learner.jsonl > $W/bench_learner.log 2>&1
-mark "bench learner rc=$?"
+measure_learner
 timeout $((BUDGET_S * 2 / 5)) python -m pytest tests/tasks/robots -m slow -k warp -q -p no:cacheprovider > $W/walk_tests.log 2>&1
 mark "walking tests rc=$?"
 T0=$(date +%s)

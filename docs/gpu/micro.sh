@@ -3,8 +3,7 @@
 # the rollout solver cap (answered on an H100 in session 5: it barely helps; re-run it
 # on whichever card comes). Detached (setsid); BUDGET_S as in common.sh.
 source "$(dirname "$0")/common.sh"
-python -m workbench.cli bench learner --preset $P --precisions fp32,tf32,bf16 --updates 50 --out $W/bench_learner.jsonl > $W/bench_learner.log 2>&1
-mark "bench learner rc=$?"
+measure_learner
 for n in "" 10 4; do
   LEFT=$((DEADLINE - $(date +%s))); [ $LEFT -lt 20 ] && break
   timeout $LEFT python -m workbench.cli bench plan --tasks spot_box_push --backend warp --replans 20 \

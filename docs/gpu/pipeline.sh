@@ -2,8 +2,7 @@
 # The whole GPU session's work, started detached (setsid) so it outlives the calls that
 # poll it. Everything lands in /tmp/w; collect.sh copies the small files to $OUT.
 source "$(dirname "$0")/common.sh"
-python -m workbench.cli bench learner --preset $P --precisions fp32,tf32,bf16 --updates 50 --out $W/bench_learner.jsonl > $W/bench_learner.log 2>&1
-mark "bench learner rc=$?"
+measure_learner
 pick_precision
 # 1. warm-up and interactive speed (compiles the Spot+box kernels on first use)
 python -m workbench.cli bench plan --tasks spot_box_push --backend warp --replans 20 --out $W/bench_plan.jsonl > $W/bench_plan.log 2>&1

@@ -1,8 +1,7 @@
 #!/usr/bin/env bash
 # A short GPU slot: speed rows and throughput, no full preset run. Detached (setsid).
 source "$(dirname "$0")/common.sh"
-python -m workbench.cli bench learner --preset $P --precisions fp32,tf32,bf16 --updates 50 --out $W/bench_learner.jsonl > $W/bench_learner.log 2>&1
-mark "bench learner rc=$?"
+measure_learner
 pick_precision
 python -m workbench.cli bench plan --tasks spot_box_push --backend warp --replans 20 --out $W/bench_plan.jsonl > $W/bench_plan.log 2>&1
 mark "bench plan rc=$?"
