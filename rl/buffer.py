@@ -21,6 +21,7 @@ class ReplayBuffer:
         }
         self.position = 0
         self.size = 0
+        self._size_on_device = torch.zeros((), dtype=torch.long, device=device)
 
     def add(self, batch: dict[str, torch.Tensor]) -> None:
         n = next(iter(batch.values())).shape[0]
@@ -29,9 +30,20 @@ class ReplayBuffer:
             tensor[index] = batch[name].to(tensor)
         self.position = (self.position + n) % self.capacity
         self.size = min(self.size + n, self.capacity)
+        self._size_on_device.fill_(self.size)
 
     def sample(self, n: int, generator: torch.Generator | None = None) -> dict[str, torch.Tensor]:
-        index = torch.randint(0, self.size, (n,), generator=generator).to(self.device)
+        """Uniform over what is stored. A CUDA generator draws the indices on the GPU, so
+        sampling never waits for it; a CPU generator keeps CPU runs reproducible."""
+        device = generator.device if generator is not None else torch.device("cpu")
+        index = torch.randint(0, self.size, (n,), generator=generator, device=device).to(self.device)
+        return {name: tensor[index] for name, tensor in self.data.items()}
+
+    def sample_in_graph(self, n: int) -> dict[str, torch.Tensor]:
+        """Uniform over what is stored when replayed, not when captured: the count is read
+        from a device scalar, the indices from CUDA's default generator (graph-safe)."""
+        index = (torch.rand(n, device=self.device) * self._size_on_device).long()
+        index = torch.minimum(index, self._size_on_device - 1)
         return {name: tensor[index] for name, tensor in self.data.items()}
 
     def state_dict(self) -> dict:
@@ -42,6 +54,7 @@ class ReplayBuffer:
         for name, tensor in self.data.items():
             tensor[:size] = state["data"][name].to(tensor)
         self.size = size
+        self._size_on_device.fill_(size)
         self.position = state["position"]
 
 

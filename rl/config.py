@@ -48,6 +48,10 @@ class TD3Config(BaseModel):
         default="fp32",
         description="learner matmuls: fp32 (exact), tf32 (CUDA tensor cores) or bf16 (autocast, as FastTD3)",
     )
+    cuda_graph: bool = Field(
+        default=False,
+        description="replay each update as a captured CUDA graph (CUDA only; the CPU runs it eagerly)",
+    )
     checkpoint_buffer: bool = Field(
         default=True,
         description="keep the online buffer in checkpoints; off for GPU-size buffers (a resume refills it)",

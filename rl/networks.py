@@ -27,7 +27,10 @@ def mlp(inputs: int, hidden: tuple[int, ...], outputs: int) -> nn.Sequential:
 
 
 class RunningNormalizer(nn.Module):
-    """Per-feature running mean and variance (Welford, batched); frozen in eval mode."""
+    """Per-feature running mean and variance (Welford, batched); frozen in eval mode.
+
+    Updated in place, never re-bound: a captured CUDA graph of the learner's update reads
+    these buffers at the addresses it was recorded with."""
 
     def __init__(self, size: int, clip: float = 10.0) -> None:
         super().__init__()
@@ -44,8 +47,8 @@ class RunningNormalizer(nn.Module):
         total = self.count + n
         delta = batch_mean - self.mean
         self.mean += delta * n / total
-        self.var = (self.var * self.count + batch_var * n + delta**2 * self.count * n / total) / total
-        self.count = total
+        self.var.copy_((self.var * self.count + batch_var * n + delta**2 * self.count * n / total) / total)
+        self.count.copy_(total)
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         return ((x - self.mean) / torch.sqrt(self.var + 1e-8)).clamp(-self.clip, self.clip)

@@ -19,12 +19,13 @@ Precision = Literal["fp32", "tf32", "bf16"]
 
 
 @contextmanager
-def learner_precision(precision: Precision, device: torch.device) -> Iterator[None]:
+def learner_precision(precision: Precision, device: torch.device, cache: bool = True) -> Iterator[None]:
     """fp32: exact. tf32: TF32 matmuls on CUDA (the CPU has none, so it is fp32 there).
     bf16: autocast to bfloat16 on either device; the losses and the critic's bound are
-    computed in fp32 by the networks themselves."""
+    computed in fp32 by the networks themselves. `cache=False` recasts the weights at
+    every use, as a captured CUDA graph must (its replays see new weights)."""
     if precision == "bf16":
-        with torch.autocast(device.type, dtype=torch.bfloat16):
+        with torch.autocast(device.type, dtype=torch.bfloat16, cache_enabled=cache):
             yield
     elif precision == "tf32" and device.type == "cuda":
         previous = torch.backends.cuda.matmul.allow_tf32

@@ -25,6 +25,7 @@ import torch.nn.functional as F
 from rl.buffer import ExpertBuffer, ReplayBuffer
 from rl.config import TD3Config
 from rl.distributed import SINGLE, Group
+from rl.graphed import CapturedUpdates
 from rl.networks import Actor, Critic
 from rl.nstep import NStepWindow, nstep_dataset
 from rl.precision import learner_precision
@@ -92,7 +93,9 @@ class TD3:
         self.device = torch.device(device or ("cuda" if torch.cuda.is_available() else "cpu"))
         torch.manual_seed(seed)
         seed += 1009 * group.rank  # each rank its own environments and batches
-        self.generator = torch.Generator().manual_seed(seed)
+        # On the learner's device: batches and exploration noise are drawn there, so a GPU
+        # update never waits for a host-to-device copy (a CPU run draws exactly as before).
+        self.generator = torch.Generator(device=self.device).manual_seed(seed)
         sim_device = str(self.device) if backend == "warp" and self.device.type == "cuda" else None
         self.env = Env(task, backend, nworld=config.num_envs, seed=seed, device=sim_device)
         self.eval_env = Env(
@@ -110,8 +113,11 @@ class TD3:
         group.broadcast_module(self.critic)
         self.actor_target = copy.deepcopy(self.actor).requires_grad_(False)
         self.critic_target = copy.deepcopy(self.critic).requires_grad_(False)
-        self.actor_optimizer = torch.optim.Adam(self.actor.parameters(), lr=config.actor_lr)
-        self.critic_optimizer = torch.optim.Adam(self.critic.parameters(), lr=config.critic_lr)
+        cuda = self.device.type == "cuda"
+        graphed = cuda and config.cuda_graph and not group.active
+        adam = {"fused": True, "capturable": graphed} if cuda else {}  # one kernel per step on CUDA
+        self.actor_optimizer = torch.optim.Adam(self.actor.parameters(), lr=config.actor_lr, **adam)
+        self.critic_optimizer = torch.optim.Adam(self.critic.parameters(), lr=config.critic_lr, **adam)
         sizes = {
             "actor_obs": actor_size, "critic_obs": critic_obs.shape[1], "action": action_size, "reward": 0,
             "next_actor_obs": actor_size, "next_critic_obs": critic_obs.shape[1], "terminated": 0, "discount": 0,
@@ -133,6 +139,7 @@ class TD3:
         self.updates = 0
         self.best: tuple[float, float] | None = None  # (success rate, -mean time) of best.pt
         self.last_metrics: dict[str, torch.Tensor] = {}
+        self.captured = CapturedUpdates(self) if graphed else None
         self.stopped_early = False  # the last train() call ended at its wall-clock limit
 
     # --- acting -----------------------------------------------------------------------------
@@ -151,7 +158,7 @@ class TD3:
         self.actor.normalizer.update(self.group.gather_rows(observation))
         self.critic.normalizer.update(self.group.gather_rows(critic_observation.to(self.device)))
         action = self.actor(observation)
-        noise = torch.randn(action.shape, generator=self.generator).to(self.device) * self.noise_std
+        noise = torch.randn(action.shape, generator=self.generator, device=self.device) * self.noise_std
         action = (action + noise).clamp(-1.0, 1.0)
         result = self.env.step(action.to(self.env.device))
         transition = self.window.push(
@@ -177,14 +184,17 @@ class TD3:
         self.env_steps += 1
 
     # --- learning -----------------------------------------------------------------------------
-    def batch(self) -> dict[str, torch.Tensor]:
+    def batch(self, mixing: bool, in_graph: bool = False) -> dict[str, torch.Tensor]:
+        """`in_graph`: drawn as a captured graph must draw (see ReplayBuffer.sample_in_graph)."""
         size = self.config.batch_size
-        if not self.mixing:
-            return self.buffer.sample(size, self.generator)
-        expert_size = round(size * self.config.expert_fraction)
-        online = self.buffer.sample(size - expert_size, self.generator)
-        expert = self.expert.sample(expert_size, self.generator)
-        return {key: torch.cat([online[key], expert[key]]) for key in online}
+        expert_size = round(size * self.config.expert_fraction) if mixing else 0
+        sources = [(self.buffer, size - expert_size), (self.expert, expert_size)]
+        parts = [
+            source.sample_in_graph(n) if in_graph else source.sample(n, self.generator)
+            for source, n in sources
+            if n > 0
+        ]
+        return parts[0] if len(parts) == 1 else {key: torch.cat([part[key] for part in parts]) for key in parts[0]}
 
     @torch.no_grad()
     def td_target(self, batch: dict[str, torch.Tensor]) -> torch.Tensor:
@@ -204,12 +214,21 @@ class TD3:
     def update(self) -> dict[str, torch.Tensor]:
         """One critic update (and every `policy_delay`-th an actor update); the metrics stay
         on the device, so the loop does not wait for the GPU after every update."""
-        with learner_precision(self.config.precision, self.device):
-            return self._update()
+        self.updates += 1
+        actor_step = self.updates % self.config.policy_delay == 0
+        if self.captured is not None:
+            return self.captured.run(self.mixing, actor_step)
+        return self.update_step(self.mixing, actor_step)
 
-    def _update(self) -> dict[str, torch.Tensor]:
+    def update_step(self, mixing: bool, actor_step: bool, in_graph: bool = False) -> dict[str, torch.Tensor]:
+        """The update itself, with everything that varies between updates given as
+        arguments, so that each combination can be captured once as a graph."""
+        with learner_precision(self.config.precision, self.device, cache=not in_graph):
+            return self._update(mixing, actor_step, in_graph)
+
+    def _update(self, mixing: bool, actor_step: bool, in_graph: bool) -> dict[str, torch.Tensor]:
         config = self.config
-        batch = self.batch()
+        batch = self.batch(mixing, in_graph)
         critic_obs = self._critic_input(batch, "critic_obs")
         target = self.td_target(batch)
         q1, q2 = self.critic(critic_obs, batch["action"])
@@ -220,8 +239,7 @@ class TD3:
         self.critic_optimizer.step()
         q = q1.detach()
         metrics = {"critic_loss": critic_loss.detach(), "q_mean": q.mean(), "q_min": q.min(), "q_max": q.max()}
-        self.updates += 1
-        if self.updates % config.policy_delay == 0:
+        if actor_step:
             action = self.actor(batch["actor_obs"])
             actor_loss = -self.critic(critic_obs, action)[0].mean() + config.action_regularization * (action**2).mean()
             self.actor_optimizer.zero_grad(set_to_none=True)
@@ -240,7 +258,7 @@ class TD3:
         online = [p for network, _ in pairs for p in network.parameters()]
         target = [p for _, network in pairs for p in network.parameters()]
         torch._foreach_lerp_(target, online, self.config.tau)
-        # the normalisers' statistics: copied, not averaged (buffers are re-bound on update)
+        # the normalisers' statistics: copied, not averaged
         torch._foreach_copy_([b for _, n in pairs for b in n.buffers()], [b for n, _ in pairs for b in n.buffers()])
 
     # --- the loop -----------------------------------------------------------------------------
@@ -357,4 +375,4 @@ class TD3:
         self.best = tuple(state["best"]) if state.get("best") is not None else None
         if state["buffer"] is not None:
             self.buffer.load_state_dict(state["buffer"])
-        self.generator.set_state(state["generator"])
+        self.generator.set_state(state["generator"].cpu())  # map_location moved it to the device

@@ -6,7 +6,9 @@ each learner precision in turn, in one process and on one device, the first prec
 listed being the baseline. The replay buffer holds random transitions of the task's
 true sizes: an update's cost does not depend on the values. The `transitions_per_s`
 column is the ceiling that learner puts on a training run: updates/s divided by the
-updates per environment step, times the environments.
+updates per environment step, times the environments. With `cuda_graph`, each precision
+is timed a second time with the update replayed as captured CUDA graphs (on CUDA; the
+CPU has no graphs). A variant that fails is reported as a row with its error.
 """
 
 from __future__ import annotations
@@ -51,41 +53,55 @@ def bench_learner(
     out: str | None,
     batch_size: int | None = None,
     device: str | None = None,
+    cuda_graph: bool = False,
 ) -> list[dict]:
+    on_cuda = torch.device(device or ("cuda" if torch.cuda.is_available() else "cpu")).type == "cuda"
+    graphs = (False, True) if cuda_graph and on_cuda else (False,)
     rows = []
     for precision in precisions:
-        config = td3_config(preset, batch_size=batch_size, precision=precision)
-        buffer_size = 4 * config.batch_size  # the update's cost does not depend on the capacity
-        small = config.model_copy(update={"num_envs": 1, "eval_episodes": 1, "buffer_size": buffer_size})
-        with tempfile.TemporaryDirectory() as folder:
-            agent = TD3(make_task(preset.task, preset.task_config), small, Path(folder), device=device)
-        _fill_with_random_transitions(agent, buffer_size)
-        for _ in range(WARMUP_UPDATES):
-            agent.update()
-        _synchronize(agent.device)
-        started = time.perf_counter()
-        for _ in range(updates):
-            metrics = agent.update()
-        _synchronize(agent.device)
-        seconds = time.perf_counter() - started
-        if not all(torch.isfinite(value).all() for value in metrics.values()):
-            raise FloatingPointError(f"precision={precision}: an update produced a non-finite loss or Q value")
-        per_s = updates / seconds
-        row = {
-            "date": datetime.now(UTC).date().isoformat(),
-            "preset": preset.name,
-            "task": preset.task,
-            "device": device_name("mujoco", agent.device),
-            "precision": precision,
-            "batch_size": config.batch_size,
-            "critic_hidden": list(config.critic_hidden),
-            "actor_hidden": list(config.actor_hidden),
-            "updates": updates,
-            "updates_per_s": round(per_s, 1),
-            "ms_per_update": round(1000.0 / per_s, 2),
-            "transitions_per_s_ceiling": round(per_s / config.gradient_steps * config.num_envs),
-        }
-        print(json.dumps(row), flush=True)
-        append_row(out, row)
-        rows.append(row)
+        for graph in graphs:
+            try:
+                row = _bench_variant(preset, precision, graph, updates, batch_size, device)
+            except (RuntimeError, FloatingPointError) as error:  # one variant failing is a row, not the end
+                row = {"preset": preset.name, "precision": precision, "cuda_graph": graph, "error": str(error)[:500]}
+            row = {"date": datetime.now(UTC).date().isoformat(), **row}
+            print(json.dumps(row), flush=True)
+            append_row(out, row)
+            rows.append(row)
     return rows
+
+
+def _bench_variant(
+    preset: Preset, precision: Precision, graph: bool, updates: int, batch_size: int | None, device: str | None
+) -> dict:
+    config = td3_config(preset, batch_size=batch_size, precision=precision, cuda_graph=graph)
+    buffer_size = 4 * config.batch_size  # the update's cost does not depend on the capacity
+    small = config.model_copy(update={"num_envs": 1, "eval_episodes": 1, "buffer_size": buffer_size})
+    with tempfile.TemporaryDirectory() as folder:
+        agent = TD3(make_task(preset.task, preset.task_config), small, Path(folder), device=device)
+    _fill_with_random_transitions(agent, buffer_size)
+    for _ in range(WARMUP_UPDATES):  # with graph, these capture it
+        agent.update()
+    _synchronize(agent.device)
+    started = time.perf_counter()
+    for _ in range(updates):
+        metrics = agent.update()
+    _synchronize(agent.device)
+    seconds = time.perf_counter() - started
+    if not all(torch.isfinite(value).all() for value in metrics.values()):
+        raise FloatingPointError(f"precision={precision}: an update produced a non-finite loss or Q value")
+    per_s = updates / seconds
+    return {
+        "preset": preset.name,
+        "task": preset.task,
+        "device": device_name("mujoco", agent.device),
+        "precision": precision,
+        "cuda_graph": agent.captured is not None,
+        "batch_size": config.batch_size,
+        "critic_hidden": list(config.critic_hidden),
+        "actor_hidden": list(config.actor_hidden),
+        "updates": updates,
+        "updates_per_s": round(per_s, 1),
+        "ms_per_update": round(1000.0 / per_s, 2),
+        "transitions_per_s_ceiling": round(per_s / config.gradient_steps * config.num_envs),
+    }

@@ -317,7 +317,8 @@ def cmd_bench_plan(args: argparse.Namespace) -> int:
 def cmd_bench_learner(args: argparse.Namespace) -> int:
     from workbench.bench_learner import bench_learner
 
-    bench_learner(load_preset(args.preset), args.precisions, args.updates, args.out, args.batch_size, args.device)
+    preset = load_preset(args.preset)
+    bench_learner(preset, args.precisions, args.updates, args.out, args.batch_size, args.device, args.cuda_graph)
     return 0
 
 
@@ -389,6 +390,9 @@ def build_parser() -> argparse.ArgumentParser:
     bench_learning.add_argument("--updates", type=_positive_int, default=50, help="timed updates per precision")
     bench_learning.add_argument("--batch-size", type=_positive_int, help="default: the preset's")
     bench_learning.add_argument("--device", help="default: cuda when there is one")
+    bench_learning.add_argument(
+        "--cuda-graph", action="store_true", help="time each precision again as captured CUDA graphs (CUDA only)"
+    )
     bench_learning.add_argument("--out", help="append JSON lines here")
     bench_learning.set_defaults(run=cmd_bench_learner)
 

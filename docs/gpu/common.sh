@@ -9,31 +9,38 @@ echo "start $(date -u +%FT%TZ)" > $W/timeline.txt
 mark() { echo "$(($(date +%s) - START)) s: $*" >> $W/timeline.txt; }
 nvidia-smi --query-gpu=name,memory.total,driver_version --format=csv > $W/gpu.txt 2>&1
 echo "kernel cache at start: $(ls ~/.cache/warp/*/ 2>/dev/null | grep -c '^wp_') modules" >> $W/timeline.txt
-# The learner's updates/s on this card, per precision (first in every slot, ~1 minute).
+# The learner's updates/s on this card, per precision, eager and as CUDA graphs (first in
+# every slot, ~1 minute).
 measure_learner() {
-  python -m workbench.cli bench learner --preset $P --precisions fp32,tf32,bf16 --updates 50 --out $W/bench_learner.jsonl > $W/bench_learner.log 2>&1
+  python -m workbench.cli bench learner --preset $P --precisions fp32,tf32,bf16 --cuda-graph --updates 100 --out $W/bench_learner.jsonl > $W/bench_learner.log 2>&1
   mark "bench learner rc=$?"
 }
-# After `bench learner`: if a precision updates >= 1.3x faster than fp32 on this card, train
-# in it, through a copy of the preset (P then points at the copy; collection and run-preset
-# both use P, so their preset hashes agree).
+# After `bench learner`: if a variant (precision, CUDA graph or not) updates >= 1.3x faster
+# than eager fp32 on this card, train in it, through a copy of the preset (P then points at
+# the copy; collection and run-preset both use P, so their preset hashes agree).
 pick_precision() {
   local fast
   fast=$(python - "$W/bench_learner.jsonl" <<'PY' 2>/dev/null || echo fp32
 import json, sys
 rows = [json.loads(line) for line in open(sys.argv[1])]
-base = next(r for r in rows if r["precision"] == "fp32")["updates_per_s"]
+rows = [r for r in rows if "updates_per_s" in r]  # a variant that failed has an error instead
+base = next(r for r in rows if r["precision"] == "fp32" and not r.get("cuda_graph"))["updates_per_s"]
 best = max(rows, key=lambda r: r["updates_per_s"])
-print(best["precision"] if best["updates_per_s"] >= 1.3 * base else "fp32")
+fast = best["updates_per_s"] >= 1.3 * base
+print((best["precision"] + ("-graph" if best.get("cuda_graph") else "")) if fast else "fp32")
 PY
 )
-  mark "learner precision: ${fast:-fp32}"
+  mark "learner variant: ${fast:-fp32}"
   [ "${fast:-fp32}" = fp32 ] && return
   python - "$P" "$fast" > $W/preset_$fast.json <<'PY'
 import json, sys
 preset = json.load(open(sys.argv[1]))
-preset["name"] += "_" + sys.argv[2]
-preset["training"] = {**preset.get("training", {}), "precision": sys.argv[2]}
+variant = sys.argv[2]
+preset["name"] += "_" + variant.replace("-", "_")
+training = {**preset.get("training", {}), "precision": variant.removesuffix("-graph")}
+if variant.endswith("-graph"):
+    training["cuda_graph"] = True
+preset["training"] = training
 print(json.dumps(preset, indent=2))
 PY
   P=$W/preset_$fast.json

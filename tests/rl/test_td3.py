@@ -86,12 +86,12 @@ def test_expert_mixing_fills_half_the_batch_until_phase_out(tmp_path: Path, expe
     for _ in range(3):
         agent.explore()
     agent.expert.data["reward"][:] = 7.0  # a sentinel no online transition can carry
-    batch = agent.batch()
+    batch = agent.batch(agent.mixing)
     assert int((batch["reward"] == 7.0).sum()) == 50
     agent.config = agent.config.model_copy(update={"phase_out_threshold": 0.0})
     agent._evaluate_and_log(0.0, 0, 0)  # success >= 0 passes the threshold
     assert not agent.mixing
-    assert int((agent.batch()["reward"] == 7.0).sum()) == 0
+    assert int((agent.batch(agent.mixing)["reward"] == 7.0).sum()) == 0
     ablated = _agent(tmp_path / "b", expert, expert_mixing=False)
     assert ablated.expert is None and not ablated.mixing
 
@@ -263,3 +263,42 @@ def test_learner_precision_keeps_updates_finite_and_inside_the_bound(tmp_path: P
         assert any(not torch.equal(a, b) for a, b in zip(runs["fp32"], runs["bf16"], strict=True))
     with pytest.raises(ValidationError, match="precision"):
         TD3Config(precision="fp16")
+
+
+def _ending_transitions(agent: TD3, n: int, reward: float) -> dict[str, torch.Tensor]:
+    """n random transitions that all end their episode with `reward`: no bootstrap, so the
+    critic's target is exactly reward x reward_scale."""
+    data = agent.buffer.data
+    batch = {name: torch.randn((n, *tensor.shape[1:]), device=tensor.device) for name, tensor in data.items()}
+    batch["action"] = batch["action"].clamp(-1.0, 1.0)
+    batch["reward"] = torch.full((n,), reward, device=agent.device)
+    batch["terminated"] = torch.ones(n, device=agent.device)
+    batch["discount"] = torch.full((n,), agent.config.gamma, device=agent.device)
+    return batch
+
+
+ON_CUDA = pytest.mark.skipif(not torch.cuda.is_available(), reason="CUDA graphs need a GPU")
+
+
+@pytest.mark.parametrize("device,graph", [("cpu", False), pytest.param("cuda", True, marks=ON_CUDA)])
+def test_updates_learn_from_what_the_buffer_holds_now(tmp_path: Path, device: str, graph: bool) -> None:
+    """A captured update must read the buffer's current contents and count, not those it
+    was recorded with: half the transitions added after the first updates pay -100, so Q
+    must move from -0.01 to about their mean, then to -1 once all of them pay -100. The
+    eager CPU run is the same test's control."""
+    config = TD3Config(**{**SMALL, "batch_size": 256, "critic_lr": 1e-3, "cuda_graph": graph})
+    agent = TD3(make_task("toy_push"), config, tmp_path / "run", device=device)
+    assert (agent.captured is not None) == graph
+
+    def q_after(updates: int) -> float:
+        values = [float(agent.update()["q_mean"]) for _ in range(updates)]
+        return sum(values[-50:]) / 50
+
+    agent.buffer.add(_ending_transitions(agent, 512, -1.0))
+    assert q_after(400) == pytest.approx(-0.01, abs=0.01)
+    agent.buffer.add(_ending_transitions(agent, 512, -100.0))
+    assert -0.7 < q_after(600) < -0.3
+    agent.buffer.data["reward"].fill_(-100.0)
+    assert q_after(600) < -0.85
+    if graph:
+        assert len(agent.captured.graphs) == 2  # (no mixing) x (critic only, with actor)
