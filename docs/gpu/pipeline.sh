@@ -11,7 +11,12 @@ GRAPH_RC=$?; mark "captured-update test rc=$GRAPH_RC"
 measure_learner
 [ $GRAPH_RC -ne 0 ] && sed -i '/"cuda_graph": true/d' $W/bench_learner.jsonl  # not picked when wrong
 pick_precision
-# 1. physics per launch: one graph of 2 substeps (the planner's) against one of 10 (bench sim's)
+# 1. interactive planning: one graph per control step against one per span of the horizon;
+#    physics per launch: one graph of 2 substeps (the planner's) against one of 10 (bench sim's)
+for args in "spot_box_push" "spot_box_push --horizon-graph" "spot_tire_roll --horizon-graph"; do
+  python -m workbench.cli bench plan --tasks $args --backend warp --replans 20 --out $W/bench_plan.jsonl >> $W/bench_plan.log 2>&1
+done
+mark "bench plan rc=$?"
 for n in 2 10; do
   python -m workbench.cli bench sim --backends warp --scenes spot_box --worlds 256 --calls $((200 / n)) --substeps $n --out $W/bench_sim.jsonl >> $W/bench_sim.log 2>&1
 done
