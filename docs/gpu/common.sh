@@ -10,10 +10,35 @@ mark() { echo "$(($(date +%s) - START)) s: $*" >> $W/timeline.txt; }
 nvidia-smi --query-gpu=name,memory.total,driver_version --format=csv > $W/gpu.txt 2>&1
 echo "kernel cache at start: $(ls ~/.cache/warp/*/ 2>/dev/null | grep -c '^wp_') modules" >> $W/timeline.txt
 # The learner's updates/s on this card, per precision, eager and as CUDA graphs (first in
-# every slot, ~1 minute).
+# every slot, under a minute), after the CUDA test that the captured update learns from the
+# live buffers; a captured variant that failed it is dropped, so it is never picked.
 measure_learner() {
+  timeout 120 python -m pytest tests/rl/test_td3.py -k buffer_holds -q -p no:cacheprovider > $W/graph_test.log 2>&1
+  local graph_rc=$?; mark "captured-update test rc=$graph_rc"
   python -m workbench.cli bench learner --preset $P --precisions fp32,tf32,bf16 --cuda-graph --updates 100 --out $W/bench_learner.jsonl > $W/bench_learner.log 2>&1
   mark "bench learner rc=$?"
+  [ $graph_rc -ne 0 ] && sed -i '/"cuda_graph": true/d' $W/bench_learner.jsonl
+}
+# Interactive planning, one CUDA graph per control step against one per span of the horizon;
+# and physics per launch: one graph of 2 substeps (the planner's) against one of 10 (bench sim's).
+measure_planning() {
+  for args in "spot_box_push" "spot_box_push --horizon-graph" "spot_tire_roll" "spot_tire_roll --horizon-graph"; do
+    python -m workbench.cli bench plan --tasks $args --backend warp --replans 20 --out $W/bench_plan.jsonl >> $W/bench_plan.log 2>&1
+  done
+  mark "bench plan rc=$?"
+  for n in 2 10; do
+    python -m workbench.cli bench sim --backends warp --scenes spot_box --worlds 256 --calls $((200 / n)) --substeps $n --out $W/bench_sim.jsonl >> $W/bench_sim.log 2>&1
+  done
+  mark "bench sim rc=$?"
+}
+# SMPC success over 50 episodes for each task named, the time left shared out evenly.
+plan_tables() {
+  local n=$# task left
+  for task in "$@"; do
+    left=$(( (DEADLINE - $(date +%s)) / n )); n=$((n - 1)); [ $left -lt 30 ] && break
+    timeout $left python -m workbench.cli plan --preset presets/${task}_default.json --backend warp --episodes 50 --parallel 50 --out $W/plan_$task.json > $W/plan_$task.log 2>&1
+    mark "plan $task rc=$?"
+  done
 }
 # After `bench learner`: if a variant (precision, CUDA graph or not) updates >= 1.3x faster
 # than eager fp32 on this card, train in it, through a copy of the preset (P then points at

@@ -1,15 +1,16 @@
 #!/usr/bin/env bash
-# A slot of a few minutes: the learner's precisions, then `bench plan` with and without
-# the rollout solver cap (answered on an H100 in session 5: it barely helps; re-run it
-# on whichever card comes). Detached (setsid); BUDGET_S as in common.sh.
+# A short GPU slot (foreground or detached, BUDGET_S seconds, ~6 minutes or more): no
+# dataset, only what a few minutes measure for certain: the learner (eager and captured; 90 s of training in the fastest),
+# interactive planning (per-step and per-span graphs) and the SMPC success tables still
+# missing (issue 4). G1 needs the holosoma packs in .assets (GPU_RUNBOOK).
+BUDGET_S=${BUDGET_S:-360}
 source "$(dirname "$0")/common.sh"
 measure_learner
-for n in "" 10 4; do
-  LEFT=$((DEADLINE - $(date +%s))); [ $LEFT -lt 20 ] && break
-  timeout $LEFT python -m workbench.cli bench plan --tasks spot_box_push --backend warp --replans 20 \
-    ${n:+--rollout-iterations $n} --out $W/bench_plan.jsonl >> $W/bench_plan.log 2>&1
-  mark "bench plan ${n:-uncapped} rc=$?"
-done
-echo "kernel cache at the end: $(ls ~/.cache/warp/*/ | grep -c '^wp_') modules" >> $W/timeline.txt
+pick_precision
+measure_planning
+# TD3's real throughput in the variant picked (no expert data: no dataset to collect)
+timeout 150 python -m workbench.cli train --preset $P --no-expert --steps 20000 --backend warp --max-wall-s 90 --out $W/alone > $W/train_alone.log 2>&1
+mark "train alone rc=$?"
+plan_tables spot_tire_upright g1_box_push
 mark "all done"
 touch $W/ALL_DONE

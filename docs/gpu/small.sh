@@ -3,10 +3,6 @@
 source "$(dirname "$0")/common.sh"
 measure_learner
 pick_precision
-python -m workbench.cli bench plan --tasks spot_box_push --backend warp --replans 20 --out $W/bench_plan.jsonl > $W/bench_plan.log 2>&1
-mark "bench plan rc=$?"
-python -m workbench.cli bench plan --tasks spot_box_push --backend warp --replans 20 --rollout-iterations 10 --out $W/bench_plan.jsonl >> $W/bench_plan.log 2>&1
-mark "bench plan capped rc=$?"
 T0=$(date +%s)
 timeout $((DEADLINE - T0 - 150)) python -m workbench.cli collect --preset $P --samples 60000 --tiles 64 --backend warp --shard-samples 10000 --out $W/box/dataset > $W/collect.log 2>&1
 RC=$?; T1=$(date +%s); echo "{\"rc\": $RC, \"wall_s\": $((T1 - T0))}" > $W/collect_time.json
