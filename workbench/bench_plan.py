@@ -5,8 +5,7 @@ factor of the closed loop (N_e executed steps of plant time per replan plus thei
 execution), and the ratio of the bare physics time for the same number of steps
 (K worlds x T steps x substeps, stepping only) to the replan time: 1.0 would mean the
 planner costs nothing beyond physics. `--eager` turns off the CUDA graph of the control
-step, the baseline it is measured against; `--horizon-graph` captures whole spans of the
-horizon instead of one step (see `SMPC`); `--rollout-iterations` caps the solver in the
+step, the baseline it is measured against; `--rollout-iterations` caps the solver in the
 sample worlds (see `PlanningLoop`).
 """
 
@@ -23,7 +22,7 @@ from tasks.robots.base import CONTROL_DT
 from tasks.sim import Backend
 from workbench.bench_sim import append_row, device_name
 from workbench.plan_loop import PlanningLoop
-from workbench.smpc import Capture, PlannerConfig
+from workbench.smpc import PlannerConfig
 
 
 def bench_plan(
@@ -32,7 +31,7 @@ def bench_plan(
     config: PlannerConfig,
     replans: int,
     out: str | None,
-    capture: Capture = "step",
+    capture: bool = True,
     rollout_solver_iterations: int | None = None,
 ) -> dict:
     loop = PlanningLoop(
@@ -69,7 +68,7 @@ def bench_plan(
         "task": task_name,
         "backend": backend,
         "device": device_name(backend, plant.device),
-        "control_step": capture if plant.device.type == "cuda" else "eager",  # the CPU has no graphs
+        "control_step": "captured" if capture and plant.device.type == "cuda" else "eager",
         "samples_per_tile": config.samples_per_tile,
         "horizon_steps": config.horizon_steps,
         "execution_steps": config.execution_steps,

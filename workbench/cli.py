@@ -310,8 +310,7 @@ def cmd_bench_plan(args: argparse.Namespace) -> int:
 
     for task in args.tasks:
         config = _planner_config(args, PlannerConfig())
-        capture = "eager" if args.eager else "horizon" if args.horizon_graph else "step"
-        bench_plan(task, args.backend, config, args.replans, args.out, capture, args.rollout_iterations)
+        bench_plan(task, args.backend, config, args.replans, args.out, not args.eager, args.rollout_iterations)
     return 0
 
 
@@ -378,9 +377,6 @@ def build_parser() -> argparse.ArgumentParser:
     bench_planning.add_argument("--backend", choices=BACKENDS, default="mujoco")
     bench_planning.add_argument("--replans", type=_positive_int, default=10)
     bench_planning.add_argument("--eager", action="store_true", help="no CUDA graph of the control step (baseline)")
-    bench_planning.add_argument(
-        "--horizon-graph", action="store_true", help="one CUDA graph per span of the horizon, not per control step"
-    )
     _planner_flags(bench_planning)
     _rollout_iterations_flag(bench_planning)
     bench_planning.add_argument("--out", help="append JSON lines here")

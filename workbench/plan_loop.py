@@ -22,7 +22,7 @@ from tasks.base import ContactMode, Task
 from tasks.env import Env, StepResult
 from tasks.robots.base import CONTROL_DT
 from tasks.sim import Backend
-from workbench.smpc import SMPC, Capture, PlannerConfig
+from workbench.smpc import SMPC, PlannerConfig
 from workbench.tiling import share_objects
 
 
@@ -79,7 +79,7 @@ class PlanningLoop:
         parallel: int = 1,
         seed: int = 0,
         nthread: int | None = None,
-        capture: Capture = "step",
+        capture: bool = True,
         rollout_solver_iterations: int | None = None,
     ) -> None:
         """`rollout_solver_iterations` caps the constraint solver's iterations in the sample

@@ -18,11 +18,6 @@ counted, and is never chosen. Weights are read from `weights`, a tensor updated 
 place: an edit takes effect at the next plan, with nothing rebuilt. Weights only scale
 the per-term costs after the rollout, so the captured control step (the simulator's
 `capture`: one CUDA graph of policy, physics and cost terms) never changes.
-
-`capture` says how much one graph holds: "step" one control step, replayed T times;
-"horizon" the N_e executed steps as one graph and the T - N_e after them as another, so a
-replan is two launches (steps that are recorded or traced still run one graph each);
-"eager" no graph, the baseline.
 """
 
 from __future__ import annotations
@@ -41,7 +36,6 @@ from tasks.env import Env, StepResult
 from workbench.splines import Spline
 
 Optimizer = Literal["ps", "cem", "mppi"]
-Capture = Literal["eager", "step", "horizon"]
 
 
 class PlannerConfig(BaseModel):
@@ -105,15 +99,9 @@ class Trace:
 
 class SMPC:
     def __init__(
-        self,
-        config: PlannerConfig,
-        env: Env,
-        cost: CostModel,
-        tiles: int = 1,
-        seed: int = 0,
-        capture: Capture = "step",
+        self, config: PlannerConfig, env: Env, cost: CostModel, tiles: int = 1, seed: int = 0, capture: bool = True
     ) -> None:
-        """`capture="eager"` runs the control step eagerly even where the backend could record
+        """`capture=False` runs the control step eagerly even where the backend could record
         it: the baseline that shows what the capture buys."""
         if env.nworld != tiles * config.samples_per_tile:
             raise ValueError(
@@ -143,7 +131,6 @@ class SMPC:
         self._alive = torch.ones(worlds, dtype=torch.bool, device=self.device)
         self._invalid = torch.zeros(worlds, dtype=torch.bool, device=self.device)
         self._rollout_step: Callable[[], tuple[StepResult, torch.Tensor]] | None = None
-        self._spans: dict[tuple[int, int], Callable[[], tuple[StepResult, torch.Tensor]]] = {}
         self.capture = capture
         # Steps the warm start moves forward after each plan: the N_e steps a synchronous
         # caller executes. An asynchronous caller sets 0 and calls advance_warm_start with
@@ -187,13 +174,8 @@ class SMPC:
         started = time.perf_counter()
         config, env = self.config, self.env
         m, k, horizon = self.tiles, config.samples_per_tile, config.horizon_steps
-        executed = config.execution_steps
-        if self._rollout_step is None:  # graphs are made before the state is set: their warm-ups move it
-            eager = self.capture == "eager"
-            self._rollout_step = self._control_step if eager else env.sim.capture(self._control_step)
-            if self.capture == "horizon":
-                for span in ((0, executed), (executed, horizon))[: 2 if executed < horizon else 1]:
-                    self._spans[span] = env.sim.capture(self._steps(*span))
+        if self._rollout_step is None:
+            self._rollout_step = env.sim.capture(self._control_step) if self.capture else self._control_step
         env.set_state(tile_states.repeat_interleave(k, dim=0))
         knots = self.sample_knots()
         actions = self.spline.actions(knots).clamp(-1.0, 1.0)  # (M, K, T, d)
@@ -207,22 +189,15 @@ class SMPC:
         state_after = None
         recorded: list[tuple[StepResult, torch.Tensor, torch.Tensor]] = []
         tracer = _Tracer(env, horizon, ghost_steps) if ghost_steps is not None else None
-        t = 0
-        while t < horizon:
-            span_end = self._span_end(t, record, tracer is not None)
-            if span_end is not None:
-                self._spans[t, span_end]()
-                t = span_end
-            else:
-                result, terms = self._rollout_step()
-                if tracer is not None:
-                    tracer.observe(t, result)
-                if record and t < executed:
-                    actor, critic = env.observe()
-                    result = StepResult(**{**_cloned(result), "actor_obs": actor, "critic_obs": critic})
-                    recorded.append((result, terms @ self.weights, env.sim.qpos.float().clone()))
-                t += 1
-            if t == executed:
+        for t in range(horizon):
+            result, terms = self._rollout_step()
+            if tracer is not None:
+                tracer.observe(t, result)
+            if record and t < config.execution_steps:
+                actor, critic = env.observe()
+                result = StepResult(**{**_cloned(result), "actor_obs": actor, "critic_obs": critic})
+                recorded.append((result, terms @ self.weights, env.sim.qpos.float().clone()))
+            if t == config.execution_steps - 1:
                 state_after = env.get_state()
         invalid = self._invalid | env.sim.overflow()
         costs = self._term_costs @ self.weights
@@ -244,29 +219,6 @@ class SMPC:
             executed=executed,
             trace=trace,
         )
-
-    def _span_end(self, t: int, record: bool, traced: bool) -> int | None:
-        """Where the graph that starts at step t ends; None: step t runs alone (always so
-        unless capture is "horizon", and for steps whose results are recorded or traced)."""
-        if self.capture != "horizon" or traced:
-            return None
-        executed, horizon = self.config.execution_steps, self.config.horizon_steps
-        if t == 0 and not record:
-            return executed
-        if t == executed and executed < horizon:
-            return horizon
-        return None
-
-    def _steps(self, start: int, stop: int) -> Callable[[], tuple[StepResult, torch.Tensor]]:
-        """Control steps [start, stop) of every rollout as one piece of work to capture."""
-
-        def steps() -> tuple[StepResult, torch.Tensor]:
-            self._step_index.fill_(start)
-            for _ in range(start, stop):
-                outputs = self._control_step()
-            return outputs
-
-        return steps
 
     def _control_step(self) -> tuple[StepResult, torch.Tensor]:
         """One control step of every rollout: policy, physics, task judgement, cost terms.

@@ -19,17 +19,12 @@ measure_learner() {
   mark "bench learner rc=$?"
   [ $graph_rc -ne 0 ] && sed -i '/"cuda_graph": true/d' $W/bench_learner.jsonl
 }
-# Interactive planning, one CUDA graph per control step against one per span of the horizon;
-# and physics per launch: one graph of 2 substeps (the planner's) against one of 10 (bench sim's).
+# Interactive planning speed on this card (box and tire, paper settings).
 measure_planning() {
-  for args in "spot_box_push" "spot_box_push --horizon-graph" "spot_tire_roll" "spot_tire_roll --horizon-graph"; do
-    python -m workbench.cli bench plan --tasks $args --backend warp --replans 20 --out $W/bench_plan.jsonl >> $W/bench_plan.log 2>&1
+  for task in spot_box_push spot_tire_roll; do
+    python -m workbench.cli bench plan --tasks $task --backend warp --replans 20 --out $W/bench_plan.jsonl >> $W/bench_plan.log 2>&1
   done
   mark "bench plan rc=$?"
-  for n in 2 10; do
-    python -m workbench.cli bench sim --backends warp --scenes spot_box --worlds 256 --calls $((200 / n)) --substeps $n --out $W/bench_sim.jsonl >> $W/bench_sim.log 2>&1
-  done
-  mark "bench sim rc=$?"
 }
 # SMPC success over 50 episodes for each task named, the time left shared out evenly.
 plan_tables() {

@@ -1,8 +1,7 @@
 #!/usr/bin/env bash
 # A short GPU slot (foreground or detached, BUDGET_S seconds, ~6 minutes or more): no
 # dataset, only what a few minutes measure for certain: the learner (eager and captured,
-# then 90 s of training in the fastest variant), interactive planning (per-step and
-# per-span graphs) and the SMPC success tables still missing (issue 4). G1 needs the
+# then 90 s of training in the fastest variant), interactive planning and the SMPC success tables still missing (issue 4). G1 needs the
 # holosoma packs in .assets (GPU_RUNBOOK).
 BUDGET_S=${BUDGET_S:-360}
 source "$(dirname "$0")/common.sh"

@@ -2,7 +2,7 @@
 # The whole GPU session's work, started detached (setsid) so it outlives the calls that
 # poll it. Everything lands in /tmp/w; collect.sh copies the small files to $OUT.
 # Training gets most of the slot: the learner first (is the captured update right and fast
-# on this card?), a physics probe, the dataset, then run-preset's training with a shorter
+# on this card?), planning speed when the slot is long, the dataset, then run-preset's training with a shorter
 # no-expert contrast beside it, and the SMPC success tables once training has ended.
 source "$(dirname "$0")/common.sh"
 # 0. the learner (is the captured update right and fast on this card?) and the planner

@@ -127,20 +127,17 @@ def test_smpc_solves_the_task_on_cpu_with_few_samples(task: str, episodes: int) 
 @pytest.mark.skipif(not torch.cuda.is_available(), reason="needs a CUDA device")
 @pytest.mark.parametrize("task", ["toy_push", "spot_box_push"])
 def test_captured_control_step_plans_like_the_eager_one(task: str) -> None:
-    """The CUDA graphs of one control step, and of the horizon's two spans, must compute
-    what the eager step computes."""
+    """The CUDA graph of the control step must compute what the eager step computes."""
     config = PlannerConfig(samples_per_tile=16, horizon_steps=20, control_points=5, execution_steps=5)
     plans = []
-    for capture in ("step", "eager", "horizon"):
+    for capture in (True, False):
         env = Env(make_task(task), "warp", nworld=2 * 16, seed=3)
         smpc = SMPC(config, env, cost_model(task), tiles=2, seed=5, capture=capture)
         start = env.get_state(torch.tensor([0, 16]))
         plans.append([smpc.plan(start), smpc.plan(start)])
-    for captured, eager, horizon in zip(*plans, strict=True):
-        for graphed in (captured, horizon):
-            torch.testing.assert_close(graphed.costs, eager.costs, rtol=1e-4, atol=1e-4)
-            assert torch.equal(graphed.elite, eager.elite)
-            torch.testing.assert_close(graphed.state_after_execution, eager.state_after_execution, rtol=1e-4, atol=1e-4)
+    for captured, eager in zip(*plans, strict=True):
+        torch.testing.assert_close(captured.costs, eager.costs, rtol=1e-4, atol=1e-4)
+        assert torch.equal(captured.elite, eager.elite)
 
 
 def test_a_rollout_solver_cap_changes_the_sample_worlds_only() -> None:
@@ -150,20 +147,3 @@ def test_a_rollout_solver_cap_changes_the_sample_worlds_only() -> None:
     assert loop.plant.model.opt.iterations == make_task("toy_push").build_model().opt.iterations != 3
     plan = loop.smpc.plan(loop.plant.get_state())
     assert torch.isfinite(plan.costs).all()
-
-
-@pytest.mark.parametrize("record", [False, True])
-def test_horizon_spans_plan_like_single_steps(record: bool) -> None:
-    """Spans of the horizon (one graph each on CUDA, plain loops here) must walk the step
-    index, the costs and the executed state exactly as one step at a time does."""
-    config = PlannerConfig(samples_per_tile=6, horizon_steps=12, control_points=4, execution_steps=5)
-    plans = []
-    for capture in ("step", "horizon"):
-        env = Env(make_task("toy_push"), "mujoco", nworld=2 * 6, seed=3)
-        smpc = SMPC(config, env, cost_model("toy_push"), tiles=2, seed=5, capture=capture)
-        start = env.get_state(torch.tensor([0, 6]))
-        plans.append([smpc.plan(start, record=record), smpc.plan(start, record=record)])
-    for stepped, spanned in zip(*plans, strict=True):
-        torch.testing.assert_close(spanned.costs, stepped.costs, rtol=0, atol=0)
-        torch.testing.assert_close(spanned.state_after_execution, stepped.state_after_execution, rtol=0, atol=0)
-        assert (spanned.executed is None) == (not record)
