@@ -139,6 +139,7 @@ class TD3:
         self.updates = 0
         self.best: tuple[float, float] | None = None  # (success rate, -mean time) of best.pt
         self.last_metrics: dict[str, torch.Tensor] = {}
+        self.phase_ms: dict[str, float] = {}  # one timed step per evaluation interval, see train()
         self.captured = CapturedUpdates(self) if graphed else None
         self.stopped_early = False  # the last train() call ended at its wall-clock limit
 
@@ -272,12 +273,22 @@ class TD3:
         metrics_path = self.out / "metrics.jsonl"
         self.stopped_early = False
         while self.env_steps < total_env_steps:
+            # The step after each evaluation is timed, phase by phase, with device syncs
+            # (timing every step would stall a GPU run); its numbers go in the next row.
+            timed = self.env_steps % config.eval_interval == 0
+            clock = [self._synced_clock()] if timed else []
             self.explore()
+            clock += [self._synced_clock()] if timed else []
             if self.buffer.size >= max(1, config.learning_starts * config.num_envs):  # a resume may refill it
                 for _ in range(config.gradient_steps):
                     self.last_metrics = self.update()
+            if timed:
+                clock.append(self._synced_clock())
+                self.phase_ms = {"explore_ms": 1000 * (clock[1] - clock[0]), "updates_ms": 1000 * (clock[2] - clock[1])}
             if self.env_steps % config.eval_interval == 0 or self.env_steps == total_env_steps:
+                evaluation_started = time.perf_counter()
                 record = self._evaluate_and_log(started, steps_at_start, updates_at_start)
+                record["evaluation_s"] = time.perf_counter() - evaluation_started
                 if self.group.leader:
                     with metrics_path.open("a") as stream:
                         stream.write(json.dumps(record) + "\n")
@@ -300,6 +311,11 @@ class TD3:
                     print(f"stopped at step {self.env_steps}/{total_env_steps}: wall-clock limit {max_wall_s:.0f} s")
                 break
         return self.metrics()
+
+    def _synced_clock(self) -> float:
+        if self.device.type == "cuda":
+            torch.cuda.synchronize(self.device)
+        return time.perf_counter()
 
     def metrics(self) -> dict[str, float]:
         return {name: float(value) for name, value in self.last_metrics.items()}
@@ -327,6 +343,7 @@ class TD3:
             "learners": self.group.world_size,
             "gradient_steps_per_s": (self.updates - updates_at_start) / elapsed,
             "wall_s": elapsed,
+            **self.phase_ms,
             **self.metrics(),
         }
 

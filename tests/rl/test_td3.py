@@ -131,6 +131,7 @@ def test_checkpoint_resumes_where_training_stopped(tmp_path: Path, expert: Path)
     record = json.loads(lines[-1])
     for key in ("success_rate", "q_mean", "expert_fraction", "env_steps_per_s", "gradient_steps_per_s"):
         assert key in record
+    assert record["explore_ms"] > 0 and record["updates_ms"] > 0 and record["evaluation_s"] > 0  # where time went
 
 
 def test_best_pt_keeps_the_highest_success_then_the_fastest_policy_across_a_resume(tmp_path: Path) -> None:
