@@ -34,6 +34,8 @@ from tasks.env import Env
 from tasks.robots.base import CONTROL_DT
 from tasks.sim import Backend
 
+_FINISHED_CHECK_STEPS = 25
+
 
 @dataclass(frozen=True)
 class Evaluation:
@@ -45,25 +47,35 @@ class Evaluation:
 
 
 def evaluate(env: Env, actor: Actor, episodes: int) -> Evaluation:
-    """Run `episodes` episodes without exploration noise (batches of env.nworld)."""
+    """Run `episodes` episodes without exploration noise (batches of env.nworld).
+
+    Outcomes stay on the device until a batch ends: on a GPU, asking after every step
+    whether a world has finished stalls the run at each step (a 64-world evaluation of a
+    20 s task is 1000 of them), so there it asks every `_FINISHED_CHECK_STEPS`. On the CPU
+    asking is free, and it asks every step, as the runs in docs/ were measured."""
     successes, times, done_total = 0, [], 0
     device = next(actor.parameters()).device
+    check_every = 1 if env.device.type == "cpu" else _FINISHED_CHECK_STEPS
+    worlds = torch.arange(env.nworld, device=env.device)
     while done_total < episodes:
         batch = min(env.nworld, episodes - done_total)
         actor_obs, _ = env.reset()
-        running = torch.arange(env.nworld, device=env.device) < batch
-        for _ in range(env.task.config.max_steps):
+        running = worlds < batch
+        won_at = torch.full((env.nworld,), -1, dtype=torch.long, device=env.device)  # steps at success
+        for step in range(env.task.config.max_steps):
             with torch.no_grad():
                 action = actor(actor_obs.to(device)).to(env.device)
             result = env.step(action)
             ended = (result.terminated | result.truncated) & running
-            won = ended & result.success
-            successes += int(won.sum())
-            times += (env.steps[won].float() * CONTROL_DT).tolist()
+            won_at = torch.where(ended & result.success, env.steps, won_at)
             running &= ~ended
             actor_obs = result.actor_obs
-            if not running.any():
+            if (step + 1) % check_every == 0 and not running.any():
                 break
+        won = won_at >= 0
+        order = torch.argsort(won_at[won] * env.nworld + worlds[won])  # in the order they finished
+        successes += int(won.sum())
+        times += (won_at[won][order].float() * CONTROL_DT).tolist()
         done_total += batch
     mean = sum(times) / len(times) if times else None
     std = (sum((t - mean) ** 2 for t in times) / len(times)) ** 0.5 if times else None

@@ -57,6 +57,10 @@ class Env:
         self.controller = task.robot.controller(self.model, nworld, self.device)
         self.physics_substeps = task.robot.physics_substeps
         self.generator = torch.Generator().manual_seed(seed)
+        # The actor's observation noise, drawn every step: on a GPU from a generator there,
+        # so a step never waits for a host-to-device copy (on the CPU, the one generator).
+        on_gpu = self.device.type == "cuda"
+        self._noise_generator = torch.Generator(device=self.device).manual_seed(seed) if on_gpu else self.generator
         self.goal = torch.zeros(nworld, 3, device=self.device)
         self.steps = torch.zeros(nworld, dtype=torch.long, device=self.device)
         self.scales = torch.ones(nworld, 3, device=self.device)  # mass, size, friction
@@ -85,7 +89,8 @@ class Env:
         actor, critic = self.task.observe(self)
         noise = self.task.config.observation_noise
         if noise > 0:
-            actor = actor + noise * torch.randn(actor.shape, generator=self.generator).to(actor)
+            draw = torch.randn(actor.shape, generator=self._noise_generator, device=self._noise_generator.device)
+            actor = actor + noise * draw.to(actor)
         return actor, critic
 
     # --- episodes -----------------------------------------------------------------------
