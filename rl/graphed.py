@@ -1,14 +1,15 @@
 """The TD3 update replayed as captured CUDA graphs (`training.cuda_graph`).
 
 Eagerly, one update at the paper's batch is a few hundred small kernels, each launched
-from Python; on an H200 that took 9.4 ms, several times the arithmetic (BENCHMARKS.md).
-A graph launches them all at once. What varies between updates is captured as separate
-graphs, one per (expert mixing on, actor step): four at most, each recorded on its first
-use. The first update of each combination runs eagerly, on a side stream, which also
-creates the optimizers' state and cuBLAS's workspaces that a capture may not allocate;
-every later one is a replay. A replay reads the weights, optimizer state, normaliser
-statistics and replay buffers in place, draws its batch from the buffers' current
-counts on the GPU, and leaves its losses in the same output tensors each time.
+from Python: 5.9 ms on an H100 in fp32, and slower in bf16 (more kernels: the casts). A
+graph launches them all at once: 3.7 ms in fp32, 1.4 ms in bf16 (docs/BENCHMARKS.md).
+What varies between updates is captured as separate graphs, one per (expert mixing on,
+actor step): four at most, each recorded on its first use. The first update of each
+combination runs eagerly, on a side stream, which also creates the optimizers' state and
+cuBLAS's workspaces that a capture may not allocate; every later one is a replay. A
+replay reads the weights, optimizer state, normaliser statistics and replay buffers in
+place, draws its batch from the buffers' current counts on the GPU, and leaves its
+losses in the same output tensors each time.
 """
 
 from __future__ import annotations

@@ -1,9 +1,10 @@
 """The number format of the learner's matrix products, as one switch.
 
-At the paper's batch of 8192 the GPU learner, not the simulator, sets the pace of a
-training run (docs/BENCHMARKS.md: ~9 ms per update on an H200 in exact fp32). TF32
-tensor cores and bf16 autocast (FastTD3's default) trade mantissa bits for speed; which
-one pays is measured with `smpc2rl bench learner`, not assumed. Only the updates run
+At the paper's batch of 8192 the GPU learner set the pace of a training run (session 5:
+~9 ms per update on an H200 in exact fp32). TF32 tensor cores and bf16 autocast
+(FastTD3's default) trade mantissa bits for speed; which one pays is measured with
+`smpc2rl bench learner`, not assumed: on an H100 they pay only with the update captured
+as a CUDA graph (`training.cuda_graph`; eager, the casts cost more than they save). Only the updates run
 under it: exploration, evaluation and export stay in fp32.
 """
 
