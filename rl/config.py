@@ -50,7 +50,7 @@ class TD3Config(BaseModel):
     )
     cuda_graph: bool = Field(
         default=False,
-        description="replay each update as a captured CUDA graph (CUDA only; the CPU runs it eagerly)",
+        description="replay updates and environment steps as captured CUDA graphs (CUDA only; else eager)",
     )
     checkpoint_buffer: bool = Field(
         default=True,

@@ -16,6 +16,7 @@ from __future__ import annotations
 import copy
 import json
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -30,7 +31,7 @@ from rl.networks import Actor, Critic
 from rl.nstep import NStepWindow, nstep_dataset
 from rl.precision import learner_precision
 from tasks.base import Task
-from tasks.env import Env
+from tasks.env import Env, StepResult
 from tasks.robots.base import CONTROL_DT
 from tasks.sim import Backend
 
@@ -46,8 +47,11 @@ class Evaluation:
     completion_times_s: tuple[float, ...] = ()  # of the successful episodes
 
 
-def evaluate(env: Env, actor: Actor, episodes: int) -> Evaluation:
-    """Run `episodes` episodes without exploration noise (batches of env.nworld).
+def evaluate(
+    env: Env, actor: Actor, episodes: int, env_step: Callable[[torch.Tensor], StepResult] | None = None
+) -> Evaluation:
+    """Run `episodes` episodes without exploration noise (batches of env.nworld), stepping
+    with `env_step` (default `env.step`; a trainer passes its captured one).
 
     Outcomes stay on the device until a batch ends: on a GPU, asking after every step
     whether a world has finished stalls the run at each step (a 64-world evaluation of a
@@ -56,6 +60,7 @@ def evaluate(env: Env, actor: Actor, episodes: int) -> Evaluation:
     successes, times, done_total = 0, [], 0
     device = next(actor.parameters()).device
     check_every = 1 if env.device.type == "cpu" else _FINISHED_CHECK_STEPS
+    env_step = env_step or env.step
     worlds = torch.arange(env.nworld, device=env.device)
     while done_total < episodes:
         batch = min(env.nworld, episodes - done_total)
@@ -65,7 +70,7 @@ def evaluate(env: Env, actor: Actor, episodes: int) -> Evaluation:
         for step in range(env.task.config.max_steps):
             with torch.no_grad():
                 action = actor(actor_obs.to(device)).to(env.device)
-            result = env.step(action)
+            result = env_step(action)
             ended = (result.terminated | result.truncated) & running
             won_at = torch.where(ended & result.success, env.steps, won_at)
             running &= ~ended
@@ -113,6 +118,11 @@ class TD3:
         self.eval_env = Env(
             task, backend, nworld=min(config.eval_episodes, 64), seed=seed + 7, model=self.env.model, device=sim_device
         )
+        cuda = self.device.type == "cuda"
+        graphed = cuda and config.cuda_graph and not group.active
+        # With cuda_graph, environment steps are replayed graphs too (where the simulator is on CUDA)
+        self.env_step = self.env.captured_step() if graphed else self.env.step
+        self.eval_step = self.eval_env.captured_step() if graphed else self.eval_env.step
         actor_obs, critic_obs = self.env.observe()
         self.actor_obs, self.critic_obs = actor_obs, critic_obs
         actor_size = actor_obs.shape[1]
@@ -125,8 +135,6 @@ class TD3:
         group.broadcast_module(self.critic)
         self.actor_target = copy.deepcopy(self.actor).requires_grad_(False)
         self.critic_target = copy.deepcopy(self.critic).requires_grad_(False)
-        cuda = self.device.type == "cuda"
-        graphed = cuda and config.cuda_graph and not group.active
         adam = {"fused": True, "capturable": graphed} if cuda else {}  # one kernel per step on CUDA
         self.actor_optimizer = torch.optim.Adam(self.actor.parameters(), lr=config.actor_lr, **adam)
         self.critic_optimizer = torch.optim.Adam(self.critic.parameters(), lr=config.critic_lr, **adam)
@@ -173,7 +181,7 @@ class TD3:
         action = self.actor(observation)
         noise = torch.randn(action.shape, generator=self.generator, device=self.device) * self.noise_std
         action = (action + noise).clamp(-1.0, 1.0)
-        result = self.env.step(action.to(self.env.device))
+        result = self.env_step(action.to(self.env.device))
         transition = self.window.push(
             {
                 "actor_obs": self.actor_obs,
@@ -335,7 +343,7 @@ class TD3:
     def _evaluate_and_log(self, started: float, steps_at_start: int, updates_at_start: int) -> dict:
         """Rank 0 evaluates; every rank takes its success rate for the phase-out decision."""
         if self.group.leader:
-            evaluation = evaluate(self.eval_env, self.actor, self.config.eval_episodes)
+            evaluation = evaluate(self.eval_env, self.actor, self.config.eval_episodes, self.eval_step)
         else:
             evaluation = Evaluation(0.0, None, None, 0)
         success_rate = self.group.broadcast_value(evaluation.success_rate, self.device)

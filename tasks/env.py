@@ -12,7 +12,8 @@ is what tiling broadcasts.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from collections.abc import Callable
+from dataclasses import dataclass, fields
 
 import mujoco
 import torch
@@ -57,10 +58,6 @@ class Env:
         self.controller = task.robot.controller(self.model, nworld, self.device)
         self.physics_substeps = task.robot.physics_substeps
         self.generator = torch.Generator().manual_seed(seed)
-        # The actor's observation noise, drawn every step: on a GPU from a generator there,
-        # so a step never waits for a host-to-device copy (on the CPU, the one generator).
-        on_gpu = self.device.type == "cuda"
-        self._noise_generator = torch.Generator(device=self.device).manual_seed(seed) if on_gpu else self.generator
         self.goal = torch.zeros(nworld, 3, device=self.device)
         self.steps = torch.zeros(nworld, dtype=torch.long, device=self.device)
         self.scales = torch.ones(nworld, 3, device=self.device)  # mass, size, friction
@@ -89,7 +86,10 @@ class Env:
         actor, critic = self.task.observe(self)
         noise = self.task.config.observation_noise
         if noise > 0:
-            draw = torch.randn(actor.shape, generator=self._noise_generator, device=self._noise_generator.device)
+            if self.device.type == "cuda":  # CUDA's default generator: no host copy, and graph-safe
+                draw = torch.randn(actor.shape, device=self.device)
+            else:
+                draw = torch.randn(actor.shape, generator=self.generator)
             actor = actor + noise * draw.to(actor)
         return actor, critic
 
@@ -154,6 +154,24 @@ class Env:
             contact_mode=self.task.contact_mode(self),
         )
 
+    def captured_step(self) -> Callable[[torch.Tensor], StepResult]:
+        """`step`, observation included, as one CUDA graph where the simulator records one
+        (the learner's exploration and evaluation steps: eagerly, a step is a few hundred
+        small kernels); `step` itself elsewhere. Recording runs two steps, so every world
+        is reset afterwards. The result is a copy: the graph's outputs are reused."""
+        if self.device.type != "cuda":
+            return self.step
+        action = torch.zeros(self.nworld, self.action_size, device=self.device)
+        replay = self.sim.capture(lambda: self.step(action))
+        self.reset()
+
+        def step(new_action: torch.Tensor) -> StepResult:
+            action.copy_(new_action)
+            result = replay()
+            return StepResult(**{f.name: _copy(getattr(result, f.name)) for f in fields(StepResult)})
+
+        return step
+
     @property
     def action_size(self) -> int:
         return self.task.robot.limits.size
@@ -199,3 +217,7 @@ class Env:
             for field in self.sim.model_fields.values():
                 field[dst] = field[src]
             self.sim.refresh_constants()
+
+
+def _copy(tensor: torch.Tensor | None) -> torch.Tensor | None:
+    return None if tensor is None else tensor.clone()

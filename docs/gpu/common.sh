@@ -10,10 +10,11 @@ mark() { echo "$(($(date +%s) - START)) s: $*" >> $W/timeline.txt; }
 nvidia-smi --query-gpu=name,memory.total,driver_version --format=csv > $W/gpu.txt 2>&1
 echo "kernel cache at start: $(ls ~/.cache/warp/*/ 2>/dev/null | grep -c '^wp_') modules" >> $W/timeline.txt
 # The learner's updates/s on this card, per precision, eager and as CUDA graphs (first in
-# every slot, under a minute), after the CUDA test that the captured update learns from the
-# live buffers; a captured variant that failed it is dropped, so it is never picked.
+# every slot, under a minute), after the CUDA tests that the captured update learns from the
+# live buffers and the captured environment step steps like the eager one; if either
+# fails, the captured variants are dropped, so cuda_graph is never picked.
 measure_learner() {
-  timeout 120 python -m pytest tests/rl/test_td3.py -k buffer_holds -q -p no:cacheprovider > $W/graph_test.log 2>&1
+  timeout 180 python -m pytest tests/rl/test_td3.py tests/tasks/test_captured_step.py -k "buffer_holds or captured_env_step" -q -p no:cacheprovider > $W/graph_test.log 2>&1
   local graph_rc=$?; mark "captured-update test rc=$graph_rc"
   python -m workbench.cli bench learner --preset $P --precisions fp32,tf32,bf16 --cuda-graph --updates 100 --out $W/bench_learner.jsonl > $W/bench_learner.log 2>&1
   mark "bench learner rc=$?"

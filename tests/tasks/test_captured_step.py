@@ -1,0 +1,34 @@
+"""The learner's environment step replayed as a CUDA graph must step like the eager one."""
+
+from __future__ import annotations
+
+from dataclasses import fields
+
+import pytest
+import torch
+
+from tasks.env import Env
+from tasks.registry import make_task
+
+
+@pytest.mark.gpu
+@pytest.mark.skipif(not torch.cuda.is_available(), reason="needs a CUDA device")
+@pytest.mark.parametrize("task", ["toy_push", "spot_box_push"])
+def test_captured_env_step_steps_like_the_eager_one(task: str) -> None:
+    """Noise off, so both see the same numbers; the captured env resets after recording,
+    the eager one resets once too, so their generators stay in step. Worlds reset between
+    steps (outside the graph) must be seen by the next replay."""
+    quiet = make_task(task, {"observation_noise": 0.0})
+    captured_env, eager_env = (Env(quiet, "warp", nworld=8, seed=3) for _ in range(2))
+    step = captured_env.captured_step()
+    eager_env.reset()
+    actions = torch.Generator().manual_seed(0)
+    for t in range(6):
+        action = (torch.rand(8, eager_env.action_size, generator=actions) * 2 - 1).cuda()
+        results = step(action), eager_env.step(action)
+        for field in fields(results[0]):
+            captured, eager = (getattr(result, field.name) for result in results)
+            torch.testing.assert_close(captured, eager, rtol=1e-4, atol=1e-4)
+        if t == 2:
+            for env in (captured_env, eager_env):
+                env.reset(torch.tensor([1, 5], device=env.device))
