@@ -58,6 +58,10 @@ class Env:
         self.controller = task.robot.controller(self.model, nworld, self.device)
         self.physics_substeps = task.robot.physics_substeps
         self.generator = torch.Generator().manual_seed(seed)
+        if self.device.type == "cuda":
+            # Observation noise on CUDA comes from CUDA's default generator (no host copy, and
+            # safe inside a captured graph); seeded here, so a program's seeds fix it.
+            torch.cuda.manual_seed(seed)
         self.goal = torch.zeros(nworld, 3, device=self.device)
         self.steps = torch.zeros(nworld, dtype=torch.long, device=self.device)
         self.scales = torch.ones(nworld, 3, device=self.device)  # mass, size, friction
@@ -86,7 +90,7 @@ class Env:
         actor, critic = self.task.observe(self)
         noise = self.task.config.observation_noise
         if noise > 0:
-            if self.device.type == "cuda":  # CUDA's default generator: no host copy, and graph-safe
+            if self.device.type == "cuda":  # see __init__
                 draw = torch.randn(actor.shape, device=self.device)
             else:
                 draw = torch.randn(actor.shape, generator=self.generator)
