@@ -1,11 +1,12 @@
 #!/usr/bin/env bash
 # The whole GPU session's work, started detached (setsid) so it outlives the calls that
 # poll it. Everything lands in /tmp/w; collect.sh copies the small files to $OUT.
-# Training gets most of the slot: the learner first (is the captured update right and fast
-# on this card?), planning speed when the slot is long, the dataset, then run-preset's training with a shorter
-# no-expert contrast beside it, and the SMPC success tables once training has ended.
+# Training gets most of the slot: the learner first (are the captured update and env step
+# right, and which variant is fastest on this card?), planning speed when the slot is
+# long, the dataset, then run-preset's training with a shorter no-expert contrast beside
+# it, and the SMPC success tables once training has ended.
 source "$(dirname "$0")/common.sh"
-# 0. the learner (is the captured update right and fast on this card?) and the planner
+# 1. the learner and the planner
 measure_learner
 pick_precision
 [ $BUDGET_S -ge 1100 ] && measure_planning
