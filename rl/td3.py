@@ -87,6 +87,13 @@ def evaluate(
     return Evaluation(successes / episodes, mean, std, episodes, tuple(times))
 
 
+def synced_clock(device: torch.device) -> float:
+    """The time once `device` has finished what was queued on it (GPU work is asynchronous)."""
+    if device.type == "cuda":
+        torch.cuda.synchronize(device)
+    return time.perf_counter()
+
+
 class TD3:
     def __init__(
         self,
@@ -296,14 +303,14 @@ class TD3:
             # The step after each evaluation is timed, phase by phase, with device syncs
             # (timing every step would stall a GPU run); its numbers go in the next row.
             timed = self.env_steps % config.eval_interval == 0
-            clock = [self._synced_clock()] if timed else []
+            clock = [synced_clock(self.device)] if timed else []
             self.explore()
-            clock += [self._synced_clock()] if timed else []
+            clock += [synced_clock(self.device)] if timed else []
             if self.buffer.size >= max(1, config.learning_starts * config.num_envs):  # a resume may refill it
                 for _ in range(config.gradient_steps):
                     self.last_metrics = self.update()
             if timed:
-                clock.append(self._synced_clock())
+                clock.append(synced_clock(self.device))
                 self.phase_ms = {"explore_ms": 1000 * (clock[1] - clock[0]), "updates_ms": 1000 * (clock[2] - clock[1])}
             if self.env_steps % config.eval_interval == 0 or self.env_steps == total_env_steps:
                 evaluation_started = time.perf_counter()
@@ -331,11 +338,6 @@ class TD3:
                     print(f"stopped at step {self.env_steps}/{total_env_steps}: wall-clock limit {max_wall_s:.0f} s")
                 break
         return self.metrics()
-
-    def _synced_clock(self) -> float:
-        if self.device.type == "cuda":
-            torch.cuda.synchronize(self.device)
-        return time.perf_counter()
 
     def metrics(self) -> dict[str, float]:
         return {name: float(value) for name, value in self.last_metrics.items()}

@@ -37,6 +37,12 @@ class StepResult:
     crashed: torch.Tensor
     contact_mode: torch.Tensor
 
+    def clone(self) -> StepResult:
+        """A copy whose tensors outlive the next replay of a captured step (which reuses
+        its output tensors)."""
+        values = {f.name: getattr(self, f.name) for f in fields(self)}
+        return StepResult(**{name: None if value is None else value.clone() for name, value in values.items()})
+
 
 class Env:
     def __init__(
@@ -162,7 +168,7 @@ class Env:
         """`step`, observation included, as one CUDA graph where the simulator records one
         (the learner's exploration and evaluation steps: eagerly, a step is a few hundred
         small kernels); `step` itself elsewhere. Recording runs two steps, so every world
-        is reset afterwards. The result is a copy: the graph's outputs are reused."""
+        is reset afterwards. The result is a copy (`StepResult.clone`)."""
         if self.device.type != "cuda":
             return self.step
         action = torch.zeros(self.nworld, self.action_size, device=self.device)
@@ -172,7 +178,7 @@ class Env:
         def step(new_action: torch.Tensor) -> StepResult:
             action.copy_(new_action)
             result = replay()
-            return StepResult(**{f.name: _copy(getattr(result, f.name)) for f in fields(StepResult)})
+            return result.clone()
 
         return step
 
@@ -221,7 +227,3 @@ class Env:
             for field in self.sim.model_fields.values():
                 field[dst] = field[src]
             self.sim.refresh_constants()
-
-
-def _copy(tensor: torch.Tensor | None) -> torch.Tensor | None:
-    return None if tensor is None else tensor.clone()

@@ -15,7 +15,6 @@ from __future__ import annotations
 
 import json
 import tempfile
-import time
 from datetime import UTC, datetime
 from pathlib import Path
 
@@ -23,7 +22,7 @@ import torch
 
 from rl.precision import Precision
 from rl.run import td3_config
-from rl.td3 import TD3
+from rl.td3 import TD3, synced_clock
 from tasks.registry import make_task
 from workbench.bench_sim import append_row, device_name
 from workbench.presets import Preset
@@ -39,11 +38,6 @@ def _fill_with_random_transitions(agent: TD3, count: int) -> None:
     batch["terminated"] = (torch.rand(count, device=batch["terminated"].device) < 0.01).float()
     batch["discount"] = torch.full((count,), agent.config.gamma, device=batch["discount"].device)
     agent.buffer.add(batch)
-
-
-def _synchronize(device: torch.device) -> None:
-    if device.type == "cuda":
-        torch.cuda.synchronize(device)
 
 
 def bench_learner(
@@ -82,12 +76,10 @@ def _bench_variant(
     _fill_with_random_transitions(agent, buffer_size)
     for _ in range(WARMUP_UPDATES):  # with graph, these capture it
         agent.update()
-    _synchronize(agent.device)
-    started = time.perf_counter()
+    started = synced_clock(agent.device)
     for _ in range(updates):
         metrics = agent.update()
-    _synchronize(agent.device)
-    seconds = time.perf_counter() - started
+    seconds = synced_clock(agent.device) - started
     if not all(torch.isfinite(value).all() for value in metrics.values()):
         raise FloatingPointError(f"precision={precision}: an update produced a non-finite loss or Q value")
     per_s = updates / seconds

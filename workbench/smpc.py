@@ -24,7 +24,7 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable
-from dataclasses import dataclass, fields
+from dataclasses import dataclass, replace
 from typing import Literal
 
 import torch
@@ -195,7 +195,7 @@ class SMPC:
                 tracer.observe(t, result)
             if record and t < config.execution_steps:
                 actor, critic = env.observe()
-                result = StepResult(**{**_cloned(result), "actor_obs": actor, "critic_obs": critic})
+                result = replace(result.clone(), actor_obs=actor, critic_obs=critic)
                 recorded.append((result, terms @ self.weights, env.sim.qpos.float().clone()))
             if t == config.execution_steps - 1:
                 state_after = env.get_state()
@@ -289,12 +289,6 @@ class _Tracer:
             ghost_steps=self.ghost_steps,
             ghost_qpos=ghosts if ghosts is not None else torch.zeros(tiles, 0, self.env.model.nq),
         )
-
-
-def _cloned(result: StepResult) -> dict[str, torch.Tensor | None]:
-    """A step's fields copied out of the captured step's output buffers, reused each replay."""
-    values = {f.name: getattr(result, f.name) for f in fields(result)}
-    return {name: None if value is None else value.clone() for name, value in values.items()}
 
 
 def _elite_steps(recorded: list[tuple[StepResult, torch.Tensor, torch.Tensor]], chosen: torch.Tensor) -> dict:
