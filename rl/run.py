@@ -93,6 +93,7 @@ def evaluate_checkpoint(checkpoint: Path, episodes: int, backend: Backend = "muj
         "policy_completion_time_mean_s": result.completion_time_mean_s,
         "policy_completion_time_std_s": result.completion_time_std_s,
         "policy_completion_times_s": list(result.completion_times_s),
+        "policy_crash_rate": result.crash_rate,
         "teacher_success_rate": teacher["teacher_success_rate"] if teacher else None,
         "teacher_completion_time_mean_s": teacher["completion_time_mean_s"] if teacher else None,
         "teacher_completion_time_std_s": teacher["completion_time_std_s"] if teacher else None,

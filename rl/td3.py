@@ -45,6 +45,7 @@ class Evaluation:
     completion_time_std_s: float | None
     episodes: int
     completion_times_s: tuple[float, ...] = ()  # of the successful episodes
+    crash_rate: float = 0.0
 
 
 def evaluate(
@@ -57,7 +58,7 @@ def evaluate(
     whether a world has finished stalls the run at each step (a 64-world evaluation of a
     20 s task is 1000 of them), so there it asks every `_FINISHED_CHECK_STEPS`. On the CPU
     asking is free, and it asks every step, as the runs in docs/ were measured."""
-    successes, times, done_total = 0, [], 0
+    successes, crashes, times, done_total = 0, 0, [], 0
     device = next(actor.parameters()).device
     check_every = 1 if env.device.type == "cpu" else _FINISHED_CHECK_STEPS
     env_step = env_step or env.step
@@ -67,12 +68,14 @@ def evaluate(
         actor_obs, _ = env.reset()
         running = worlds < batch
         won_at = torch.full((env.nworld,), -1, dtype=torch.long, device=env.device)  # steps at success
+        crashed = torch.zeros(env.nworld, dtype=torch.bool, device=env.device)
         for step in range(env.task.config.max_steps):
             with torch.no_grad():
                 action = actor(actor_obs.to(device)).to(env.device)
             result = env_step(action)
             ended = (result.terminated | result.truncated) & running
             won_at = torch.where(ended & result.success, env.steps, won_at)
+            crashed |= ended & result.crashed
             running &= ~ended
             actor_obs = result.actor_obs
             if (step + 1) % check_every == 0 and not running.any():
@@ -80,11 +83,12 @@ def evaluate(
         won = won_at >= 0
         order = torch.argsort(won_at[won] * env.nworld + worlds[won])  # in the order they finished
         successes += int(won.sum())
+        crashes += int(crashed.sum())
         times += (won_at[won][order].float() * CONTROL_DT).tolist()
         done_total += batch
     mean = sum(times) / len(times) if times else None
     std = (sum((t - mean) ** 2 for t in times) / len(times)) ** 0.5 if times else None
-    return Evaluation(successes / episodes, mean, std, episodes, tuple(times))
+    return Evaluation(successes / episodes, mean, std, episodes, tuple(times), crashes / episodes)
 
 
 def synced_clock(device: torch.device) -> float:
@@ -167,6 +171,10 @@ class TD3:
         self.best: tuple[float, float] | None = None  # (success rate, -mean time) of best.pt
         self.last_metrics: dict[str, torch.Tensor] = {}
         self.phase_ms: dict[str, float] = {}  # one timed step per evaluation interval, see train()
+        # How the exploration episodes ended since the last evaluation (success, crash, time
+        # limit), counted on the device: a critic whose Q falls below what the -1 reward
+        # allows is seeing crashes, and this says how often.
+        self.explore_outcomes = torch.zeros(3, dtype=torch.long, device=self.env.device)
         self.captured = CapturedUpdates(self) if graphed else None
         self.stopped_early = False  # the last train() call ended at its wall-clock limit
 
@@ -204,11 +212,14 @@ class TD3:
         if transition is not None:
             self.buffer.add(transition)
         self.actor_obs, self.critic_obs = result.actor_obs, result.critic_obs
-        finished = torch.nonzero(result.terminated | result.truncated).flatten()
+        ended = result.terminated | result.truncated
+        outcomes = (ended & result.success, ended & result.crashed, result.truncated & ~result.terminated)
+        self.explore_outcomes += torch.stack([outcome.sum() for outcome in outcomes])
+        finished = torch.nonzero(ended).flatten()
         if finished.numel():
             actor_obs, critic_obs = self.env.reset(finished)
-            self.actor_obs = torch.where((result.terminated | result.truncated)[:, None], actor_obs, self.actor_obs)
-            self.critic_obs = torch.where((result.terminated | result.truncated)[:, None], critic_obs, self.critic_obs)
+            self.actor_obs = torch.where(ended[:, None], actor_obs, self.actor_obs)
+            self.critic_obs = torch.where(ended[:, None], critic_obs, self.critic_obs)
         self.env_steps += 1
 
     # --- learning -----------------------------------------------------------------------------
@@ -352,6 +363,9 @@ class TD3:
         if self.mixing and success_rate >= self.config.phase_out_threshold:
             self.mixing = False  # phase the expert data out, for good
         elapsed = max(time.perf_counter() - started, 1e-9)
+        succeeded, crashed, timed_out = self.explore_outcomes.tolist()
+        self.explore_outcomes.zero_()
+        ended = max(succeeded + crashed + timed_out, 1)
         new_transitions = (self.env_steps - steps_at_start) * self.config.num_envs * self.group.world_size
         return {
             "env_steps": self.env_steps,
@@ -360,6 +374,11 @@ class TD3:
             "success_rate": evaluation.success_rate,
             "completion_time_mean_s": evaluation.completion_time_mean_s,
             "completion_time_std_s": evaluation.completion_time_std_s,
+            "crash_rate": evaluation.crash_rate,
+            "explore_episodes": succeeded + crashed + timed_out,
+            "explore_success_share": succeeded / ended,
+            "explore_crash_share": crashed / ended,
+            "explore_timeout_share": timed_out / ended,
             "expert_fraction": self.config.expert_fraction if self.mixing else 0.0,
             "env_steps_per_s": new_transitions / elapsed,
             "learners": self.group.world_size,

@@ -87,6 +87,13 @@ def _modes_plot(report: dict, path: Path) -> None:
         axis.legend()
 
 
+def _verdict(report: dict) -> str:
+    """A run whose preset sets no thresholds has nothing to pass: say so rather than "passed"."""
+    if not report["thresholds"]:
+        return "no thresholds set"
+    return "passed" if report["passed"] else "FAILED"
+
+
 def _markdown(report: dict) -> str:
     teacher, policy, check = report["teacher"], report["policy"], report["sim2sim"]
     training = report.get("training") or {}
@@ -104,7 +111,7 @@ def _markdown(report: dict) -> str:
     return f"""# Preset run: {report["preset"]}
 
 Task `{report["task"]}`, preset hash `{report["preset_hash"]}`, budget `{report["budget"]}`,
-backend `{report["backend"]}`. Verdict: **{"passed" if report["passed"] else "FAILED"}**.
+backend `{report["backend"]}`. Verdict: **{_verdict(report)}**.
 
 | | success | completion time (s) |
 |---|---|---|

@@ -9,7 +9,7 @@ source "$(dirname "$0")/common.sh"
 # 1. the learner and the planner
 measure_learner
 pick_precision
-[ $BUDGET_S -ge 1100 ] && measure_planning
+[ $BUDGET_S -ge 1600 ] && measure_planning  # only in a long slot: training comes first
 # 2. expert collection alone on the GPU (throughput row); run-preset resumes this dataset
 T0=$(date +%s)
 python -m workbench.cli collect --preset $P --samples 150000 --tiles 64 --backend warp --out $W/box/dataset > $W/collect.log 2>&1

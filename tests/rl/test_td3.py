@@ -15,7 +15,8 @@ from pydantic import ValidationError
 
 from rl.config import TD3Config, for_task
 from rl.networks import Critic
-from rl.td3 import TD3
+from rl.td3 import TD3, evaluate
+from tasks.env import Env
 from tasks.registry import make_task
 from workbench.dataset import load_replay
 from workbench.presets import Preset, save_preset
@@ -303,3 +304,30 @@ def test_updates_learn_from_what_the_buffer_holds_now(tmp_path: Path, device: st
     assert q_after(600) < -0.85
     if graph:
         assert len(agent.captured.graphs) == 2  # (no mixing) x (critic only, with actor)
+
+
+class _Backwards(torch.nn.Module):
+    """Drives the toy pusher straight back, away from puck and goal: out of the arena."""
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.unused = torch.nn.Parameter(torch.zeros(1))  # evaluate() reads the device off it
+
+    def forward(self, observation: torch.Tensor) -> torch.Tensor:
+        return torch.tensor([-1.0, 0.0]).expand(observation.shape[0], 2)
+
+
+def test_evaluation_and_exploration_count_crashes(tmp_path: Path) -> None:
+    small_arena = {"arena_half_size_m": 0.25}
+    env = Env(make_task("toy_push", small_arena), nworld=4, seed=0)
+    result = evaluate(env, _Backwards(), episodes=6)
+    assert result.crash_rate == 1.0 and result.success_rate == 0.0
+    agent = TD3(make_task("toy_push", small_arena), TD3Config(**SMALL), tmp_path / "run", device="cpu")
+    agent.train(200, progress=False)
+    rows = [json.loads(line) for line in (tmp_path / "run" / "metrics.jsonl").read_text().splitlines()]
+    assert sum(row["explore_episodes"] for row in rows) > 0
+    for row in rows:
+        if row["explore_episodes"]:
+            shares = row["explore_success_share"] + row["explore_crash_share"] + row["explore_timeout_share"]
+            assert shares == pytest.approx(1.0)
+    assert max(row["explore_crash_share"] for row in rows) > 0  # noisy actions leave a 0.25 m arena
