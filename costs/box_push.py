@@ -1,7 +1,8 @@
 """Dense cost of box pushing (Spot and G1): the box to the goal, the hand(s) to the face
 of the box opposite the goal, the base to a stand-off point behind the box, no body
 shoves. The hand term is what makes the planner push with the arm, the single contact
-mode the paper asks for."""
+mode the paper asks for; where it is not enough (G1 walks the box along with its legs),
+the limb-contact term penalises leg and body contact directly."""
 
 from __future__ import annotations
 
@@ -11,7 +12,7 @@ import torch
 from pydantic import Field
 
 from costs.base import CostModel
-from costs.common import base_speed, behind, heading_error, push_direction, tilt
+from costs.common import base_speed, behind, heading_error, limb_contact, push_direction, tilt
 from costs.norms import barrier, l2, smooth_abs
 from tasks.objects import BOX_SIZE
 
@@ -31,6 +32,9 @@ class BoxPushCost(CostModel):
     body_clearance: float = Field(default=5.0, ge=0, le=50, description="base closer to the box than the stand-off")
     speed: float = Field(default=0.05, ge=0, le=2, description="squared commanded base velocity")
     upright: float = Field(default=5.0, ge=0, le=50, description="torso tilt, 1 - cos")
+    limb_contact: float = Field(
+        default=0.0, ge=0, le=50, description="legs or body touching the box (count of the two groups)"
+    )
 
     def terms(self, env: Env) -> torch.Tensor:
         box = env.sensor("box_pos")
@@ -49,6 +53,7 @@ class BoxPushCost(CostModel):
                 clearance,
                 base_speed(env),
                 tilt(env),
+                limb_contact(env),
             ],
             dim=1,
         )

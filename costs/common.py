@@ -49,3 +49,11 @@ def arm_posture(env: Env) -> torch.Tensor:
     base = env.task.robot.limits.base_size
     offset = env.controller.command[:, base:] - env.controller.home_command[base:]
     return (offset.float() ** 2).sum(dim=1)
+
+
+def limb_contact(env: Env) -> torch.Tensor:
+    """How many part groups other than the arm (legs, body) touch the object, (n,): the
+    paper's leg and body contact terms, which turn kicks and shoves into arm pushes."""
+    groups = list(env.task.robot.part_groups)
+    limbs = [index for index, group in enumerate(groups) if group != "arm"]
+    return env.task.touching(env)[:, limbs].float().sum(dim=1)

@@ -157,15 +157,20 @@ class Task(ABC):
     def observe(self, env: Env) -> tuple[torch.Tensor, torch.Tensor]:
         """(actor observation without noise, critic observation), each (nworld, dim)."""
 
+    def touching(self, env: Env) -> torch.Tensor:
+        """(nworld, part groups) bool: which of the robot's part groups touch the object, in
+        the order of `robot.part_groups` (all False for a task without an object)."""
+        groups = self.robot.part_groups
+        if self.object_body is None:
+            return torch.zeros(env.nworld, len(groups), dtype=torch.bool, device=env.device)
+        found = [sum(env.sensor(f"contact_{group}_{i}")[:, 0] for i in range(len(groups[group]))) for group in groups]
+        return torch.stack(found, dim=1) > 0
+
     def contact_mode(self, env: Env) -> torch.Tensor:
         """(nworld,) ContactMode of the current step."""
         if self.object_body is None:
             return torch.zeros(env.nworld, dtype=torch.long, device=env.device)
-        touching = []
-        for group in self.robot.part_groups:
-            found = sum(env.sensor(f"contact_{group}_{i}")[:, 0] for i in range(len(self.robot.part_groups[group])))
-            touching.append(found > 0)
-        touching = torch.stack(touching, dim=1)
+        touching = self.touching(env)
         count = touching.sum(dim=1)
         first = touching.int().argmax(dim=1)
         single = torch.zeros_like(count)

@@ -27,13 +27,14 @@ measure_planning() {
   done
   mark "bench plan rc=$?"
 }
-# SMPC success over 50 episodes for each task named, the time left shared out evenly.
+# SMPC success over 50 episodes for each preset named (presets/<name>.json), the time left
+# shared out evenly.
 plan_tables() {
-  local n=$# task left
-  for task in "$@"; do
+  local n=$# name left
+  for name in "$@"; do
     left=$(( (DEADLINE - $(date +%s)) / n )); n=$((n - 1)); [ $left -lt 30 ] && break
-    timeout $left python -m workbench.cli plan --preset presets/${task}_default.json --backend warp --episodes 50 --parallel 50 --out $W/plan_$task.json > $W/plan_$task.log 2>&1
-    mark "plan $task rc=$?"
+    timeout $left python -m workbench.cli plan --preset presets/$name.json --backend warp --episodes 50 --parallel 50 --out $W/plan_$name.json > $W/plan_$name.log 2>&1
+    mark "plan $name rc=$?"
   done
 }
 # After `bench learner`: if a variant (precision, CUDA graph or not) updates >= 1.3x faster
