@@ -125,7 +125,7 @@ def cmd_run_preset(args: argparse.Namespace) -> int:
 
     preset = load_preset(args.preset)
     out = args.out or Path("runs") / f"preset-{preset.name}-{preset.content_hash}"
-    _, verdicts = run_preset(preset, args.budget, out, args.backend, args.train_wall_s)
+    _, verdicts = run_preset(preset, args.budget, out, args.backend, args.train_wall_s, args.samples)
     print(f"report: {out / 'report.md'}")
     for verdict in verdicts:
         state = "pass" if verdict.passed else "MISSED"
@@ -466,6 +466,9 @@ def build_parser() -> argparse.ArgumentParser:
         "--train-wall-s",
         type=_wall_seconds,
         help="end this call's training after so many seconds and report on the checkpoint; rerun to resume",
+    )
+    preset_run.add_argument(
+        "--samples", type=_positive_int, help="expert samples to collect instead of the budget's (size ablations)"
     )
     preset_run.add_argument("--backend", choices=BACKENDS, default="mujoco")
     preset_run.add_argument("--out", type=Path, help="run folder (default: runs/preset-<name>-<hash>; reruns resume)")

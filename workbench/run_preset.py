@@ -13,7 +13,7 @@ from __future__ import annotations
 import json
 import sys
 from collections.abc import Callable
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 
 import torch
@@ -41,31 +41,42 @@ class Verdict:
 
 
 def run_preset(
-    preset: Preset, budget_name: str, out: Path, backend: Backend = "mujoco", train_wall_s: float | None = None
+    preset: Preset,
+    budget_name: str,
+    out: Path,
+    backend: Backend = "mujoco",
+    train_wall_s: float | None = None,
+    samples: int | None = None,
 ) -> tuple[dict, list[Verdict]]:
     """Run (or resume) every stage; with `train_wall_s` this call's training stops after that
-    long and the later stages judge the checkpoint reached so far (`training.complete`)."""
+    long and the later stages judge the checkpoint reached so far (`training.complete`).
+    `samples` replaces the budget's dataset size (the paper's Q2: how much expert data a
+    task needs); the dataset and everything after it are keyed by it, the teacher is not."""
     if budget_name not in BUDGETS:
         raise ValueError(f"budget={budget_name!r} must be one of {', '.join(BUDGETS)}")
-    budget = BUDGETS[budget_name]
+    if samples is not None and samples < 1:
+        raise ValueError(f"samples={samples} must be >= 1")
+    budget = BUDGETS[budget_name] if samples is None else replace(BUDGETS[budget_name], samples=samples)
     out.mkdir(parents=True, exist_ok=True)
     key = {"preset_hash": preset.content_hash, "budget": budget_name, "backend": backend}
+    data_key = {**key, "target_samples": budget.samples}
+    _refuse_other_dataset_size(out / "dataset.done.json", data_key)
     write_atomic(out / "preset.json", preset.model_dump_json(indent=2) + "\n")
     threads = torch.get_num_threads()
     torch.set_num_threads(1)  # MuJoCo's pool owns the cores, as in the CLI
     try:
         teacher = _stage(out / "teacher.json", key, lambda: _teacher(preset, budget, backend))
         dataset = out / "dataset"
-        _stage(out / "dataset.done.json", key, lambda: _collect(preset, budget, backend, dataset))
+        _stage(out / "dataset.done.json", data_key, lambda: _collect(preset, budget, backend, dataset))
         run = out / "train"
         training = _stage(
-            out / "train.done.json", key, lambda: _train(preset, dataset, run, budget, backend, train_wall_s)
+            out / "train.done.json", data_key, lambda: _train(preset, dataset, run, budget, backend, train_wall_s)
         )
         checkpoint = _chosen_policy(run)
         policy = evaluate_checkpoint(checkpoint, budget.eval_episodes, backend)
         write_atomic(out / "eval.json", json.dumps({**key, **policy}, indent=1))
         exported = export_policy(checkpoint, "onnx")
-        policy_key = {**key, "policy_env_steps": training["env_steps"]}  # a resumed training re-checks
+        policy_key = {**data_key, "policy_env_steps": training["env_steps"]}  # a resumed training re-checks
         check = _stage(
             out / "sim2sim.json", policy_key, lambda: sim2sim(exported, budget.sim2sim_episodes, Disturbances())
         )
@@ -101,6 +112,21 @@ def _stage(path: Path, key: dict, work: Callable[[], dict]) -> dict:
     if result.get("complete", True):
         write_atomic(path, json.dumps(result, indent=1))
     return result
+
+
+def _refuse_other_dataset_size(done: Path, data_key: dict) -> None:
+    """A run folder holds one dataset and the training on it: asking the same folder for
+    another size would train on top of a policy from the first (make an ablation's own)."""
+    if not done.exists():
+        return
+    saved = json.loads(done.read_text())
+    earlier = saved.get("target_samples")
+    same_preset = saved.get("preset_hash") == data_key["preset_hash"]
+    if same_preset and earlier is not None and earlier != data_key["target_samples"]:
+        raise ValueError(
+            f"samples={data_key['target_samples']}: {done.parent} holds a dataset of {earlier} target samples "
+            "and its training; give this size its own --out"
+        )
 
 
 def _chosen_policy(run: Path) -> Path:

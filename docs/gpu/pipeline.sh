@@ -3,21 +3,25 @@
 # poll it. Everything lands in /tmp/w; collect.sh copies the small files to $OUT.
 # Training gets most of the slot: the learner first (are the captured update and env step
 # right, and which variant is fastest on this card?), planning speed when the slot is
-# long, the dataset, then run-preset's training with a shorter no-expert contrast beside
-# it, and the SMPC success tables once training has ended.
+# long, the dataset (SAMPLES, default 150k: the size is the lever session 7's run left,
+# see docs/BENCHMARKS.md), run-preset's training (resumed from a previous session's
+# checkpoint when one is carried), with a shorter no-expert contrast
+# beside it when NOEXP=1 (one exists since session 7), and the SMPC success tables once
+# training has ended.
 source "$(dirname "$0")/common.sh"
+SAMPLES=${SAMPLES:-150000}
 # 1. the learner and the planner
 measure_learner
 pick_precision
 [ $BUDGET_S -ge 1600 ] && measure_planning  # only in a long slot: training comes first
 # 2. expert collection alone on the GPU (throughput row); run-preset resumes this dataset
 T0=$(date +%s)
-python -m workbench.cli collect --preset $P --samples 150000 --tiles 64 --backend warp --out $W/box/dataset > $W/collect.log 2>&1
+python -m workbench.cli collect --preset $P --samples $SAMPLES --tiles 64 --backend warp --out $W/box/dataset > $W/collect.log 2>&1
 RC=$?; T1=$(date +%s)
-echo "{\"rc\": $RC, \"wall_s\": $((T1 - T0))}" > $W/collect_time.json
+echo "{\"rc\": $RC, \"wall_s\": $((T1 - T0)), \"samples\": $SAMPLES}" > $W/collect_time.json
 mark "collect rc=$RC"
 # 3a. the no-expert contrast beside the first third of training (compared at equal env steps)
-(
+[ "${NOEXP:-0}" = 1 ] && (
   while [ ! -f $W/box/train/run.json ] && [ ! -f $W/rp.done ]; do sleep 3; done
   WALL=$(( $(cat $W/train_wall_s) / 3 ))
   python -m workbench.cli train --preset $P --no-expert --steps 20000 --backend warp --max-wall-s $WALL --out $W/noexp > $W/noexp.log 2>&1
@@ -28,10 +32,17 @@ mark "collect rc=$RC"
   while [ ! -f $W/box/eval.json ] && [ ! -f $W/rp.done ]; do sleep 3; done
   plan_tables g1_box_push_hands spot_tire_roll_default
 ) &
-# 4. the preset run: teacher, (dataset: done), TD3 until ~5 min before the deadline, eval, export, sim2sim, report
+# 4. the preset run: teacher, (dataset: done), TD3 until ~5 min before the deadline, eval,
+# export, sim2sim, report. A previous session's training state carried in .gpu/resume
+# (collect.sh's resume.tar.* pieces) is unpacked first: its teacher stage is skipped and
+# its training goes on from the checkpoint (the budget's 100k steps leave room for that).
+if ls .gpu/resume/resume.tar.* >/dev/null 2>&1; then
+  mkdir -p $W/box && cat .gpu/resume/resume.tar.* | tar xf - -C $W/box
+  mark "resumed training from step $(python -c "import json; print(json.loads(open('$W/box/train/metrics.jsonl').readlines()[-1])['env_steps'])")"
+fi
 NOW=$(date +%s); WALL=$((DEADLINE - NOW - 300)); [ $WALL -lt 120 ] && WALL=120
 echo $WALL > $W/train_wall_s
-python -m workbench.cli run-preset $P --budget gpu --backend warp --out $W/box --train-wall-s $WALL > $W/run_preset.log 2>&1
+python -m workbench.cli run-preset $P --budget paper --samples $SAMPLES --backend warp --out $W/box --train-wall-s $WALL > $W/run_preset.log 2>&1
 mark "run-preset rc=$?"; touch $W/rp.done
 wait
 mark "all done"

@@ -16,9 +16,9 @@ ROOT = Path(__file__).resolve().parents[2]
 PRESET = ROOT / "presets" / "toy_push_cpu.json"
 
 
-def _run(out: Path) -> subprocess.CompletedProcess:
+def _run(out: Path, *extra: str) -> subprocess.CompletedProcess:
     command = [sys.executable, "-m", "workbench.cli", "run-preset", str(PRESET), "--budget", "small", "--out", str(out)]
-    return subprocess.run(command, capture_output=True, text=True, timeout=1200)
+    return subprocess.run([*command, *extra], capture_output=True, text=True, timeout=1200)
 
 
 @pytest.mark.slow
@@ -36,6 +36,8 @@ def test_toy_preset_runs_end_to_end_meets_its_thresholds_and_resumes(tmp_path: P
     assert second.returncode == 0, second.stderr[-3000:]
     for stage in ("teacher.json", "dataset.done.json", "train.done.json", "sim2sim.json"):
         assert f"{stage} exists for this preset and budget; skipped" in second.stderr
+    other_size = _run(out, "--samples", "7000")  # the budget's is 6000: not in this folder
+    assert other_size.returncode != 0 and "samples=7000" in other_size.stderr and "--out" in other_size.stderr
 
 
 def test_missed_thresholds_are_named() -> None:
