@@ -21,7 +21,6 @@ if TYPE_CHECKING:
 
 
 class BoxPushCost(CostModel):
-    hands: ClassVar[tuple[str, ...]]
     standoff_m: ClassVar[float]
     box_to_goal: float = Field(default=10.0, ge=0, le=30, description="box centre to goal, planar (m)")
     hand_to_push_point: float = Field(
@@ -42,7 +41,8 @@ class BoxPushCost(CostModel):
         push_point = behind(box, direction, BOX_SIZE / 2 + 0.03, box[:, 2])
         approach = behind(box, direction, self.standoff_m, 0.0)
         base = env.sensor("base_pos")
-        hands = sum(l2(env.sensor(f"{hand}_pos") - push_point) for hand in self.hands) / len(self.hands)
+        robot_hands = env.task.robot.hands
+        hands = sum(l2(env.sensor(f"{hand}_pos") - push_point) for hand in robot_hands) / len(robot_hands)
         clearance = barrier(-(base[:, :2] - box[:, :2]).norm(dim=1), -(self.standoff_m - 0.2))
         return torch.stack(
             [
@@ -61,11 +61,9 @@ class BoxPushCost(CostModel):
 
 class SpotBoxPushCost(BoxPushCost):
     task = "spot_box_push"
-    hands = ("gripper",)
     standoff_m = 0.95
 
 
 class G1BoxPushCost(BoxPushCost):
     task = "g1_box_push"
-    hands = ("left_hand", "right_hand")
     standoff_m = 0.55

@@ -19,7 +19,15 @@ from pydantic import Field
 from tasks import objects
 from tasks.base import Range, Task, TaskConfig
 from tasks.env import Env
-from tasks.observations import heading, object_pose, object_velocity, proprioception, relative, to_heading
+from tasks.observations import (
+    arm_and_hands,
+    heading,
+    object_pose,
+    object_velocity,
+    proprioception,
+    relative,
+    to_heading,
+)
 from tasks.placement import place_free_body, stand_at_origin, yaw_quat
 
 
@@ -64,6 +72,15 @@ class BoxPush(Task):
     def observe(self, env: Env) -> tuple[torch.Tensor, torch.Tensor]:
         _, base_yaw = heading(env)
         box_to_goal = to_heading(env.goal[:, :2] - env.sensor("box_pos")[:, :2], base_yaw)
-        actor = torch.cat([proprioception(env), object_pose(env, "box"), relative(env, env.goal), box_to_goal], dim=1)
+        actor = torch.cat(
+            [
+                proprioception(env),
+                object_pose(env, "box"),
+                relative(env, env.goal),
+                box_to_goal,
+                arm_and_hands(env, "box"),
+            ],
+            dim=1,
+        )
         critic = torch.cat([actor, object_velocity(env, "box"), env.scales], dim=1)
         return actor, critic

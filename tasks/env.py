@@ -76,6 +76,10 @@ class Env:
             self.model.sensor(i).name: (int(self.model.sensor_adr[i]), int(self.model.sensor_dim[i]))
             for i in range(self.model.nsensor)
         }
+        arm = task.robot.arm_actuators
+        joints = self.model.actuator_trnid[arm.start : arm.stop, 0]
+        # qpos addresses of the arm's joints, made once (observations read them inside captured steps)
+        self.arm_qpos = torch.as_tensor(self.model.jnt_qposadr[joints], dtype=torch.long, device=self.device)
         self.reset()
 
     # --- reading ------------------------------------------------------------------------

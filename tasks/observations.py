@@ -58,6 +58,24 @@ def object_pose(env: Env, name: str) -> torch.Tensor:
     return torch.cat([relative(env, position), position[:, 2:3], *axes], dim=1)
 
 
+def arm_and_hands(env: Env, name: str) -> torch.Tensor:
+    """The arm's joint positions, each hand from the base (heading frame, + height) and
+    the object from that hand (heading frame, + height difference): (n, arm joints + 6 per
+    hand). The arm lags its command, and under contact it is where the arm really is that
+    matters; behaviour cloning of the CPU box dataset's teacher says so: validation MSE
+    0.51 on the observation without these, 0.50 with the hand alone, 0.39 with the arm's
+    joints and the hand (teacher-action variance 0.41; 0%, 3% and 19% success)."""
+    arm = env.sim.qpos[:, env.arm_qpos].float()
+    _, base_yaw = heading(env)
+    target = env.sensor(f"{name}_pos")
+    parts = [arm]
+    for hand in env.task.robot.hands:
+        position = env.sensor(f"{hand}_pos")
+        offset = target - position
+        parts += [relative(env, position), position[:, 2:3], to_heading(offset[:, :2], base_yaw), offset[:, 2:3]]
+    return torch.cat(parts, dim=1)
+
+
 def object_velocity(env: Env, name: str) -> torch.Tensor:
     _, base_yaw = heading(env)
     velocity = env.sensor(f"{name}_linvel")

@@ -18,7 +18,7 @@ from pydantic import Field
 from tasks.base import CrashLimits, Randomization, Range, Task, TaskConfig
 from tasks.env import Env
 from tasks.geometry import z_axis_up
-from tasks.observations import object_pose, object_velocity, proprioception, relative
+from tasks.observations import arm_and_hands, object_pose, object_velocity, proprioception, relative
 from tasks.spot_reach import SPOT_CRASH
 
 TIRE_RANDOMIZATION = Randomization(size_scale=Range(low=1.0, high=1.0))
@@ -41,7 +41,10 @@ class TireTask(Task):
         return level & (env.sensor("tire_pos")[:, 2] > self.config.min_upright_height_m)
 
     def observe(self, env: Env) -> tuple[torch.Tensor, torch.Tensor]:
-        actor = torch.cat([proprioception(env), object_pose(env, "tire"), relative(env, env.goal)], dim=1)
+        actor = torch.cat(
+            [proprioception(env), object_pose(env, "tire"), relative(env, env.goal), arm_and_hands(env, "tire")],
+            dim=1,
+        )
         critic = torch.cat([actor, object_velocity(env, "tire"), env.scales], dim=1)
         return actor, critic
 

@@ -140,6 +140,10 @@ class Robot(ABC):
     """Which frozen policy turns commands into joint targets (recorded with exported policies)."""
     part_groups: dict[str, tuple[str, ...]]
     """Contact-mode groups (arm, legs, body) -> (body names, 'subtree:' prefix for a subtree)."""
+    hands: tuple[str, ...] = ()
+    """The end effectors, as the names of their position sensors (`<hand>_pos`)."""
+    arm_actuators: slice = slice(0, 0)
+    """The actuators of the arm joints the command targets (not a gripper held closed)."""
 
     @abstractmethod
     def spec(self) -> mujoco.MjSpec:

@@ -51,6 +51,8 @@ class G1Robot(Robot):
     base_body = "pelvis"
     base_joint = "floating_base_joint"
     low_level_controller = "holosoma PPO locomotion, holosoma-inference==0.1.3 ppo_g1_29dof.onnx"
+    hands = ("left_hand", "right_hand")
+    arm_actuators = g1.ARMS
     part_groups = {  # noqa: RUF012  (class-level constant)
         "arm": ("subtree:left_shoulder_pitch_link", "subtree:right_shoulder_pitch_link"),
         "legs": ("subtree:left_hip_pitch_link", "subtree:right_hip_pitch_link"),

@@ -50,6 +50,8 @@ class SpotRobot(Robot):
     base_body = "body"
     base_joint = "base"
     low_level_controller = "RAI Spot locomotion MLP, judo-rai==0.1.0 judo/models/policies/spot_locomotion.pt"
+    hands = ("gripper",)
+    arm_actuators = slice(12, 18)  # after the 12 leg actuators; the gripper's (18) stays closed
     part_groups = {  # noqa: RUF012  (class-level constant)
         "arm": ("subtree:arm_link_sh0",),
         "legs": tuple(f"subtree:{leg}_hip" for leg in ("front_left", "front_right", "rear_left", "rear_right")),
