@@ -172,8 +172,8 @@ class TD3:
         self.last_metrics: dict[str, torch.Tensor] = {}
         self.phase_ms: dict[str, float] = {}  # one timed step per evaluation interval, see train()
         # How the exploration episodes ended since the last evaluation (success, crash, time
-        # limit), counted on the device: a critic whose Q falls below what the -1 reward
-        # allows is seeing crashes, and this says how often.
+        # limit), counted on the device: when the critic's Q falls below -1 (all the -1
+        # reward allows), this tells crashes from a biased critic.
         self.explore_outcomes = torch.zeros(3, dtype=torch.long, device=self.env.device)
         self.captured = CapturedUpdates(self) if graphed else None
         self.stopped_early = False  # the last train() call ended at its wall-clock limit
