@@ -6,8 +6,9 @@ box at `box_distance_m` in direction `box_bearing_rad`, turned by `box_yaw_rad`.
 `goal_distance_m` beyond the box, in direction `goal_bearing_rad` (relative to +x).
 Randomised per episode: box mass, size and friction (config.randomization).
 Actor observation: proprioception, box pose from the base, goal from the base and from
-the box (heading frame), the arm's joints and the hand(s) against the box. Critic: the same exact, plus the box velocity and the
-randomisation scales. Contact mode: which of arm, legs, body touches the box.
+the box (heading frame), the arm's joints and the hand(s) against the box. Critic: the
+same exact, plus the box velocity and the randomisation scales. Contact mode: which of
+arm, legs, body touches the box.
 """
 
 from __future__ import annotations
