@@ -11,6 +11,6 @@ measure_planning
 # TD3's real throughput in the variant picked (no expert data: no dataset to collect)
 timeout 150 python -m workbench.cli train --preset $P --no-expert --steps 20000 --backend warp --max-wall-s 90 --out $W/alone > $W/train_alone.log 2>&1
 mark "train alone rc=$?"
-plan_tables g1_box_push_hands spot_tire_roll_default
+plan_tables spot_tire_upright_default g1_box_push_hands
 mark "all done"
 touch $W/ALL_DONE

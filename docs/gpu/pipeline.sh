@@ -30,7 +30,7 @@ mark "collect rc=$RC"
 # 3b. SMPC success tables (issue 4) once the policy is trained: its sim-to-sim runs on the CPU
 (
   while [ ! -f $W/box/eval.json ] && [ ! -f $W/rp.done ]; do sleep 3; done
-  plan_tables g1_box_push_hands spot_tire_roll_default
+  plan_tables spot_tire_upright_default g1_box_push_hands
 ) &
 # 4. the preset run: teacher, (dataset: done), TD3 until ~5 min before the deadline, eval,
 # export, sim2sim, report. A previous session's training state carried in .gpu/resume
