@@ -54,6 +54,10 @@ def arm_posture(env: Env) -> torch.Tensor:
 def limb_contact(env: Env) -> torch.Tensor:
     """How many part groups other than the arm (legs, body) touch the object, (n,): the
     paper's leg and body contact terms, which turn kicks and shoves into arm pushes."""
+    touching = env.task.touching(env).float()
     groups = list(env.task.robot.part_groups)
-    limbs = [index for index, group in enumerate(groups) if group != "arm"]
-    return env.task.touching(env)[:, limbs].float().sum(dim=1)
+    if "arm" not in groups:
+        return touching.sum(dim=1)
+    # all groups less the arm's column: a list index would copy it to the device, which a
+    # captured CUDA graph (the planner's rollout step) cannot do
+    return touching.sum(dim=1) - touching[:, groups.index("arm")]

@@ -3,7 +3,9 @@
 The paper's changes to TD3 are switches here, so each can be ablated: `expert_mixing`
 (half of each batch from the SMPC dataset until evaluated success passes
 `phase_out_threshold`), `bounded_critic` (tanh output inside the return bounds), and
-`asymmetric` (the critic sees exact observations, the actor noisy ones). The reward
+`asymmetric` (the critic sees exact observations, the actor noisy ones). So is one of
+TD3's own: `clipped_double_q` (the twin targets' minimum; off, their mean, as FastTD3
+offers for its manipulation tasks). The reward
 the learner sees is the task's sparse reward, times `reward_scale`; nothing dense.
 """
 
@@ -34,6 +36,11 @@ class TD3Config(BaseModel):
     expert_fraction: float = Field(default=0.5, ge=0, le=1, description="share of a batch from the expert data")
     expert_mixing: bool = True
     bounded_critic: bool = True
+    clipped_double_q: bool = Field(
+        default=True,
+        description="bootstrap from the twin targets' minimum (TD3); off: their mean. Under the sparse "
+        "-1 reward the minimum's per-step bias is multiplied by 1/(1-gamma) where success is out of reach",
+    )
     asymmetric: bool = True
     exploration_noise_min: float = Field(default=0.05, ge=0, le=1, description="per-env noise std, lowest")
     exploration_noise_max: float = Field(default=0.4, ge=0, le=1, description="per-env noise std, highest")

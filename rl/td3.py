@@ -239,7 +239,8 @@ class TD3:
     def td_target(self, batch: dict[str, torch.Tensor]) -> torch.Tensor:
         """R c + gamma^k (1 - terminated) min Q'(s', pi'(s') + smoothing), with R the (n-step)
         reward sum: a truncated transition (time limit) still bootstraps; only success or a
-        crash ends the return."""
+        crash ends the return. Without `clipped_double_q` the mean of the twin Q' replaces
+        their minimum."""
         config = self.config
         noise = (torch.randn_like(batch["action"]) * config.smoothing_noise).clamp(
             -config.smoothing_clip, config.smoothing_clip
@@ -248,7 +249,11 @@ class TD3:
         target_q1, target_q2 = self.critic_target(self._critic_input(batch, "next_critic_obs"), next_action)
         reward = config.reward_scale * batch["reward"]
         bootstrap = batch["discount"] * (1.0 - batch["terminated"])
-        return reward + bootstrap * torch.minimum(target_q1, target_q2)
+        if config.clipped_double_q:
+            next_q = torch.minimum(target_q1, target_q2)
+        else:
+            next_q = 0.5 * (target_q1 + target_q2)
+        return reward + bootstrap * next_q
 
     def update(self) -> dict[str, torch.Tensor]:
         """One critic update (and every `policy_delay`-th an actor update); the metrics stay

@@ -3,7 +3,7 @@
 W=/tmp/w; mkdir -p $W
 REPO=$(pwd)
 export PYTHONPATH=/tmp/site:$REPO SMPC2RL_ASSET_CACHE=$REPO/.assets PYTHONUNBUFFERED=1
-P=presets/spot_box_push_default.json
+P=${PRESET:-presets/spot_box_push_default.json}
 START=$(date +%s); DEADLINE=$((START + ${BUDGET_S:?set BUDGET_S, the seconds this run may take}))
 echo "start $(date -u +%FT%TZ)" > $W/timeline.txt
 mark() { echo "$(($(date +%s) - START)) s: $*" >> $W/timeline.txt; }

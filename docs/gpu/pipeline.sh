@@ -3,13 +3,13 @@
 # poll it. Everything lands in /tmp/w; collect.sh copies the small files to $OUT.
 # Training gets most of the slot: the learner first (are the captured update and env step
 # right, and which variant is fastest on this card?), planning speed when the slot is
-# long, the dataset (SAMPLES, default 150k: the size is the lever session 7's run left,
+# long, the dataset (SAMPLES, default 250k: the size is a lever session 7's run left,
 # see docs/BENCHMARKS.md), run-preset's training (resumed from a previous session's
-# checkpoint when one is carried), with a shorter no-expert contrast
-# beside it when NOEXP=1 (one exists since session 7), and the SMPC success tables once
-# training has ended.
+# checkpoint when one is carried) with a TD3 variant beside it (VARIANT), a shorter
+# no-expert contrast beside them when NOEXP=1 (one exists since session 7), and the SMPC
+# success tables once training has ended.
 source "$(dirname "$0")/common.sh"
-SAMPLES=${SAMPLES:-150000}
+SAMPLES=${SAMPLES:-250000}
 # 1. the learner and the planner
 measure_learner
 pick_precision
@@ -27,7 +27,26 @@ mark "collect rc=$RC"
   python -m workbench.cli train --preset $P --no-expert --steps 20000 --backend warp --max-wall-s $WALL --out $W/noexp > $W/noexp.log 2>&1
   mark "noexp rc=$?"
 ) &
-# 3b. SMPC success tables (issue 4) once the policy is trained: its sim-to-sim runs on the CPU
+# 3b. a training variant beside run-preset's, on the same dataset and wall clock (VARIANT,
+# TD3 overrides as JSON; empty: none): session 8 tries n-step 3 with the twin-mean target
+# against the paper's plain TD3, since session 7's critic sat below -1 (docs/BENCHMARKS.md).
+VARIANT=${VARIANT-'{"n_step": 3, "clipped_double_q": false}'}
+[ -n "$VARIANT" ] && (
+  python - "$P" "$VARIANT" > $W/preset_variant.json <<'PY'
+import json, sys
+preset = json.load(open(sys.argv[1]))
+preset["name"] += "_variant"
+preset["training"] = {**preset.get("training", {}), **json.loads(sys.argv[2])}
+print(json.dumps(preset, indent=2))
+PY
+  while [ ! -f $W/box/train/run.json ] && [ ! -f $W/rp.done ]; do sleep 3; done
+  python -m workbench.cli train --preset $W/preset_variant.json --dataset $W/box/dataset --steps 100000 \
+    --backend warp --max-wall-s $(cat $W/train_wall_s) --out $W/variant > $W/variant.log 2>&1
+  mark "variant rc=$?"
+  python -m workbench.cli eval --checkpoint $W/variant/best.pt --episodes 100 --backend warp > $W/variant_eval.json 2>> $W/variant.log
+  mark "variant eval rc=$?"
+) &
+# 3c. SMPC success tables (issue 4) once the policy is trained: its sim-to-sim runs on the CPU
 (
   while [ ! -f $W/box/eval.json ] && [ ! -f $W/rp.done ]; do sleep 3; done
   plan_tables spot_tire_upright_default g1_box_push_hands

@@ -331,3 +331,27 @@ def test_evaluation_and_exploration_count_crashes(tmp_path: Path) -> None:
             shares = row["explore_success_share"] + row["explore_crash_share"] + row["explore_timeout_share"]
             assert shares == pytest.approx(1.0)
     assert max(row["explore_crash_share"] for row in rows) > 0  # noisy actions leave a 0.25 m arena
+
+
+def test_clipped_double_q_bootstraps_from_the_twin_minimum_and_off_from_their_mean(tmp_path: Path) -> None:
+    n = 16
+    targets = {}
+    for clipped in (True, False):
+        torch.manual_seed(3)  # the same networks, so the twin targets differ only by the switch
+        agent = _agent(tmp_path / str(clipped), None, smoothing_noise=0.0, clipped_double_q=clipped)
+        actor_size = agent.actor.normalizer.mean.shape[0]
+        critic_size = agent.critic.normalizer.mean.shape[0]
+        batch = {
+            "actor_obs": torch.zeros(n, actor_size), "critic_obs": torch.zeros(n, critic_size),
+            "action": torch.zeros(n, 2), "next_actor_obs": torch.randn(n, actor_size),
+            "next_critic_obs": torch.randn(n, critic_size) * 3, "reward": torch.zeros(n),
+            "terminated": torch.zeros(n), "discount": torch.ones(n),
+        }  # fmt: skip
+        with torch.no_grad():
+            next_action = agent.actor_target(batch["next_actor_obs"])
+            q1, q2 = agent.critic_target(batch["next_critic_obs"], next_action)
+        targets[clipped] = agent.td_target(batch)
+        expected = torch.minimum(q1, q2) if clipped else 0.5 * (q1 + q2)
+        torch.testing.assert_close(targets[clipped], expected)
+    assert bool((q1 != q2).any())  # the twins disagree, so the two targets are not the same number
+    assert bool((targets[False] > targets[True]).any()) and bool((targets[False] >= targets[True] - 1e-7).all())

@@ -1,0 +1,41 @@
+#!/usr/bin/env bash
+# A short slot's TD3 comparison (session 8, after a machine was taken back mid-run): one
+# dataset, then the paper's plain TD3 (A) and a variant (B, VARIANT: TD3 overrides as
+# JSON) trained side by side on the same card and wall clock, each best.pt evaluated on
+# 100 episodes. No teacher stage or report: the dataset's manifest holds the teacher's
+# numbers. PRECISION (default bf16-graph, what pick_precision chose on H100 and H200)
+# skips the learner bench.
+source "$(dirname "$0")/common.sh"
+SAMPLES=${SAMPLES:-150000}
+VARIANT=${VARIANT:-'{"n_step": 3, "clipped_double_q": false}'}
+PRECISION=${PRECISION:-bf16-graph}
+variant_preset() {  # $1: TD3 overrides as JSON, $2: name suffix
+  python - "$P" "$1" "$2" <<'PY'
+import json, sys
+preset = json.load(open(sys.argv[1]))
+preset["name"] += "_" + sys.argv[3]
+preset["training"] = {**preset.get("training", {}), **json.loads(sys.argv[2])}
+print(json.dumps(preset, indent=2))
+PY
+}
+variant_preset "{\"precision\": \"${PRECISION%-graph}\", \"cuda_graph\": $([[ $PRECISION == *-graph ]] && echo true || echo false)}" "${PRECISION//-/_}" > $W/preset_a.json
+P=$W/preset_a.json
+variant_preset "$VARIANT" variant > $W/preset_b.json
+T0=$(date +%s)
+python -m workbench.cli collect --preset $P --samples $SAMPLES --tiles 64 --backend warp --out $W/dataset > $W/collect.log 2>&1
+RC=$?; T1=$(date +%s)
+echo "{\"rc\": $RC, \"wall_s\": $((T1 - T0)), \"samples\": $SAMPLES}" > $W/collect_time.json
+mark "collect rc=$RC"
+WALL=$((DEADLINE - $(date +%s) - 150)); echo $WALL > $W/train_wall_s
+for run in a b; do
+  (
+    python -m workbench.cli train --preset $W/preset_$run.json --dataset $W/dataset --steps 100000 \
+      --backend warp --max-wall-s $WALL --out $W/$run > $W/$run.log 2>&1
+    mark "train $run rc=$?"
+    python -m workbench.cli eval --checkpoint $W/$run/best.pt --episodes 100 --backend warp > $W/${run}_eval.json 2>> $W/$run.log
+    mark "eval $run rc=$?"
+  ) &
+done
+wait
+mark "all done"
+touch $W/ALL_DONE
