@@ -249,11 +249,8 @@ class TD3:
         target_q1, target_q2 = self.critic_target(self._critic_input(batch, "next_critic_obs"), next_action)
         reward = config.reward_scale * batch["reward"]
         bootstrap = batch["discount"] * (1.0 - batch["terminated"])
-        if config.clipped_double_q:
-            next_q = torch.minimum(target_q1, target_q2)
-        else:
-            next_q = 0.5 * (target_q1 + target_q2)
-        return reward + bootstrap * next_q
+        twin = torch.minimum(target_q1, target_q2) if config.clipped_double_q else 0.5 * (target_q1 + target_q2)
+        return reward + bootstrap * twin
 
     def update(self) -> dict[str, torch.Tensor]:
         """One critic update (and every `policy_delay`-th an actor update); the metrics stay
