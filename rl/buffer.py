@@ -62,7 +62,9 @@ class ExpertBuffer(ReplayBuffer):
     """The expert dataset, loaded once (the paper replicates it on every learner)."""
 
     def __init__(self, replay: dict[str, torch.Tensor], device: torch.device) -> None:
-        """`replay`: the dataset's transitions in the learner's layout (see rl.nstep)."""
-        sizes = {name: (replay[name].shape[1] if replay[name].dim() > 1 else 0) for name in FIELDS}
+        """`replay`: the dataset's transitions in the learner's layout (see rl.nstep), with
+        `return_to_go` kept when given."""
+        names = [*FIELDS, "return_to_go"] if "return_to_go" in replay else list(FIELDS)
+        sizes = {name: (replay[name].shape[1] if replay[name].dim() > 1 else 0) for name in names}
         super().__init__(len(replay["reward"]), sizes, device)
-        self.add({name: replay[name].float() for name in FIELDS})
+        self.add({name: replay[name].float() for name in names})

@@ -5,7 +5,10 @@ The paper's changes to TD3 are switches here, so each can be ablated: `expert_mi
 `phase_out_threshold`), `bounded_critic` (tanh output inside the return bounds), and
 `asymmetric` (the critic sees exact observations, the actor noisy ones). So is one of
 TD3's own: `clipped_double_q` (the twin targets' minimum; off, their mean, as FastTD3
-offers for its manipulation tasks). The reward
+offers for its manipulation tasks). `expert_return_floor` is not the paper's: an expert
+transition's target is held at or above the return its episode realised (Monte Carlo
+augmented actor-critic, Wilcox et al. 2022), so the critic cannot value the teacher's
+actions below what they achieved while the learner's own policy still fails. The reward
 the learner sees is the task's sparse reward, times `reward_scale`; nothing dense.
 """
 
@@ -42,6 +45,10 @@ class TD3Config(BaseModel):
         "-1 reward the minimum's per-step bias is multiplied by 1/(1-gamma) where success is out of reach",
     )
     asymmetric: bool = True
+    expert_return_floor: bool = Field(
+        default=False,
+        description="hold expert transitions' TD targets at or above their episode's realised return (not the paper's)",
+    )
     exploration_noise_min: float = Field(default=0.05, ge=0, le=1, description="per-env noise std, lowest")
     exploration_noise_max: float = Field(default=0.4, ge=0, le=1, description="per-env noise std, highest")
     num_envs: int = Field(default=1024, ge=1, le=1_000_000)

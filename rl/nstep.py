@@ -5,6 +5,10 @@ An n-step transition from s_t sums gamma^i r_{t+i} until the episode ends or n s
 pass, and bootstraps from the observation after its last step with weight gamma^k
 (k = steps summed), or not at all if that step terminated. n = 1 is plain TD3, the
 paper's setting; larger n propagates the sparse reward faster per update.
+
+Each expert transition also carries its episode's discounted return from that step on
+(`return_to_go`), the value the teacher actually realised: a lower bound the learner can
+hold its target to (TD3Config.expert_return_floor).
 """
 
 from __future__ import annotations
@@ -74,4 +78,32 @@ def nstep_dataset(data: dict[str, torch.Tensor], n: int, gamma: float) -> dict[s
     window = {name: torch.stack(values) for name, values in shifted.items()}
     for name in ("actor_obs", "critic_obs", "action"):
         window[name] = data[name][None].expand(n, *data[name].shape)
-    return _combine(window, gamma)
+    out = _combine(window, gamma)
+    out["return_to_go"] = returns_to_go(data, gamma)
+    return out
+
+
+def returns_to_go(data: dict[str, torch.Tensor], gamma: float) -> torch.Tensor:
+    """sum_i gamma^i r_{t+i} to the end of each episode, for data sorted by (episode, step).
+
+    Only an episode whose last stored step terminated (success or crash) has a return
+    that is known; the steps of one cut short (a time limit, the end of the data) get
+    -inf, which bounds nothing."""
+    count = len(data["reward"])
+    index = torch.arange(count)
+    episode = data["episode_id"]
+    first = torch.ones(count, dtype=torch.bool)
+    first[1:] = episode[1:] != episode[:-1]
+    last = torch.roll(first, -1)
+    start = torch.cummax(torch.where(first, index, 0), dim=0).values
+    end = torch.cummin(torch.where(last, index, count).flip(0), dim=0).values.flip(0)
+    # G_t = gamma^-t sum_{j >= t} gamma^j r_j within the episode, t counted from its first
+    # step: a reversed cumulative sum less the part after the episode's end (float64, as
+    # gamma^-t for t ~ 1000 steps is ~2e4)
+    t = (index - start).double()
+    suffix = torch.cat(
+        [(gamma**t * data["reward"].double()).flip(0).cumsum(0).flip(0), torch.zeros(1, dtype=torch.float64)]
+    )
+    returns = (suffix[index] - suffix[end + 1]) / gamma**t
+    known = data["terminated"].bool()[end]
+    return torch.where(known, returns, -torch.inf).float()

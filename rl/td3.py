@@ -156,7 +156,10 @@ class TD3:
         self.window = NStepWindow(config.n_step, config.gamma)
         self.buffer = ReplayBuffer(config.buffer_size, sizes, self.device)
         if expert is not None and config.expert_mixing:
-            self.expert = ExpertBuffer(nstep_dataset(expert, config.n_step, config.gamma), self.device)
+            replay = nstep_dataset(expert, config.n_step, config.gamma)
+            if not config.expert_return_floor:
+                del replay["return_to_go"]
+            self.expert = ExpertBuffer(replay, self.device)
         else:
             self.expert = None
         self.mixing = self.expert is not None
@@ -233,6 +236,8 @@ class TD3:
             for source, n in sources
             if n > 0
         ]
+        if self.config.expert_return_floor and size - expert_size > 0:  # online returns are not known
+            parts[0]["return_to_go"] = torch.full_like(parts[0]["reward"], -torch.inf)
         return parts[0] if len(parts) == 1 else {key: torch.cat([part[key] for part in parts]) for key in parts[0]}
 
     @torch.no_grad()
@@ -240,7 +245,8 @@ class TD3:
         """R c + gamma^k (1 - terminated) min Q'(s', pi'(s') + smoothing), with R the (n-step)
         reward sum: a truncated transition (time limit) still bootstraps; only success or a
         crash ends the return. Without `clipped_double_q` the mean of the twin Q' replaces
-        their minimum."""
+        their minimum; with `expert_return_floor` an expert transition's target is at least
+        its episode's realised return (times c)."""
         config = self.config
         noise = (torch.randn_like(batch["action"]) * config.smoothing_noise).clamp(
             -config.smoothing_clip, config.smoothing_clip
@@ -250,7 +256,10 @@ class TD3:
         reward = config.reward_scale * batch["reward"]
         bootstrap = batch["discount"] * (1.0 - batch["terminated"])
         twin = torch.minimum(target_q1, target_q2) if config.clipped_double_q else 0.5 * (target_q1 + target_q2)
-        return reward + bootstrap * twin
+        target = reward + bootstrap * twin
+        if "return_to_go" in batch:
+            target = torch.maximum(target, config.reward_scale * batch["return_to_go"])
+        return target
 
     def update(self) -> dict[str, torch.Tensor]:
         """One critic update (and every `policy_delay`-th an actor update); the metrics stay

@@ -3,7 +3,7 @@
 W=/tmp/w
 cat $W/timeline.txt 2>/dev/null
 tail -c 600 $W/collect.log 2>/dev/null | tr '\r' '\n' | tail -2
-tail -3 $W/run_preset.log $W/noexp.log $W/variant.log $W/a.log $W/b.log 2>/dev/null | tr '\r' '\n' | grep -v "^\[" | tail -8
+tail -3 $W/run_preset.log $W/noexp.log $W/variant.log $W/a.log $W/b.log $W/c.log 2>/dev/null | tr '\r' '\n' | grep -v "^\[" | tail -8
 cd $W && tar czf $OUT/w.tgz --exclude='*.pt' --exclude='shard-*' --exclude='*.npz' . 2>/dev/null
 # The box training's state, for the next session to resume (docs/GPU_RUNBOOK.md): the
 # checkpoint, best.pt, the metrics so far and the teacher's stage output, in 15 MiB pieces.

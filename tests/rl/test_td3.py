@@ -215,6 +215,12 @@ def test_n_step_returns_stop_at_episode_ends() -> None:
     torch.testing.assert_close(out["terminated"], torch.tensor([1.0, 1.0, 1.0, 0.0, 0.0]))
     torch.testing.assert_close(out["discount"], torch.tensor([0.125, 0.25, 0.5, 0.25, 0.5]))
     torch.testing.assert_close(out["next_critic_obs"][:, 0], torch.tensor([3.0, 3.0, 3.0, 5.0, 5.0]))
+    # the realised return to the episode's end; unknown (-inf) where the episode was cut short
+    minus_inf = float("-inf")
+    torch.testing.assert_close(out["return_to_go"], torch.tensor([-1.5, -1.0, 0.0, minus_inf, minus_inf]))
+    shuffled = nstep_dataset({name: value[[4, 2, 0, 3, 1]] for name, value in data.items()}, n=1, gamma=gamma)
+    torch.testing.assert_close(shuffled["actor_obs"][:, 0], torch.arange(5.0))  # sorted back, returns with it
+    torch.testing.assert_close(shuffled["return_to_go"], out["return_to_go"])
     window = NStepWindow(n=2, gamma=gamma)
     steps = [dict(zip(("reward", "ended", "terminated"), values, strict=True)) for values in
              ((-1.0, 0.0, 0.0), (0.0, 1.0, 1.0), (-1.0, 0.0, 0.0))]  # fmt: skip
@@ -355,3 +361,28 @@ def test_clipped_double_q_bootstraps_from_the_twin_minimum_and_off_from_their_me
         torch.testing.assert_close(targets[clipped], expected)
     assert bool((q1 != q2).any())  # the twins disagree, so the two targets are not the same number
     assert bool((targets[False] > targets[True]).any()) and bool((targets[False] >= targets[True] - 1e-7).all())
+
+
+def test_expert_return_floor_holds_expert_targets_at_their_realised_return(tmp_path: Path, expert: Path) -> None:
+    agent = _agent(tmp_path, expert, batch_size=100, expert_return_floor=True)
+    for _ in range(3):
+        agent.explore()
+    floor = agent.expert.data["return_to_go"][: agent.expert.size]
+    assert bool(torch.isfinite(floor).all()) and float(floor.max()) <= 0.0  # every toy episode succeeded
+    with torch.no_grad():  # a critic that values everything at the crash bound
+        for layer in (agent.critic_target.q1[-1], agent.critic_target.q2[-1]):
+            layer.weight.zero_()
+            layer.bias.fill_(-50.0)
+    batch = agent.batch(agent.mixing)
+    target = agent.td_target(batch)
+    expert_rows = torch.isfinite(batch["return_to_go"])
+    assert int(expert_rows.sum()) == 50  # half the batch is expert data, the online half has no floor
+    torch.testing.assert_close(target[expert_rows], torch.maximum(
+        0.01 * batch["reward"][expert_rows] + batch["discount"][expert_rows]
+        * (1 - batch["terminated"][expert_rows]) * -2.0, 0.01 * batch["return_to_go"][expert_rows]))  # fmt: skip
+    assert bool((target[expert_rows] > -1.0).all())  # the teacher's actions are valued as it realised them
+    online_bootstraps = batch["terminated"][~expert_rows] == 0
+    assert bool((target[~expert_rows][online_bootstraps] < -1.9).all())  # no floor: the critic's -2 passes
+    plain = _agent(tmp_path / "plain", expert, batch_size=100)
+    plain.explore()
+    assert "return_to_go" not in plain.batch(plain.mixing)  # off by default: the paper's target
