@@ -29,7 +29,7 @@ python -m workbench.cli collect --preset $P --samples $SAMPLES --tiles 64 --back
 RC=$?; T1=$(date +%s)
 echo "{\"rc\": $RC, \"wall_s\": $((T1 - T0)), \"samples\": $SAMPLES}" > $W/collect_time.json
 mark "collect rc=$RC"
-WALL=$((DEADLINE - $(date +%s) - 150)); echo $WALL > $W/train_wall_s
+WALL=$((DEADLINE - $(date +%s) - ${RESERVE_S:-100})); echo $WALL > $W/train_wall_s
 for run in $RUNS; do
   (
     python -m workbench.cli train --preset $W/preset_$run.json --dataset $W/dataset --steps 100000 \
