@@ -5,7 +5,8 @@
 # right, and which variant is fastest on this card?), planning speed when the slot is
 # long, the dataset (SAMPLES, default 250k: the size is a lever session 7's run left,
 # see docs/BENCHMARKS.md), run-preset's training (resumed from a previous session's
-# checkpoint when one is carried) with a TD3 variant beside it (VARIANT), a shorter
+# checkpoint when one is carried; PRESET picks the preset) with an optional TD3 variant
+# beside it (VARIANT), a shorter
 # no-expert contrast beside them when NOEXP=1 (one exists since session 7), and the SMPC
 # success tables once training has ended.
 source "$(dirname "$0")/common.sh"
@@ -28,9 +29,8 @@ mark "collect rc=$RC"
   mark "noexp rc=$?"
 ) &
 # 3b. a training variant beside run-preset's, on the same dataset and wall clock (VARIANT,
-# TD3 overrides as JSON; empty: none): session 8 tries n-step 3 with the twin-mean target
-# against the paper's plain TD3, since session 7's critic sat below -1 (docs/BENCHMARKS.md).
-VARIANT=${VARIANT-'{"n_step": 3, "clipped_double_q": false}'}
+# TD3 overrides as JSON, e.g. '{"n_step": 3}'; unset or empty: none, the card to itself).
+VARIANT=${VARIANT:-}
 [ -n "$VARIANT" ] && (
   python - "$P" "$VARIANT" > $W/preset_variant.json <<'PY'
 import json, sys
