@@ -6,9 +6,8 @@
 # long, the dataset (SAMPLES, default 250k: the size is a lever session 7's run left,
 # see docs/BENCHMARKS.md), run-preset's training (resumed from a previous session's
 # checkpoint when one is carried; PRESET picks the preset) with an optional TD3 variant
-# beside it (VARIANT), a shorter
-# no-expert contrast beside them when NOEXP=1 (one exists since session 7), and the SMPC
-# success tables once training has ended.
+# beside it (VARIANT), a shorter no-expert contrast beside them when NOEXP=1 (one exists
+# since session 7), and the SMPC success tables once training has ended.
 source "$(dirname "$0")/common.sh"
 SAMPLES=${SAMPLES:-250000}
 # 1. the learner and the planner
