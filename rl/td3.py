@@ -126,9 +126,10 @@ class TD3:
         self.generator = torch.Generator(device=self.device).manual_seed(seed)
         sim_device = str(self.device) if backend == "warp" and self.device.type == "cuda" else None
         self.env = Env(task, backend, nworld=config.num_envs, seed=seed, device=sim_device)
-        self.eval_env = Env(
-            task, backend, nworld=min(config.eval_episodes, 64), seed=seed + 7, model=self.env.model, device=sim_device
-        )
+        # evaluation worlds: at most 64, or a quarter of the exploration worlds where there
+        # are more (a GPU run evaluates 256 episodes in one batch for the time of 64)
+        eval_worlds = min(config.eval_episodes, max(64, config.num_envs // 4))
+        self.eval_env = Env(task, backend, nworld=eval_worlds, seed=seed + 7, model=self.env.model, device=sim_device)
         cuda = self.device.type == "cuda"
         graphed = cuda and config.cuda_graph and not group.active
         # With cuda_graph, environment steps are replayed graphs too (where the simulator is on CUDA)
