@@ -49,6 +49,11 @@ class TD3Config(BaseModel):
         default=False,
         description="hold expert transitions' TD targets at or above their episode's realised return (not the paper's)",
     )
+    random_episode_start: bool = Field(
+        default=False,
+        description="start each exploration world's first episode at a random elapsed step, so time "
+        "limits (and resets) spread out instead of ending all worlds' episodes at once",
+    )
     exploration_noise_min: float = Field(default=0.05, ge=0, le=1, description="per-env noise std, lowest")
     exploration_noise_max: float = Field(default=0.4, ge=0, le=1, description="per-env noise std, highest")
     num_envs: int = Field(default=1024, ge=1, le=1_000_000)

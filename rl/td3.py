@@ -126,6 +126,13 @@ class TD3:
         self.generator = torch.Generator(device=self.device).manual_seed(seed)
         sim_device = str(self.device) if backend == "warp" and self.device.type == "cuda" else None
         self.env = Env(task, backend, nworld=config.num_envs, seed=seed, device=sim_device)
+        if config.random_episode_start:
+            # as rsl_rl's init_at_random_ep_len: a time limit bootstraps, so an episode cut
+            # short costs nothing, and the replay stops holding every world at the same phase
+            elapsed = torch.randint(
+                0, task.config.max_steps, (config.num_envs,), generator=torch.Generator().manual_seed(seed)
+            )
+            self.env.steps.copy_(elapsed)
         # evaluation worlds: at most 64, or a quarter of the exploration worlds where there
         # are more (a GPU run evaluates 256 episodes in one batch for the time of 64)
         eval_worlds = min(config.eval_episodes, max(64, config.num_envs // 4))

@@ -386,3 +386,16 @@ def test_expert_return_floor_holds_expert_targets_at_their_realised_return(tmp_p
     plain = _agent(tmp_path / "plain", expert, batch_size=100)
     plain.explore()
     assert "return_to_go" not in plain.batch(plain.mixing)  # off by default: the paper's target
+
+
+def test_random_episode_start_spreads_the_time_limits_over_steps(tmp_path: Path) -> None:
+    agent = _agent(tmp_path, None, random_episode_start=True, num_envs=64)
+    max_steps = agent.env.task.config.max_steps
+    elapsed = agent.env.steps.clone()
+    assert int(elapsed.min()) >= 0 and int(elapsed.max()) < max_steps
+    assert len(torch.unique(elapsed)) > 32  # not one synchronized phase
+    agent.explore()
+    truncated_at_once = int((agent.env.steps == 0).sum())  # worlds whose limit came this step
+    assert truncated_at_once < 8
+    synchronized = _agent(tmp_path / "b", None, num_envs=64)
+    assert int(synchronized.env.steps.max()) == 0  # the default: every world starts at step 0
