@@ -19,6 +19,7 @@ import mujoco
 import torch
 
 from tasks.base import Task
+from tasks.robots.base import CONTROL_DT
 from tasks.sim import Backend, Simulator, Worlds, make_simulator
 
 _OBJECT_FIELDS = ("body_mass", "body_inertia", "geom_size", "geom_friction")
@@ -55,14 +56,24 @@ class Env:
         nthread: int | None = None,
         device: str | None = None,
         model: mujoco.MjModel | None = None,
+        physics_substeps: int | None = None,
     ) -> None:
+        """`physics_substeps`: physics steps per 50 Hz control step, the robot's own by
+        default; fewer make a coarser, cheaper model (a planner's sample worlds), and then
+        `model`'s timestep must be CONTROL_DT / physics_substeps."""
         self.task = task
         self.model = model if model is not None else task.build_model()
+        self.physics_substeps = physics_substeps or task.robot.physics_substeps
+        control_dt = self.model.opt.timestep * self.physics_substeps
+        if abs(control_dt - CONTROL_DT) > 1e-9:
+            raise ValueError(
+                f"physics_substeps={self.physics_substeps} with timestep {self.model.opt.timestep} s makes a "
+                f"{control_dt} s control step; it must be {CONTROL_DT} s (timestep = CONTROL_DT / physics_substeps)"
+            )
         self.sim: Simulator = make_simulator(self.model, backend, nworld, nthread=nthread, device=device)
         self.nworld = nworld
         self.device = self.sim.device
         self.controller = task.robot.controller(self.model, nworld, self.device)
-        self.physics_substeps = task.robot.physics_substeps
         self.generator = torch.Generator().manual_seed(seed)
         if self.device.type == "cuda":
             # Observation noise on CUDA comes from CUDA's default generator (no host copy, and

@@ -33,6 +33,7 @@ def bench_plan(
     out: str | None,
     capture: bool = True,
     rollout_solver_iterations: int | None = None,
+    rollout_substeps: int | None = None,
 ) -> dict:
     loop = PlanningLoop(
         make_task(task_name),
@@ -42,6 +43,7 @@ def bench_plan(
         parallel=1,
         capture=capture,
         rollout_solver_iterations=rollout_solver_iterations,
+        rollout_substeps=rollout_substeps,
     )
     plant, smpc = loop.plant, loop.smpc
     smpc.plan(plant.get_state())  # compile / capture / warm caches
@@ -73,6 +75,7 @@ def bench_plan(
         "horizon_steps": config.horizon_steps,
         "execution_steps": config.execution_steps,
         "rollout_solver_iterations": loop.rollouts.model.opt.iterations,
+        "rollout_substeps": loop.rollouts.physics_substeps,
         "replan_ms": round(1000 * plan_time, 2),
         "bare_physics_ms": round(1000 * physics, 2),
         "physics_to_replan_ratio": round(physics / plan_time, 3),

@@ -151,9 +151,14 @@ def cmd_bench(args: argparse.Namespace) -> int:
     return 0
 
 
-def _rollout_iterations_flag(parser: argparse.ArgumentParser) -> None:
+def _rollout_physics_flags(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--rollout-iterations", type=_positive_int, help="cap the solver's iterations in the sample worlds only"
+    )
+    parser.add_argument(
+        "--rollout-substeps",
+        type=_positive_int,
+        help="physics steps per control step in the sample worlds only (timestep 0.02 s / N; default the robot's)",
     )
 
 
@@ -190,6 +195,7 @@ def cmd_plan(args: argparse.Namespace) -> int:
         args.parallel,
         args.seed,
         rollout_solver_iterations=args.rollout_iterations,
+        rollout_substeps=args.rollout_substeps,
     )
     stats = loop.run(args.episodes)
     summary = {
@@ -200,6 +206,7 @@ def cmd_plan(args: argparse.Namespace) -> int:
         "parallel": args.parallel,
         "samples_per_tile": config.samples_per_tile,
         "rollout_solver_iterations": loop.rollouts.model.opt.iterations,
+        "rollout_substeps": loop.rollouts.physics_substeps,
         **stats.summary(),
     }
     _emit(summary, args.out)
@@ -310,7 +317,16 @@ def cmd_bench_plan(args: argparse.Namespace) -> int:
 
     for task in args.tasks:
         config = _planner_config(args, PlannerConfig())
-        bench_plan(task, args.backend, config, args.replans, args.out, not args.eager, args.rollout_iterations)
+        bench_plan(
+            task,
+            args.backend,
+            config,
+            args.replans,
+            args.out,
+            not args.eager,
+            args.rollout_iterations,
+            args.rollout_substeps,
+        )
     return 0
 
 
@@ -378,7 +394,7 @@ def build_parser() -> argparse.ArgumentParser:
     bench_planning.add_argument("--replans", type=_positive_int, default=10)
     bench_planning.add_argument("--eager", action="store_true", help="no CUDA graph of the control step (baseline)")
     _planner_flags(bench_planning)
-    _rollout_iterations_flag(bench_planning)
+    _rollout_physics_flags(bench_planning)
     bench_planning.add_argument("--out", help="append JSON lines here")
     bench_planning.set_defaults(run=cmd_bench_plan)
 
@@ -414,7 +430,7 @@ def build_parser() -> argparse.ArgumentParser:
     plan.add_argument("--seed", type=int, default=0)
     plan.add_argument("--out", help="write the summary JSON here")
     _planner_flags(plan)
-    _rollout_iterations_flag(plan)
+    _rollout_physics_flags(plan)
     plan.set_defaults(run=cmd_plan)
 
     collect = sub.add_parser("collect", help="tiled SMPC expert collection into a dataset folder")

@@ -14,6 +14,7 @@ SAMPLES=${SAMPLES:-250000}
 measure_learner
 pick_precision
 [ $BUDGET_S -ge 1600 ] && measure_planning  # only in a long slot: training comes first
+[ "${COARSE:-1}" = 1 ] && measure_coarse_planning
 # 2. expert collection alone on the GPU (throughput row); run-preset resumes this dataset
 T0=$(date +%s)
 python -m workbench.cli collect --preset $P --samples $SAMPLES --tiles 64 --backend warp --out $W/box/dataset > $W/collect.log 2>&1
@@ -49,6 +50,11 @@ PY
 (
   while [ ! -f $W/box/eval.json ] && [ ! -f $W/rp.done ]; do sleep 3; done
   plan_tables spot_tire_upright_default g1_box_push_hands
+  # and the box's success with coarse sample worlds (does the cheaper model still solve it?)
+  left=$((DEADLINE - $(date +%s)))
+  [ "${COARSE:-1}" = 1 ] && [ $left -gt 60 ] && timeout $left python -m workbench.cli plan \
+    --preset presets/spot_box_push_default.json --backend warp --episodes 50 --parallel 50 --rollout-substeps 1 \
+    --out $W/plan_box_coarse.json > $W/plan_box_coarse.log 2>&1 && mark "plan box coarse rc=0"
 ) &
 # 4. the preset run: teacher, (dataset: done), TD3 until ~5 min before the deadline, eval,
 # export, sim2sim, report. A previous session's training state carried in .gpu/resume

@@ -147,3 +147,23 @@ def test_a_rollout_solver_cap_changes_the_sample_worlds_only() -> None:
     assert loop.plant.model.opt.iterations == make_task("toy_push").build_model().opt.iterations != 3
     plan = loop.smpc.plan(loop.plant.get_state())
     assert torch.isfinite(plan.costs).all()
+
+
+def test_coarser_rollout_substeps_change_the_sample_worlds_only_and_keep_the_control_step() -> None:
+    config = PlannerConfig(samples_per_tile=4, horizon_steps=10, control_points=3, execution_steps=2)
+    loop = PlanningLoop(make_task("toy_push"), cost_model("toy_push"), config, rollout_substeps=1)
+    assert (loop.rollouts.physics_substeps, loop.rollouts.model.opt.timestep) == (1, 0.02)
+    assert (loop.plant.physics_substeps, loop.plant.model.opt.timestep) == (2, 0.01)
+    plan = loop.smpc.plan(loop.plant.get_state())
+    assert torch.isfinite(plan.costs).all()
+    # one coarse step moves a world as far as the plant's two fine ones (the same command)
+    fine = loop.plant
+    coarse = Env(make_task("toy_push"), nworld=1, model=loop.rollouts.model, physics_substeps=1)
+    fine.set_state(coarse.get_state())
+    action = torch.full((1, fine.action_size), 0.5)
+    for _ in range(25):
+        fine.step(action)
+        coarse.step(action)
+    torch.testing.assert_close(coarse.sim.qpos, fine.sim.qpos, atol=0.02, rtol=0)
+    with pytest.raises(ValueError, match="physics_substeps=3"):
+        Env(make_task("toy_push"), physics_substeps=3)  # 3 x 0.01 s is not a 0.02 s control step
