@@ -49,12 +49,15 @@ PY
 # 3c. SMPC success tables (issue 4) once the policy is trained: its sim-to-sim runs on the CPU
 (
   while [ ! -f $W/box/eval.json ] && [ ! -f $W/rp.done ]; do sleep 3; done
+  # the box's success with coarse sample worlds first (does the cheaper model still solve
+  # it?), in a third of the time left, then the presets' tables in the rest
+  left=$(( (DEADLINE - $(date +%s)) / 3 ))
+  if [ "${COARSE:-1}" = 1 ] && [ $left -gt 30 ]; then
+    timeout $left python -m workbench.cli plan --preset presets/spot_box_push_default.json --backend warp \
+      --episodes 50 --parallel 50 --rollout-substeps 1 --out $W/plan_box_coarse.json > $W/plan_box_coarse.log 2>&1
+    mark "plan box coarse rc=$?"
+  fi
   plan_tables spot_tire_upright_default g1_box_push_hands
-  # and the box's success with coarse sample worlds (does the cheaper model still solve it?)
-  left=$((DEADLINE - $(date +%s)))
-  [ "${COARSE:-1}" = 1 ] && [ $left -gt 60 ] && timeout $left python -m workbench.cli plan \
-    --preset presets/spot_box_push_default.json --backend warp --episodes 50 --parallel 50 --rollout-substeps 1 \
-    --out $W/plan_box_coarse.json > $W/plan_box_coarse.log 2>&1 && mark "plan box coarse rc=0"
 ) &
 # 4. the preset run: teacher, (dataset: done), TD3 until ~5 min before the deadline, eval,
 # export, sim2sim, report. A previous session's training state carried in .gpu/resume
