@@ -88,7 +88,7 @@ def cmd_serve(args: argparse.Namespace) -> int:
     from workbench.ui.app import serve
 
     preset = args.preset or _default_serve_preset(args.task, args.backend)
-    serve(preset, args.backend, args.host, args.port, args.seconds)
+    serve(preset, args.backend, args.host, args.port, args.seconds, args.rollout_substeps)
     return 0
 
 
@@ -151,15 +151,19 @@ def cmd_bench(args: argparse.Namespace) -> int:
     return 0
 
 
-def _rollout_physics_flags(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument(
-        "--rollout-iterations", type=_positive_int, help="cap the solver's iterations in the sample worlds only"
-    )
+def _rollout_substeps_flag(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--rollout-substeps",
         type=_positive_int,
         help="physics steps per control step in the sample worlds only (timestep 0.02 s / N; default the robot's)",
     )
+
+
+def _rollout_physics_flags(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument(
+        "--rollout-iterations", type=_positive_int, help="cap the solver's iterations in the sample worlds only"
+    )
+    _rollout_substeps_flag(parser)
 
 
 def _planner_config(args: argparse.Namespace, base: PlannerConfig) -> PlannerConfig:
@@ -369,6 +373,7 @@ def build_parser() -> argparse.ArgumentParser:
     serving.add_argument("--host", default="127.0.0.1")
     serving.add_argument("--port", type=int, default=8080)
     serving.add_argument("--seconds", type=_seconds, help="stop after this long (smoke runs)")
+    _rollout_substeps_flag(serving)
     serving.set_defaults(run=cmd_serve)
 
     demo = sub.add_parser("demo", help="headless run: Spot walks ahead in a scene; prints what it did")

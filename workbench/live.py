@@ -35,6 +35,7 @@ from tasks.env import Env, StepResult
 from tasks.registry import make_task
 from tasks.robots.base import CONTROL_DT
 from tasks.sim import Backend
+from workbench.plan_loop import sample_world_model
 from workbench.presets import Preset
 from workbench.smpc import SMPC, PlannerConfig, Trace
 from workbench.tiling import share_objects
@@ -88,7 +89,10 @@ class LivePlanner:
         seed: int = 0,
         ghost_count: int = 3,
         realtime: bool = True,
+        rollout_substeps: int | None = None,
     ) -> None:
+        """`rollout_substeps`: coarser sample worlds, as PlanningLoop's (a faster page, a
+        planning model that differs from the plant)."""
         self.preset = preset
         self.task = make_task(preset.task, preset.task_config)
         self.cost = cost_model(preset.task, preset.weights)
@@ -98,6 +102,8 @@ class LivePlanner:
         self.plant = Env(self.task, backend, nworld=1, seed=seed)
         self.predictor = Env(self.task, backend, nworld=1, seed=seed + 2, model=self.plant.model)
         share_objects(self.plant, self.predictor, torch.arange(1), 1)  # the episode's true object
+        self.rollout_substeps = rollout_substeps
+        self._rollout_model = sample_world_model(self.plant.model, substeps=rollout_substeps)
         self._seed = seed
         self.config = preset.planner
         self.rollouts: Env | None = None
@@ -128,7 +134,14 @@ class LivePlanner:
     def _build(self, config: PlannerConfig) -> None:
         samples = config.samples_per_tile
         if self.rollouts is None or self.rollouts.nworld != samples:
-            self.rollouts = Env(self.task, self.backend, nworld=samples, seed=self._seed + 1, model=self.plant.model)
+            self.rollouts = Env(
+                self.task,
+                self.backend,
+                nworld=samples,
+                seed=self._seed + 1,
+                model=self._rollout_model,
+                physics_substeps=self.rollout_substeps,
+            )
             share_objects(self.plant, self.rollouts, torch.arange(1), samples)
         previous = self.smpc
         self.smpc = SMPC(config, self.rollouts, self.cost, tiles=1, seed=self._seed)

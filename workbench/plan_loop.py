@@ -15,6 +15,7 @@ import sys
 import time
 from dataclasses import dataclass, field
 
+import mujoco
 import torch
 
 from costs.base import CostModel
@@ -67,6 +68,21 @@ class PlanStats:
         }
 
 
+def sample_world_model(
+    plant: mujoco.MjModel, solver_iterations: int | None = None, substeps: int | None = None
+) -> mujoco.MjModel:
+    """The plant's model, or a copy with the rollout options of PlanningLoop applied (an
+    Env of it takes `physics_substeps=substeps`)."""
+    if solver_iterations is None and substeps is None:
+        return plant
+    model = copy.deepcopy(plant)
+    if solver_iterations is not None:
+        model.opt.iterations = solver_iterations
+    if substeps is not None:
+        model.opt.timestep = CONTROL_DT / substeps
+    return model
+
+
 class PlanningLoop:
     """A plant and a tiled planner over it, P episodes in parallel."""
 
@@ -93,13 +109,7 @@ class PlanningLoop:
         self.task = task
         self.plant = Env(task, backend, nworld=parallel, seed=seed, nthread=nthread)
         worlds = parallel * config.samples_per_tile
-        model = self.plant.model
-        if rollout_solver_iterations is not None or rollout_substeps is not None:
-            model = copy.deepcopy(model)
-        if rollout_solver_iterations is not None:
-            model.opt.iterations = rollout_solver_iterations
-        if rollout_substeps is not None:
-            model.opt.timestep = CONTROL_DT / rollout_substeps
+        model = sample_world_model(self.plant.model, rollout_solver_iterations, rollout_substeps)
         self.rollouts = Env(
             task, backend, nworld=worlds, seed=seed + 1, nthread=nthread, model=model, physics_substeps=rollout_substeps
         )

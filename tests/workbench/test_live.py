@@ -74,3 +74,18 @@ def test_a_replan_starts_from_the_state_the_plant_reaches_when_it_takes_over(liv
     assert torch.allclose(live.plant.get_state(), live.predictor.get_state(), atol=1e-5)
     live.execute_step()
     assert live._view is view  # the executor switched plans at that step
+
+
+def test_coarser_sample_worlds_stay_coarse_when_k_changes() -> None:
+    preset = load_preset(PRESET)
+    live = LivePlanner(
+        preset.model_copy(update={"planner": preset.planner.model_copy(update={"samples_per_tile": 8})}),
+        rollout_substeps=1,
+    )
+    assert (live.rollouts.physics_substeps, live.rollouts.model.opt.timestep) == (1, 0.02)
+    assert (live.plant.physics_substeps, live.plant.model.opt.timestep) == (2, 0.01)  # the plant keeps its physics
+    live.run_once()
+    live.set_planner(samples_per_tile=4)
+    snapshot = live.run_once()
+    assert live.rollouts.nworld == 4 and live.rollouts.physics_substeps == 1
+    assert snapshot is not None

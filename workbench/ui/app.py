@@ -48,9 +48,10 @@ class WorkbenchApp:
         presets_dir: Path = Path("presets"),
         runs_dir: Path = Path("runs"),
         realtime: bool = True,
+        rollout_substeps: int | None = None,
     ) -> None:
         self.server = viser.ViserServer(host=host, port=port, verbose=False)
-        self.live = LivePlanner(preset, backend, realtime=realtime)
+        self.live = LivePlanner(preset, backend, realtime=realtime, rollout_substeps=rollout_substeps)
         self.backend = backend
         self.render_enabled = True
         self._stop = threading.Event()
@@ -274,9 +275,16 @@ def _one_line(error: Exception) -> str:
     return describe_errors(error) if isinstance(error, ValidationError) else str(error)
 
 
-def serve(preset_path: Path, backend: Backend, host: str, port: int, seconds: float | None = None) -> None:
+def serve(
+    preset_path: Path,
+    backend: Backend,
+    host: str,
+    port: int,
+    seconds: float | None = None,
+    rollout_substeps: int | None = None,
+) -> None:
     """Run the page until interrupted (or for `seconds`, for smoke runs)."""
-    app = WorkbenchApp(load_preset(preset_path), backend, host, port)
+    app = WorkbenchApp(load_preset(preset_path), backend, host, port, rollout_substeps=rollout_substeps)
     app.start()
     print(f"smpc2rl workbench: {app.url}  ({app.live.preset.name} on {backend}; Ctrl+C stops)", flush=True)
     try:
