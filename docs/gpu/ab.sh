@@ -2,28 +2,19 @@
 # A short slot's TD3 comparison (session 8, after a machine was taken back mid-run): one
 # dataset, then the paper's plain TD3 (a) and variants (b, c: VARIANT_B, VARIANT_C, TD3
 # overrides as JSON; an empty one is skipped) trained side by side on the same card and
-# wall clock, each best.pt evaluated on 100 episodes. No teacher stage or report: the dataset's manifest holds the teacher's
-# numbers. PRECISION (default bf16-graph, what pick_precision chose on H100 and H200)
-# skips the learner bench.
+# wall clock, each best.pt evaluated on 100 episodes. No teacher stage or report: the
+# dataset's manifest holds the teacher's numbers. PRECISION (default bf16-graph, what
+# pick_precision chose on H100 and H200) skips the learner bench.
 source "$(dirname "$0")/common.sh"
 SAMPLES=${SAMPLES:-150000}
 VARIANT_B=${VARIANT_B-'{"expert_return_floor": true}'}
 VARIANT_C=${VARIANT_C-'{"expert_return_floor": true, "n_step": 3, "clipped_double_q": false}'}
 PRECISION=${PRECISION:-bf16-graph}
-variant_preset() {  # $1: TD3 overrides as JSON, $2: name suffix
-  python - "$P" "$1" "$2" <<'PY'
-import json, sys
-preset = json.load(open(sys.argv[1]))
-preset["name"] += "_" + sys.argv[3]
-preset["training"] = {**preset.get("training", {}), **json.loads(sys.argv[2])}
-print(json.dumps(preset, indent=2))
-PY
-}
-variant_preset "{\"precision\": \"${PRECISION%-graph}\", \"cuda_graph\": $([[ $PRECISION == *-graph ]] && echo true || echo false)}" "${PRECISION//-/_}" > $W/preset_a.json
+variant_preset "$P" "$(precision_overrides $PRECISION)" "${PRECISION//-/_}" > $W/preset_a.json
 P=$W/preset_a.json
 RUNS=a
-[ -n "$VARIANT_B" ] && variant_preset "$VARIANT_B" b > $W/preset_b.json && RUNS="$RUNS b"
-[ -n "$VARIANT_C" ] && variant_preset "$VARIANT_C" c > $W/preset_c.json && RUNS="$RUNS c"
+[ -n "$VARIANT_B" ] && variant_preset "$P" "$VARIANT_B" b > $W/preset_b.json && RUNS="$RUNS b"
+[ -n "$VARIANT_C" ] && variant_preset "$P" "$VARIANT_C" c > $W/preset_c.json && RUNS="$RUNS c"
 T0=$(date +%s)
 python -m workbench.cli collect --preset $P --samples $SAMPLES --tiles 64 --backend warp --out $W/dataset > $W/collect.log 2>&1
 RC=$?; T1=$(date +%s)

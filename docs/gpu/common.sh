@@ -63,16 +63,21 @@ PY
 )
   mark "learner variant: ${fast:-fp32}"
   [ "${fast:-fp32}" = fp32 ] && return
-  python - "$P" "$fast" > $W/preset_$fast.json <<'PY'
+  variant_preset "$P" "$(precision_overrides $fast)" "${fast//-/_}" > $W/preset_$fast.json
+  P=$W/preset_$fast.json
+}
+# A learner variant (fp32, tf32, bf16, each with -graph or not) as TD3 overrides (JSON).
+precision_overrides() {
+  echo "{\"precision\": \"${1%-graph}\", \"cuda_graph\": $([[ $1 == *-graph ]] && echo true || echo false)}"
+}
+# A copy of preset $1 with TD3 overrides $2 (JSON) merged into its training section and
+# "_$3" added to its name, on stdout.
+variant_preset() {
+  python - "$1" "$2" "$3" <<'PY'
 import json, sys
 preset = json.load(open(sys.argv[1]))
-variant = sys.argv[2]
-preset["name"] += "_" + variant.replace("-", "_")
-training = {**preset.get("training", {}), "precision": variant.removesuffix("-graph")}
-if variant.endswith("-graph"):
-    training["cuda_graph"] = True
-preset["training"] = training
+preset["name"] += "_" + sys.argv[3]
+preset["training"] = {**preset.get("training", {}), **json.loads(sys.argv[2])}
 print(json.dumps(preset, indent=2))
 PY
-  P=$W/preset_$fast.json
 }

@@ -32,13 +32,7 @@ mark "collect rc=$RC"
 # TD3 overrides as JSON, e.g. '{"n_step": 3}'; unset or empty: none, the card to itself).
 VARIANT=${VARIANT:-}
 [ -n "$VARIANT" ] && (
-  python - "$P" "$VARIANT" > $W/preset_variant.json <<'PY'
-import json, sys
-preset = json.load(open(sys.argv[1]))
-preset["name"] += "_variant"
-preset["training"] = {**preset.get("training", {}), **json.loads(sys.argv[2])}
-print(json.dumps(preset, indent=2))
-PY
+  variant_preset "$P" "$VARIANT" variant > $W/preset_variant.json
   while [ ! -f $W/box/train/run.json ] && [ ! -f $W/rp.done ]; do sleep 3; done
   python -m workbench.cli train --preset $W/preset_variant.json --dataset $W/box/dataset --steps 100000 \
     --backend warp --max-wall-s $(cat $W/train_wall_s) --out $W/variant > $W/variant.log 2>&1
