@@ -15,6 +15,7 @@ from costs.common import base_speed, behind, heading_error, push_direction, tilt
 from costs.norms import l2, smooth_abs
 from tasks.geometry import z_axis_up
 from tasks.objects import TIRE_RADIUS, TIRE_WIDTH
+from tasks.observations import to_heading
 
 if TYPE_CHECKING:
     from tasks.env import Env
@@ -61,7 +62,7 @@ class SpotTireUprightCost(CostModel):
         rim = behind(tire, -towards_robot, TIRE_RADIUS - 0.05, TIRE_WIDTH / 2 + 0.1)
         feet = []
         for foot, turn in (("foot_0", -UPRIGHT_FOOT_TURN), ("foot_1", UPRIGHT_FOOT_TURN)):  # front left, right
-            side = _turned(towards_robot, turn)
+            side = to_heading(towards_robot, towards_robot.new_full((len(tire),), -turn))  # turned by `turn`
             feet.append(l2(env.sensor(f"{foot}_pos") - behind(tire, -side, TIRE_RADIUS, 0.1)))
         from_centre = (gripper - tire).norm(dim=1)
         low = gripper[:, 2] < TIRE_WIDTH + 0.05
@@ -79,13 +80,6 @@ class SpotTireUprightCost(CostModel):
             ],
             dim=1,
         )
-
-
-def _turned(direction: torch.Tensor, angle: float) -> torch.Tensor:
-    """(n, 2) planar unit vectors turned by `angle` (rad) about the vertical."""
-    cos, sin = math.cos(angle), math.sin(angle)
-    x, y = direction[:, 0], direction[:, 1]
-    return torch.stack([cos * x - sin * y, sin * x + cos * y], dim=1)
 
 
 class SpotTireRollCost(CostModel):
