@@ -56,8 +56,11 @@ class NStepWindow:
         return _combine(window, self.gamma)
 
 
-def nstep_dataset(data: dict[str, torch.Tensor], n: int, gamma: float) -> dict[str, torch.Tensor]:
-    """n-step transitions of a dataset sorted by (episode_id, step)."""
+def nstep_dataset(
+    data: dict[str, torch.Tensor], n: int, gamma: float, with_return_to_go: bool = False
+) -> dict[str, torch.Tensor]:
+    """n-step transitions of a dataset sorted by (episode_id, step), with each one's
+    `return_to_go` if asked for."""
     order = torch.argsort(data["episode_id"] * (1 << 20) + data["step"].long())
     data = {name: value[order] for name, value in data.items()}
     count = len(data["reward"])
@@ -79,7 +82,8 @@ def nstep_dataset(data: dict[str, torch.Tensor], n: int, gamma: float) -> dict[s
     for name in ("actor_obs", "critic_obs", "action"):
         window[name] = data[name][None].expand(n, *data[name].shape)
     out = _combine(window, gamma)
-    out["return_to_go"] = returns_to_go(data, gamma)
+    if with_return_to_go:
+        out["return_to_go"] = returns_to_go(data, gamma)
     return out
 
 

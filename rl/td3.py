@@ -164,9 +164,7 @@ class TD3:
         self.window = NStepWindow(config.n_step, config.gamma)
         self.buffer = ReplayBuffer(config.buffer_size, sizes, self.device)
         if expert is not None and config.expert_mixing:
-            replay = nstep_dataset(expert, config.n_step, config.gamma)
-            if not config.expert_return_floor:
-                del replay["return_to_go"]
+            replay = nstep_dataset(expert, config.n_step, config.gamma, with_return_to_go=config.expert_return_floor)
             self.expert = ExpertBuffer(replay, self.device)
         else:
             self.expert = None

@@ -210,7 +210,7 @@ def test_n_step_returns_stop_at_episode_ends() -> None:
         "next_actor_obs": torch.arange(1.0, 6.0)[:, None], "next_critic_obs": torch.arange(1.0, 6.0)[:, None],
         "action": torch.zeros(5, 1),
     }  # fmt: skip
-    out = nstep_dataset(data, n=3, gamma=gamma)
+    out = nstep_dataset(data, n=3, gamma=gamma, with_return_to_go=True)
     torch.testing.assert_close(out["reward"], torch.tensor([-1.5, -1.0, 0.0, -1.5, -1.0]))
     torch.testing.assert_close(out["terminated"], torch.tensor([1.0, 1.0, 1.0, 0.0, 0.0]))
     torch.testing.assert_close(out["discount"], torch.tensor([0.125, 0.25, 0.5, 0.25, 0.5]))
@@ -218,7 +218,9 @@ def test_n_step_returns_stop_at_episode_ends() -> None:
     # the realised return to the episode's end; unknown (-inf) where the episode was cut short
     minus_inf = float("-inf")
     torch.testing.assert_close(out["return_to_go"], torch.tensor([-1.5, -1.0, 0.0, minus_inf, minus_inf]))
-    shuffled = nstep_dataset({name: value[[4, 2, 0, 3, 1]] for name, value in data.items()}, n=1, gamma=gamma)
+    shuffled = nstep_dataset(
+        {name: value[[4, 2, 0, 3, 1]] for name, value in data.items()}, n=1, gamma=gamma, with_return_to_go=True
+    )
     torch.testing.assert_close(shuffled["actor_obs"][:, 0], torch.arange(5.0))  # sorted back, returns with it
     torch.testing.assert_close(shuffled["return_to_go"], out["return_to_go"])
     window = NStepWindow(n=2, gamma=gamma)
