@@ -125,7 +125,7 @@ def cmd_run_preset(args: argparse.Namespace) -> int:
 
     preset = load_preset(args.preset)
     out = args.out or Path("runs") / f"preset-{preset.name}-{preset.content_hash}"
-    _, verdicts = run_preset(preset, args.budget, out, args.backend, args.train_wall_s, args.samples)
+    _, verdicts = run_preset(preset, args.budget, out, args.backend, args.train_wall_s, args.samples, args.train_steps)
     print(f"report: {out / 'report.md'}")
     for verdict in verdicts:
         state = "pass" if verdict.passed else "MISSED"
@@ -490,6 +490,11 @@ def build_parser() -> argparse.ArgumentParser:
     )
     preset_run.add_argument(
         "--samples", type=_positive_int, help="expert samples to collect instead of the budget's (size ablations)"
+    )
+    preset_run.add_argument(
+        "--train-steps",
+        type=_positive_int,
+        help="environment steps to train instead of the budget's; more than a finished run trains it on",
     )
     preset_run.add_argument("--backend", choices=BACKENDS, default="mujoco")
     preset_run.add_argument("--out", type=Path, help="run folder (default: runs/preset-<name>-<hash>; reruns resume)")

@@ -47,16 +47,21 @@ def run_preset(
     backend: Backend = "mujoco",
     train_wall_s: float | None = None,
     samples: int | None = None,
+    train_steps: int | None = None,
 ) -> tuple[dict, list[Verdict]]:
     """Run (or resume) every stage; with `train_wall_s` this call's training stops after that
     long and the later stages judge the checkpoint reached so far (`training.complete`).
     `samples` replaces the budget's dataset size (the paper's Q2: how much expert data a
-    task needs); the dataset and everything after it are keyed by it, the teacher is not."""
+    task needs); the dataset and everything after it are keyed by it, the teacher is not.
+    `train_steps` replaces the budget's environment steps: a larger number trains the
+    folder's policy on from where it stopped (a task that needs longer than its budget)."""
     if budget_name not in BUDGETS:
         raise ValueError(f"budget={budget_name!r} must be one of {', '.join(BUDGETS)}")
-    if samples is not None and samples < 1:
-        raise ValueError(f"samples={samples} must be >= 1")
-    budget = BUDGETS[budget_name] if samples is None else replace(BUDGETS[budget_name], samples=samples)
+    for name, value in (("samples", samples), ("train_steps", train_steps)):
+        if value is not None and value < 1:
+            raise ValueError(f"{name}={value} must be >= 1")
+    budget = BUDGETS[budget_name]
+    budget = replace(budget, samples=samples or budget.samples, train_steps=train_steps or budget.train_steps)
     out.mkdir(parents=True, exist_ok=True)
     key = {"preset_hash": preset.content_hash, "budget": budget_name, "backend": backend}
     data_key = {**key, "target_samples": budget.samples}
@@ -69,8 +74,9 @@ def run_preset(
         dataset = out / "dataset"
         _stage(out / "dataset.done.json", data_key, lambda: _collect(preset, budget, backend, dataset))
         run = out / "train"
+        train_key = {**data_key, "target_env_steps": budget.train_steps}
         training = _stage(
-            out / "train.done.json", data_key, lambda: _train(preset, dataset, run, budget, backend, train_wall_s)
+            out / "train.done.json", train_key, lambda: _train(preset, dataset, run, budget, backend, train_wall_s)
         )
         checkpoint = _chosen_policy(run)
         policy = evaluate_checkpoint(checkpoint, budget.eval_episodes, backend)
@@ -160,7 +166,6 @@ def _train(preset: Preset, dataset: Path, run: Path, budget: Budget, backend: Ba
     last = json.loads(lines[-1]) if lines else {}
     return {
         "env_steps": result["env_steps"],
-        "target_env_steps": budget.train_steps,
         "complete": result["complete"],
         **{f"last_call_{name}": last.get(name) for name in ("env_steps_per_s", "gradient_steps_per_s", "wall_s")},
     }

@@ -22,7 +22,7 @@ def _run(out: Path, *extra: str) -> subprocess.CompletedProcess:
 
 
 @pytest.mark.slow
-def test_toy_preset_runs_end_to_end_meets_its_thresholds_and_resumes(tmp_path: Path) -> None:
+def test_toy_preset_runs_end_to_end_meets_its_thresholds_resumes_and_trains_on(tmp_path: Path) -> None:
     out = tmp_path / "toy"
     first = _run(out)
     assert first.returncode == 0, first.stdout[-3000:] + first.stderr[-3000:]
@@ -36,6 +36,10 @@ def test_toy_preset_runs_end_to_end_meets_its_thresholds_and_resumes(tmp_path: P
     assert second.returncode == 0, second.stderr[-3000:]
     for stage in ("teacher.json", "dataset.done.json", "train.done.json", "sim2sim.json"):
         assert f"{stage} exists for this preset and budget; skipped" in second.stderr
+    longer = _run(out, "--train-steps", "4100")  # the budget's is 4000: trains the policy on
+    assert longer.returncode == 0, longer.stderr[-3000:]
+    assert "dataset.done.json exists" in longer.stderr and "train.done.json exists" not in longer.stderr
+    assert json.loads((out / "report.json").read_text())["training"]["env_steps"] == 4100
     other_size = _run(out, "--samples", "7000")  # the budget's is 6000: not in this folder
     assert other_size.returncode != 0 and "samples=7000" in other_size.stderr and "--out" in other_size.stderr
 
