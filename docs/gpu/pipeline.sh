@@ -10,9 +10,9 @@
 # since session 7), and the SMPC success tables once training has ended.
 source "$(dirname "$0")/common.sh"
 SAMPLES=${SAMPLES:-250000}
-# 1. the learner and the planner
-measure_learner
-pick_precision
+# 1. the learner and the planner (LEARNER=0 skips the learner bench and keeps the preset's
+# own precision: a preset that names it, or a slot too short for the bench)
+[ "${LEARNER:-1}" = 1 ] && { measure_learner; pick_precision; }
 [ $BUDGET_S -ge 1600 ] && measure_planning  # only in a long slot: training comes first
 [ "${COARSE:-1}" = 1 ] && measure_coarse_planning
 # 2. expert collection alone on the GPU (throughput row); run-preset resumes this dataset
