@@ -4,8 +4,8 @@ For one tile at the given settings it reports the mean replan time, the real-tim
 factor of the closed loop (N_e executed steps of plant time per replan plus their
 execution), and the ratio of the bare physics time for the same number of steps
 (K worlds x T steps x substeps, stepping only) to the replan time: 1.0 would mean the
-planner costs nothing beyond physics. `--eager` turns off the CUDA graph of the control
-step, the baseline it is measured against; `--rollout-iterations` caps the solver in the
+planner costs nothing beyond physics. `--eager` turns off the CUDA graphs of the control
+step and of the plant's step, the baseline they are measured against; `--rollout-iterations` caps the solver in the
 sample worlds (see `PlanningLoop`).
 """
 
@@ -52,7 +52,7 @@ def bench_plan(
         started = time.perf_counter()
         plan = smpc.plan(plant.get_state())
         for step in range(config.execution_steps):
-            plant.step(plan.actions[:, step])
+            loop.plant_step(plan.actions[:, step])
         plant.sim.synchronize()
         loop_times.append(time.perf_counter() - started)
         plan_times.append(plan.seconds)

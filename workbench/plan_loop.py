@@ -115,6 +115,10 @@ class PlanningLoop:
         )
         self.smpc = SMPC(config, self.rollouts, cost, tiles=parallel, seed=seed, capture=capture)
         self.parallel = parallel
+        # Eagerly a plant step is a few hundred small kernels (~5 ms on an H100), a quarter
+        # of a coarse planning cycle; replayed as a graph it is one launch. Recording resets
+        # every plant world, so it comes before the objects are shared with the planner.
+        self.plant_step = self.plant.captured_step() if capture else self.plant.step
         share_objects(self.plant, self.rollouts, torch.arange(parallel), config.samples_per_tile)
 
     def restart(self, worlds: torch.Tensor) -> None:
@@ -138,7 +142,7 @@ class PlanningLoop:
             fresh = torch.zeros_like(active)  # restarted within this chunk: hold still
             for step in range(n_e):
                 action = torch.where(fresh[:, None], 0.0, plan.actions[:, step])
-                result = plant.step(action)
+                result = self.plant_step(action)
                 stats.simulated_s += CONTROL_DT
                 counting = active & ~fresh
                 for mode in result.contact_mode[counting].tolist():

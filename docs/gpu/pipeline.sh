@@ -44,9 +44,10 @@ VARIANT=${VARIANT:-}
 (
   while [ ! -f $W/box/eval.json ] && [ ! -f $W/rp.done ]; do sleep 3; done
   # the box's success with coarse sample worlds first (does the cheaper model still solve
-  # it?), in a third of the time left, then the presets' tables in the rest
+  # it?), in a third of the time left (COARSE_TABLE=0 skips it: measured in session 9),
+  # then the presets' tables in the rest
   left=$(( (DEADLINE - $(date +%s)) / 3 ))
-  if [ "${COARSE:-1}" = 1 ] && [ $left -gt 30 ]; then
+  if [ "${COARSE_TABLE:-${COARSE:-1}}" = 1 ] && [ $left -gt 30 ]; then
     timeout $left python -m workbench.cli plan --preset presets/spot_box_push_default.json --backend warp \
       --episodes 50 --parallel 50 --rollout-substeps 1 --out $W/plan_box_coarse.json > $W/plan_box_coarse.log 2>&1
     mark "plan box coarse rc=$?"

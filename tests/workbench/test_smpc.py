@@ -140,6 +140,16 @@ def test_captured_control_step_plans_like_the_eager_one(task: str) -> None:
         assert torch.equal(captured.elite, eager.elite)
 
 
+@pytest.mark.gpu
+@pytest.mark.skipif(not torch.cuda.is_available(), reason="needs a CUDA device")
+def test_smpc_solves_the_toy_task_with_a_captured_plant_on_cuda() -> None:
+    """The plant steps as one CUDA graph; worlds restarted between replays must go on."""
+    loop = PlanningLoop(make_task("toy_push"), cost_model("toy_push"), PlannerConfig(samples_per_tile=32), "warp", 2)
+    stats = loop.run(6, progress=False)
+    assert stats.episodes == 6
+    assert stats.success_rate >= 0.75
+
+
 def test_a_rollout_solver_cap_changes_the_sample_worlds_only() -> None:
     config = PlannerConfig(samples_per_tile=4, horizon_steps=10, control_points=3, execution_steps=2)
     loop = PlanningLoop(make_task("toy_push"), cost_model("toy_push"), config, rollout_solver_iterations=3)
