@@ -14,7 +14,9 @@ SAMPLES=${SAMPLES:-250000}
 # own precision: a preset that names it, or a slot too short for the bench)
 [ "${LEARNER:-1}" = 1 ] && { measure_learner; pick_precision; }
 [ $BUDGET_S -ge 1600 ] && measure_planning  # only in a long slot: training comes first
-[ "${COARSE:-1}" = 1 ] && measure_coarse_planning
+# the coarse planning bench (a minute) runs at the start, or with BENCH_LAST=1 after the
+# training, beside run-preset's export and CPU sim-to-sim, so training gets the minute
+[ "${COARSE:-1}" = 1 ] && [ "${BENCH_LAST:-0}" = 0 ] && measure_coarse_planning
 # 2. expert collection alone on the GPU (throughput row); run-preset resumes this dataset
 T0=$(date +%s)
 python -m workbench.cli collect --preset $P --samples $SAMPLES --tiles 64 --backend warp --out $W/box/dataset > $W/collect.log 2>&1
@@ -43,6 +45,7 @@ VARIANT=${VARIANT:-}
 # 3c. SMPC success tables (issue 4) once the policy is trained: its sim-to-sim runs on the CPU
 (
   while [ ! -f $W/box/eval.json ] && [ ! -f $W/rp.done ]; do sleep 3; done
+  [ "${COARSE:-1}" = 1 ] && [ "${BENCH_LAST:-0}" = 1 ] && measure_coarse_planning
   # the box's success with coarse sample worlds first (does the cheaper model still solve
   # it?), in a third of the time left (COARSE_TABLE=0 skips it: measured in session 9),
   # then the presets' tables in the rest
