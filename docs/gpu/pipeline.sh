@@ -55,7 +55,7 @@ VARIANT=${VARIANT:-}
       --episodes 50 --parallel 50 --rollout-substeps 1 --out $W/plan_box_coarse.json > $W/plan_box_coarse.log 2>&1
     mark "plan box coarse rc=$?"
   fi
-  plan_tables spot_tire_upright_default g1_box_push_hands
+  plan_tables ${TABLES:-spot_tire_upright_default g1_box_push_hands}
 ) &
 # 4. the preset run: teacher, (dataset: done), TD3 until ~5 min before the deadline, eval,
 # export, sim2sim, report. A previous session's training state carried in .gpu/resume
@@ -65,7 +65,8 @@ if ls .gpu/resume/resume.tar.* >/dev/null 2>&1; then
   mkdir -p $W/box && cat .gpu/resume/resume.tar.* | tar xf - -C $W/box
   mark "resumed training from step $(python -c "import json; print(json.loads(open('$W/box/train/metrics.jsonl').readlines()[-1])['env_steps'])")"
 fi
-NOW=$(date +%s); WALL=$((DEADLINE - NOW - 300)); [ $WALL -lt 120 ] && WALL=120
+# RESERVE_S (default 300) is left after the training for the eval, export and sim-to-sim
+NOW=$(date +%s); WALL=$((DEADLINE - NOW - ${RESERVE_S:-300})); [ $WALL -lt 120 ] && WALL=120
 echo $WALL > $W/train_wall_s
 python -m workbench.cli run-preset $P --budget paper --samples $SAMPLES --backend warp --out $W/box --train-wall-s $WALL > $W/run_preset.log 2>&1
 mark "run-preset rc=$?"; touch $W/rp.done
