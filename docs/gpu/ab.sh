@@ -31,5 +31,7 @@ for run in $RUNS; do
   ) &
 done
 wait
+# BENCH=1: then the planning bench, fine and coarse sample worlds (about a minute)
+[ "${BENCH:-0}" = 1 ] && measure_coarse_planning
 mark "all done"
 touch $W/ALL_DONE
