@@ -5,8 +5,8 @@ factor of the closed loop (N_e executed steps of plant time per replan plus thei
 execution), and the ratio of the bare physics time for the same number of steps
 (K worlds x T steps x substeps, stepping only) to the replan time: 1.0 would mean the
 planner costs nothing beyond physics. `--eager` turns off the CUDA graphs of the control
-step and of the plant's step, the baseline they are measured against; `--rollout-iterations` caps the solver in the
-sample worlds (see `PlanningLoop`).
+step and of the plant's step, the baseline they are measured against;
+`--rollout-iterations` caps the solver in the sample worlds (see `PlanningLoop`).
 """
 
 from __future__ import annotations
