@@ -27,7 +27,8 @@ from tasks.env import Env
 from tasks.registry import make_task
 
 ARCH = 90
-DEFAULT_TASKS = ("spot_reach", "spot_box_push", "spot_tire_upright", "spot_tire_roll")
+# toy_push: the CUDA tests of the captured steps use it
+DEFAULT_TASKS = ("toy_push", "spot_reach", "spot_box_push", "spot_tire_upright", "spot_tire_roll")
 
 
 def exercise(task_name: str) -> None:
