@@ -16,6 +16,7 @@ import torch
 
 from rl.config import TD3Config, for_task
 from rl.distributed import SINGLE, Group
+from rl.episodes import EpisodeLog, slow_tail
 from rl.networks import Actor
 from rl.td3 import TD3, evaluate
 from tasks.env import Env
@@ -77,11 +78,20 @@ def load_actor(checkpoint: Path, device: str = "cpu") -> tuple[Actor, dict]:
     return actor.eval(), state
 
 
-def evaluate_checkpoint(checkpoint: Path, episodes: int, backend: Backend = "mujoco", seed: int = 100) -> dict:
+def evaluate_checkpoint(
+    checkpoint: Path, episodes: int, backend: Backend = "mujoco", seed: int = 100, episodes_out: Path | None = None
+) -> dict:
+    """The policy's numbers next to the teacher's; with `episodes_out`, also one JSON line
+    per episode there and a summary of the slow tail (`rl.episodes`)."""
     actor, state = load_actor(checkpoint)
     task = make_task(state["task"], state["task_config"])
     env = Env(task, backend, nworld=min(episodes, 64), seed=seed)
-    result = evaluate(env, actor, episodes)
+    log = EpisodeLog() if episodes_out else None
+    result = evaluate(env, actor, episodes, log=log)
+    tail = {}
+    if log is not None:
+        write_atomic(episodes_out, "".join(json.dumps(r.as_json()) + "\n" for r in log.records))
+        tail = {"slow_tail": slow_tail(log.records)}
     run_file = checkpoint.parent / "run.json"
     teacher = json.loads(run_file.read_text()).get("teacher") if run_file.exists() else None
     return {
@@ -97,4 +107,5 @@ def evaluate_checkpoint(checkpoint: Path, episodes: int, backend: Backend = "muj
         "teacher_success_rate": teacher["teacher_success_rate"] if teacher else None,
         "teacher_completion_time_mean_s": teacher["completion_time_mean_s"] if teacher else None,
         "teacher_completion_time_std_s": teacher["completion_time_std_s"] if teacher else None,
+        **tail,
     }

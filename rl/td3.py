@@ -26,6 +26,7 @@ import torch.nn.functional as F
 from rl.buffer import ExpertBuffer, ReplayBuffer
 from rl.config import TD3Config
 from rl.distributed import SINGLE, Group
+from rl.episodes import EpisodeLog
 from rl.graphed import CapturedUpdates
 from rl.networks import Actor, Critic
 from rl.nstep import NStepWindow, nstep_dataset
@@ -49,10 +50,15 @@ class Evaluation:
 
 
 def evaluate(
-    env: Env, actor: Actor, episodes: int, env_step: Callable[[torch.Tensor], StepResult] | None = None
+    env: Env,
+    actor: Actor,
+    episodes: int,
+    env_step: Callable[[torch.Tensor], StepResult] | None = None,
+    log: EpisodeLog | None = None,
 ) -> Evaluation:
     """Run `episodes` episodes without exploration noise (batches of env.nworld), stepping
-    with `env_step` (default `env.step`; a trainer passes its captured one).
+    with `env_step` (default `env.step`; a trainer passes its captured one), and, given a
+    `log`, keep a record of every episode in it.
 
     Outcomes stay on the device until a batch ends: on a GPU, asking after every step
     whether a world has finished stalls the run at each step (a 64-world evaluation of a
@@ -69,18 +75,26 @@ def evaluate(
         running = worlds < batch
         won_at = torch.full((env.nworld,), -1, dtype=torch.long, device=env.device)  # steps at success
         crashed = torch.zeros(env.nworld, dtype=torch.bool, device=env.device)
+        ended_at = torch.zeros(env.nworld, dtype=torch.long, device=env.device)
+        if log is not None:
+            log.begin(env)
         for step in range(env.task.config.max_steps):
             with torch.no_grad():
                 action = actor(actor_obs.to(device)).to(env.device)
             result = env_step(action)
+            if log is not None:
+                log.step(env, result, running)
             ended = (result.terminated | result.truncated) & running
             won_at = torch.where(ended & result.success, env.steps, won_at)
+            ended_at = torch.where(ended, env.steps, ended_at)
             crashed |= ended & result.crashed
             running &= ~ended
             actor_obs = result.actor_obs
             if (step + 1) % check_every == 0 and not running.any():
                 break
         won = won_at >= 0
+        if log is not None:
+            log.end(batch, ended_at, won, crashed)
         order = torch.argsort(won_at[won] * env.nworld + worlds[won])  # in the order they finished
         successes += int(won.sum())
         crashes += int(crashed.sum())

@@ -305,7 +305,8 @@ def cmd_train(args: argparse.Namespace) -> int:
 def cmd_eval(args: argparse.Namespace) -> int:
     from rl.run import evaluate_checkpoint
 
-    print(json.dumps(evaluate_checkpoint(args.checkpoint, args.episodes, args.backend, args.seed), indent=1))
+    result = evaluate_checkpoint(args.checkpoint, args.episodes, args.backend, args.seed, args.episodes_out)
+    print(json.dumps(result, indent=1))
     return 0
 
 
@@ -472,6 +473,9 @@ def build_parser() -> argparse.ArgumentParser:
     evaluation.add_argument("--episodes", type=_positive_int, default=100)
     evaluation.add_argument("--backend", choices=BACKENDS, default="mujoco")
     evaluation.add_argument("--seed", type=int, default=100)
+    evaluation.add_argument(
+        "--episodes-out", type=Path, help="write one JSON line per episode here (closest approach, stalls, contacts)"
+    )
     evaluation.set_defaults(run=cmd_eval)
 
     policy = sub.add_parser("export-policy", help="the trained actor as ONNX or TorchScript, with metadata")

@@ -14,6 +14,7 @@ import torch
 from pydantic import ValidationError
 
 from rl.config import TD3Config, for_task
+from rl.episodes import EpisodeLog, slow_tail
 from rl.networks import Critic
 from rl.td3 import TD3, evaluate
 from tasks.env import Env
@@ -187,12 +188,16 @@ def test_train_and_eval_commands_run_on_the_toy_task(tmp_path: Path, expert: Pat
     assert result.returncode == 0, result.stderr
     assert (run / "checkpoint.pt").exists() and (run / "metrics.jsonl").exists()
     evaluation = subprocess.run(
-        [sys.executable, "-m", "workbench.cli", "eval", "--checkpoint", str(run / "checkpoint.pt"), "--episodes", "4"],
+        [sys.executable, "-m", "workbench.cli", "eval", "--checkpoint", str(run / "checkpoint.pt"), "--episodes", "4",
+         "--episodes-out", str(tmp_path / "episodes.jsonl")],
         capture_output=True, text=True, timeout=300, check=False,
     )  # fmt: skip
     assert evaluation.returncode == 0, evaluation.stderr
     report = json.loads(evaluation.stdout[evaluation.stdout.index("{") :])
     assert report["teacher_success_rate"] is not None and 0.0 <= report["policy_success_rate"] <= 1.0
+    episodes = [json.loads(line) for line in (tmp_path / "episodes.jsonl").read_text().splitlines()]
+    assert len(episodes) == 4 and sum(e["success"] for e in episodes) / 4 == report["policy_success_rate"]
+    assert report["slow_tail"]["tail"]["episodes"] + report["slow_tail"]["rest"]["episodes"] == 4
 
 
 def test_n_step_returns_stop_at_episode_ends() -> None:
@@ -314,21 +319,23 @@ def test_updates_learn_from_what_the_buffer_holds_now(tmp_path: Path, device: st
         assert len(agent.captured.graphs) == 2  # (no mixing) x (critic only, with actor)
 
 
-class _Backwards(torch.nn.Module):
-    """Drives the toy pusher straight back, away from puck and goal: out of the arena."""
+class _Straight(torch.nn.Module):
+    """Drives the toy pusher straight along x: back (-1, away from puck and goal, out of the
+    arena) or forward (+1, into the puck, which reaches the goals that lie ahead)."""
 
-    def __init__(self) -> None:
+    def __init__(self, direction: float = -1.0) -> None:
         super().__init__()
+        self.direction = direction
         self.unused = torch.nn.Parameter(torch.zeros(1))  # evaluate() reads the device off it
 
     def forward(self, observation: torch.Tensor) -> torch.Tensor:
-        return torch.tensor([-1.0, 0.0]).expand(observation.shape[0], 2)
+        return torch.tensor([self.direction, 0.0]).expand(observation.shape[0], 2)
 
 
 def test_evaluation_and_exploration_count_crashes(tmp_path: Path) -> None:
     small_arena = {"arena_half_size_m": 0.25}
     env = Env(make_task("toy_push", small_arena), nworld=4, seed=0)
-    result = evaluate(env, _Backwards(), episodes=6)
+    result = evaluate(env, _Straight(-1.0), episodes=6)
     assert result.crash_rate == 1.0 and result.success_rate == 0.0
     agent = TD3(make_task("toy_push", small_arena), TD3Config(**SMALL), tmp_path / "run", device="cpu")
     agent.train(200, progress=False)
@@ -339,6 +346,31 @@ def test_evaluation_and_exploration_count_crashes(tmp_path: Path) -> None:
             shares = row["explore_success_share"] + row["explore_crash_share"] + row["explore_timeout_share"]
             assert shares == pytest.approx(1.0)
     assert max(row["explore_crash_share"] for row in rows) > 0  # noisy actions leave a 0.25 m arena
+
+
+def test_episode_log_keeps_each_episodes_outcome_approach_and_contacts() -> None:
+    env = Env(make_task("toy_push"), nworld=8, seed=3)
+    log = EpisodeLog()
+    result = evaluate(env, _Straight(1.0), episodes=12, log=log)
+    records = log.records
+    assert len(records) == 12 and 0.0 < result.success_rate < 1.0  # some goals lie ahead, some do not
+    assert sum(r.success for r in records) / 12 == result.success_rate
+    assert sorted(r.time_s for r in records if r.success) == pytest.approx(sorted(result.completion_times_s))
+    for record in records:
+        assert sum(record.contact_share.values()) == pytest.approx(1.0)
+        assert record.min_distance_m <= min(record.start_distance_m, record.end_distance_m) + 1e-6
+        assert record.contact_share["none"] < 1.0 and record.object_last_moved_s is not None  # pushed
+        if record.success:
+            assert record.min_distance_at_s == pytest.approx(record.time_s)
+    tail = slow_tail(records)
+    assert tail["tail"]["episodes"] + tail["rest"]["episodes"] == 12
+    assert tail["tail"]["failed"] == sum(not r.success for r in records)
+
+    backwards = EpisodeLog()
+    evaluate(Env(make_task("toy_push"), nworld=4, seed=3), _Straight(-1.0), episodes=4, log=backwards)
+    for record in backwards.records:  # at most grazed at the start: the puck stays where it was
+        assert record.contact_share["none"] > 0.9 and record.object_last_moved_s is None
+        assert record.end_distance_m == pytest.approx(record.start_distance_m, abs=0.005)
 
 
 def test_clipped_double_q_bootstraps_from_the_twin_minimum_and_off_from_their_mean(tmp_path: Path) -> None:
