@@ -28,13 +28,14 @@ measure_planning() {
   mark "bench plan rc=$?"
 }
 # The planner with coarser sample worlds (1 x 0.02 s physics per control step instead of
-# 2 x 0.01 s) against the default, same card, same call: the speed rows (about a minute).
+# 2 x 0.01 s) against the default, same card, same call, and the coarse one eager (no
+# CUDA graphs), the baseline: the speed rows (about a minute and a half).
 measure_coarse_planning() {
-  for substeps in "" 1; do
+  for variant in "" "--rollout-substeps 1" "--rollout-substeps 1 --eager"; do
     python -m workbench.cli bench plan --tasks spot_box_push --backend warp --replans 20 \
-      ${substeps:+--rollout-substeps $substeps} --out $W/bench_plan_coarse.jsonl >> $W/bench_plan_coarse.log 2>&1
+      $variant --out $W/bench_plan_coarse.jsonl >> $W/bench_plan_coarse.log 2>&1
+    mark "bench plan '$variant' rc=$?"
   done
-  mark "bench plan coarse rc=$?"
 }
 # SMPC success over 50 episodes for each preset named (presets/<name>.json), the time left
 # shared out evenly.
