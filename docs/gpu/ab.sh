@@ -31,7 +31,12 @@ for run in $RUNS; do
   ) &
 done
 wait
-# BENCH=1: then the planning bench, fine and coarse sample worlds (about a minute)
-[ "${BENCH:-0}" = 1 ] && measure_coarse_planning
+# BENCH=1: then the CUDA test of the captured plant and the planning bench, fine and
+# coarse sample worlds (about two minutes)
+if [ "${BENCH:-0}" = 1 ]; then
+  timeout 150 python -m pytest tests/workbench/test_smpc.py -k captured -q -p no:cacheprovider > $W/captured_plant_test.log 2>&1
+  mark "captured-plant test rc=$?"
+  measure_coarse_planning
+fi
 mark "all done"
 touch $W/ALL_DONE
