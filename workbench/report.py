@@ -137,6 +137,25 @@ Training: {steps} of {target} env steps, {progress}; its last call ran
 {choice}
 Sim-to-sim: {check["engine"]}, disturbances {check["disturbances"]}, safety stops {check["safety_stops"]}.
 Dataset: {report["dataset"].get("finished_episodes", "?")} teacher episodes.
+{_slow_tail(policy.get("slow_tail"))}"""
+
+
+def _slow_tail(tail: dict | None) -> str:
+    """Where the policy's time goes: its failed and slow episodes against the rest."""
+    if not tail:
+        return ""
+    rows = "\n".join(
+        f"| {name} | {group['episodes']} ({group['failed']}) | {_number(group['median_time_s'])} "
+        f"| {_number(group['median_most_of_the_way_at_s'])} | {_number(group['median_min_distance_m'])} |"
+        for name, group in (("failed or slower than " + _number(tail["slower_than_s"]) + " s", tail["tail"]),
+                            ("the rest", tail["rest"]))
+    )  # fmt: skip
+    return f"""
+Policy episodes (`eval_episodes.jsonl`): the slow tail against the rest.
+
+| episodes | count (failed) | median time (s) | median "most of the way" at (s) | median closest approach (m) |
+|---|---|---|---|---|
+{rows}
 """
 
 

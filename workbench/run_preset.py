@@ -2,10 +2,11 @@
 
 Stages, each writing into the run folder (default `runs/preset-<name>-<hash>/`):
 teacher (SMPC episodes on a plant), dataset (tiled collection), train (TD3 with the
-expert data), eval (the policy), export (ONNX), sim2sim (the exported policy through the
-deployment runtime), then the report. A stage whose output already exists for the same
-preset hash and budget is skipped, so rerunning the command resumes; collection and
-training resume inside their stage as well. The preset's thresholds decide the exit code.
+expert data), eval (the policy, with one record per episode in `eval_episodes.jsonl`,
+`rl.episodes`), export (ONNX), sim2sim (the exported policy through the deployment
+runtime), then the report. A stage whose output already exists for the same preset hash
+and budget is skipped, so rerunning the command resumes; collection and training resume
+inside their stage as well. The preset's thresholds decide the exit code.
 """
 
 from __future__ import annotations
@@ -79,7 +80,9 @@ def run_preset(
             out / "train.done.json", train_key, lambda: _train(preset, dataset, run, budget, backend, train_wall_s)
         )
         checkpoint = _chosen_policy(run)
-        policy = evaluate_checkpoint(checkpoint, budget.eval_episodes, backend)
+        policy = evaluate_checkpoint(
+            checkpoint, budget.eval_episodes, backend, episodes_out=out / "eval_episodes.jsonl"
+        )
         write_atomic(out / "eval.json", json.dumps({**key, **policy}, indent=1))
         exported = export_policy(checkpoint, "onnx")
         policy_key = {**data_key, "policy_env_steps": training["env_steps"]}  # a resumed training re-checks
