@@ -26,7 +26,7 @@ for run in $RUNS; do
     python -m workbench.cli train --preset $W/preset_$run.json --dataset $W/dataset --steps 100000 \
       --backend warp --max-wall-s $WALL --out $W/$run > $W/$run.log 2>&1
     mark "train $run rc=$?"
-    python -m workbench.cli eval --checkpoint $W/$run/best.pt --episodes 100 --backend warp > $W/${run}_eval.json 2>> $W/$run.log
+    python -m workbench.cli eval --checkpoint $W/$run/best.pt --episodes 100 --backend warp --episodes-out $W/${run}_episodes.jsonl > $W/${run}_eval.json 2>> $W/$run.log
     mark "eval $run rc=$?"
   ) &
 done
