@@ -34,8 +34,7 @@ wait
 # BENCH=1: then the CUDA test of the captured plant and the planning bench, fine and
 # coarse sample worlds (about two minutes)
 if [ "${BENCH:-0}" = 1 ]; then
-  timeout 150 python -m pytest tests/workbench/test_smpc.py -k captured -q -p no:cacheprovider > $W/captured_plant_test.log 2>&1
-  mark "captured-plant test rc=$?"
+  check_captured_plant
   measure_coarse_planning
 fi
 mark "all done"

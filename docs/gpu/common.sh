@@ -27,6 +27,12 @@ measure_planning() {
   done
   mark "bench plan rc=$?"
 }
+# The CUDA test that SMPC solves the toy task with the plant's step replayed as a graph
+# (PlanningLoop.plant_step), before the planning bench relies on it.
+check_captured_plant() {
+  timeout 150 python -m pytest tests/workbench/test_smpc.py -k captured -q -p no:cacheprovider > $W/captured_plant_test.log 2>&1
+  mark "captured-plant test rc=$?"
+}
 # The planner with coarser sample worlds (1 x 0.02 s physics per control step instead of
 # 2 x 0.01 s) against the default, same card, same call, and the coarse one eager (no
 # CUDA graphs), the baseline: the speed rows (about a minute and a half).
