@@ -1,8 +1,9 @@
 #!/usr/bin/env bash
-# A slot of about 8 minutes for issue 4 alone (session 10): the captured-plant CUDA test and
-# the planning bench with the plant's step captured (fine and coarse sample worlds), then SMPC success tables of the
-# presets in TABLES (default: the G1 hands preset, never run, and tire roll, cut at 45 of
-# 50 in session 5), the time left shared out. G1 needs the holosoma packs in .assets.
+# A slot of about 8 minutes for issue 4 alone (session 10): the captured-plant CUDA test,
+# the planning bench with the plant's step captured (fine and coarse sample worlds), then
+# SMPC success tables of the presets in TABLES (default: the G1 hands preset, never run,
+# and tire roll, cut at 45 of 50 in session 5), the time left shared out. G1 needs the
+# holosoma packs in .assets.
 source "$(dirname "$0")/common.sh"
 check_captured_plant
 measure_coarse_planning
