@@ -10,6 +10,7 @@ it and then stand still instead of walking round it (docs/BENCHMARKS.md).
 from __future__ import annotations
 
 from dataclasses import asdict, dataclass
+from statistics import median_high
 
 import torch
 
@@ -120,20 +121,21 @@ class EpisodeLog:
 def slow_tail(records: list[EpisodeRecord]) -> dict:
     """The failed episodes and those slower than twice the median success, against the
     rest: when the object was most of the way there, how close it came and when."""
-    times = sorted(r.time_s for r in records if r.success)
-    limit = 2 * times[len(times) // 2] if times else 0.0
+    times = [r.time_s for r in records if r.success]
+    limit = 2 * median_high(times) if times else 0.0
     tail = [r for r in records if not r.success or r.time_s > limit]
 
     def median(values: list[float]) -> float | None:
-        values = sorted(values)
-        return values[len(values) // 2] if values else None
+        return median_high(values) if values else None
 
     def summary(group: list[EpisodeRecord]) -> dict:
         return {
             "episodes": len(group),
             "failed": sum(not r.success for r in group),
             "median_time_s": median([r.time_s for r in group]),
-            "median_most_of_the_way_at_s": median([r.most_of_the_way_at_s for r in group if r.most_of_the_way_at_s]),
+            "median_most_of_the_way_at_s": median(
+                [r.most_of_the_way_at_s for r in group if r.most_of_the_way_at_s is not None]
+            ),
             "median_min_distance_m": median([r.min_distance_m for r in group]),
         }
 

@@ -73,9 +73,9 @@ def evaluate(
         batch = min(env.nworld, episodes - done_total)
         actor_obs, _ = env.reset()
         running = worlds < batch
-        won_at = torch.full((env.nworld,), -1, dtype=torch.long, device=env.device)  # steps at success
+        ended_at = torch.zeros(env.nworld, dtype=torch.long, device=env.device)  # steps at the end
+        won = torch.zeros(env.nworld, dtype=torch.bool, device=env.device)
         crashed = torch.zeros(env.nworld, dtype=torch.bool, device=env.device)
-        ended_at = torch.zeros(env.nworld, dtype=torch.long, device=env.device)
         if log is not None:
             log.begin(env)
         for step in range(env.task.config.max_steps):
@@ -85,20 +85,19 @@ def evaluate(
             if log is not None:
                 log.step(env, result, running)
             ended = (result.terminated | result.truncated) & running
-            won_at = torch.where(ended & result.success, env.steps, won_at)
             ended_at = torch.where(ended, env.steps, ended_at)
+            won |= ended & result.success
             crashed |= ended & result.crashed
             running &= ~ended
             actor_obs = result.actor_obs
             if (step + 1) % check_every == 0 and not running.any():
                 break
-        won = won_at >= 0
         if log is not None:
             log.end(batch, ended_at, won, crashed)
-        order = torch.argsort(won_at[won] * env.nworld + worlds[won])  # in the order they finished
+        order = torch.argsort(ended_at[won] * env.nworld + worlds[won])  # in the order they finished
         successes += int(won.sum())
         crashes += int(crashed.sum())
-        times += (won_at[won][order].float() * CONTROL_DT).tolist()
+        times += (ended_at[won][order].float() * CONTROL_DT).tolist()
         done_total += batch
     mean = sum(times) / len(times) if times else None
     std = (sum((t - mean) ** 2 for t in times) / len(times)) ** 0.5 if times else None
