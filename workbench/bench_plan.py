@@ -7,6 +7,11 @@ execution), and the ratio of the bare physics time for the same number of steps
 planner costs nothing beyond physics. `--eager` turns off the CUDA graphs of the control
 step and of the plant's step, the baseline they are measured against;
 `--rollout-iterations` caps the solver in the sample worlds (see `PlanningLoop`).
+
+`--tiles M --record` times the replan the way tiled collection runs it (M x K worlds,
+the first N_e steps observed and kept): its `samples_per_h_bound` is the collection rate
+if the collector's own bookkeeping cost nothing, which splits a collection rate's gap
+to the physics bound into planner and collector.
 """
 
 from __future__ import annotations
@@ -34,23 +39,25 @@ def bench_plan(
     capture: bool = True,
     rollout_solver_iterations: int | None = None,
     rollout_substeps: int | None = None,
+    tiles: int = 1,
+    record: bool = False,
 ) -> dict:
     loop = PlanningLoop(
         make_task(task_name),
         cost_model(task_name),
         config,
         backend,
-        parallel=1,
+        parallel=tiles,
         capture=capture,
         rollout_solver_iterations=rollout_solver_iterations,
         rollout_substeps=rollout_substeps,
     )
     plant, smpc = loop.plant, loop.smpc
-    smpc.plan(plant.get_state())  # compile / capture / warm caches
+    smpc.plan(plant.get_state(), record=record)  # compile / capture / warm caches
     plan_times, loop_times = [], []
     for _ in range(replans):
         started = time.perf_counter()
-        plan = smpc.plan(plant.get_state())
+        plan = smpc.plan(plant.get_state(), record=record)
         for step in range(config.execution_steps):
             loop.plant_step(plan.actions[:, step])
         plant.sim.synchronize()
@@ -71,6 +78,8 @@ def bench_plan(
         "backend": backend,
         "device": device_name(backend, plant.device),
         "control_step": "captured" if capture and plant.device.type == "cuda" else "eager",
+        "tiles": tiles,
+        "recorded": record,
         "samples_per_tile": config.samples_per_tile,
         "horizon_steps": config.horizon_steps,
         "execution_steps": config.execution_steps,
@@ -80,6 +89,7 @@ def bench_plan(
         "bare_physics_ms": round(1000 * physics, 2),
         "physics_to_replan_ratio": round(physics / plan_time, 3),
         "real_time_factor": round(config.execution_steps * CONTROL_DT / statistics.fmean(loop_times), 3),
+        "samples_per_h_bound": round(tiles * config.execution_steps * 3600 / plan_time),
     }
     print(json.dumps(row))
     append_row(out, row)

@@ -331,6 +331,8 @@ def cmd_bench_plan(args: argparse.Namespace) -> int:
             not args.eager,
             args.rollout_iterations,
             args.rollout_substeps,
+            args.tiles,
+            args.record,
         )
     return 0
 
@@ -399,6 +401,8 @@ def build_parser() -> argparse.ArgumentParser:
     bench_planning.add_argument("--backend", choices=BACKENDS, default="mujoco")
     bench_planning.add_argument("--replans", type=_positive_int, default=10)
     bench_planning.add_argument("--eager", action="store_true", help="no CUDA graph of the control step (baseline)")
+    bench_planning.add_argument("--tiles", type=_positive_int, default=1, help="M problems at once (collect: 64)")
+    bench_planning.add_argument("--record", action="store_true", help="keep the first N_e steps, as collect does")
     _planner_flags(bench_planning)
     _rollout_physics_flags(bench_planning)
     bench_planning.add_argument("--out", help="append JSON lines here")

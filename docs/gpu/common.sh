@@ -43,6 +43,16 @@ measure_coarse_planning() {
     mark "bench plan '$variant' rc=$?"
   done
 }
+# The planner at collection scale (64 tiles x 256 worlds), with and without recording the
+# first N_e steps, against bare physics: how much of the collection rate's gap to the
+# physics bound is the planner's and how much the collector's (about a minute).
+measure_tiled_planning() {
+  for variant in "--record" ""; do
+    python -m workbench.cli bench plan --tasks spot_box_push --backend warp --replans 10 --tiles 64 \
+      $variant --out $W/bench_plan_tiled.jsonl >> $W/bench_plan_tiled.log 2>&1
+    mark "bench plan tiled '$variant' rc=$?"
+  done
+}
 # SMPC success over 50 episodes for each preset named (presets/<name>.json), the time left
 # shared out evenly.
 plan_tables() {

@@ -46,6 +46,7 @@ VARIANT=${VARIANT:-}
 (
   while [ ! -f $W/box/eval.json ] && [ ! -f $W/rp.done ]; do sleep 3; done
   [ "${COARSE:-1}" = 1 ] && [ "${BENCH_LAST:-0}" = 1 ] && measure_coarse_planning
+  [ "${TILED_BENCH:-1}" = 1 ] && measure_tiled_planning
   # the box's success with coarse sample worlds first (does the cheaper model still solve
   # it?), in a third of the time left (COARSE_TABLE=0 skips it: measured in session 9),
   # then the presets' tables in the rest
