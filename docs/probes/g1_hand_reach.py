@@ -15,7 +15,7 @@ import numpy as np
 
 from tasks.objects import BOX_SIZE
 from tasks.robots import g1
-from tasks.robots.g1_robot import G1Robot, _arm_limits
+from tasks.robots.g1_robot import G1Robot
 
 SAMPLES = 50_000
 
@@ -38,7 +38,7 @@ def main() -> None:
     robot = G1Robot()
     model = robot.spec().compile()
     home, _ = robot.home(model)
-    command_lower, command_upper = map(np.array, _arm_limits())
+    command_lower, command_upper = np.array(robot.limits.arm_lower), np.array(robot.limits.arm_upper)
     joints = [model.actuator(i).trnid[0] for i in range(g1.ARMS.start, g1.ARMS.stop)]
     print(f"box top: {BOX_SIZE:.2f} m")
     print(f"lowest palm, planner's arm limits: {lowest_palm(model, home, command_lower, command_upper):.3f} m")
