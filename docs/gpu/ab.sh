@@ -26,6 +26,8 @@ for run in $RUNS; do
     python -m workbench.cli train --preset $W/preset_$run.json --dataset $W/dataset --steps 100000 \
       --backend warp --max-wall-s $WALL --out $W/$run > $W/$run.log 2>&1
     mark "train $run rc=$?"
+    # TILED_BENCH=1: the planner at collection scale, beside run a's evaluation
+    [ "${TILED_BENCH:-0}" = 1 ] && [ $run = a ] && measure_tiled_planning &
     python -m workbench.cli eval --checkpoint $W/$run/best.pt --episodes 100 --backend warp --episodes-out $W/${run}_episodes.jsonl > $W/${run}_eval.json 2>> $W/$run.log
     mark "eval $run rc=$?"
   ) &
