@@ -30,6 +30,7 @@ for run in $RUNS; do
     [ "${TILED_BENCH:-0}" = 1 ] && [ $run = a ] && measure_tiled_planning &
     python -m workbench.cli eval --checkpoint $W/$run/best.pt --episodes 100 --backend warp --episodes-out $W/${run}_episodes.jsonl > $W/${run}_eval.json 2>> $W/$run.log
     mark "eval $run rc=$?"
+    wait
   ) &
 done
 wait
