@@ -15,12 +15,9 @@ P=$W/preset_a.json
 RUNS=a
 [ -n "$VARIANT_B" ] && variant_preset "$P" "$VARIANT_B" b > $W/preset_b.json && RUNS="$RUNS b"
 [ -n "$VARIANT_C" ] && variant_preset "$P" "$VARIANT_C" c > $W/preset_c.json && RUNS="$RUNS c"
-# A previous slot's run a (collect.sh's resume.tar.* pieces, carried in .gpu/resume) goes on
-# from its checkpoint; the dataset is collected again (same preset and seed).
-if ls .gpu/resume/resume.tar.* >/dev/null 2>&1; then
-  cat .gpu/resume/resume.tar.* | tar xf - -C $W --transform 's,^train/,a/,'
-  mark "resuming run a at step $(python -c "import json; print(json.loads(open('$W/a/metrics.jsonl').readlines()[-1])['env_steps'])")"
-fi
+# A previous slot's run a goes on from its checkpoint; the dataset is collected again
+# (same preset and seed).
+unpack_resume $W a
 T0=$(date +%s)
 python -m workbench.cli collect --preset $P --samples $SAMPLES --tiles 64 --backend warp --out $W/dataset > $W/collect.log 2>&1
 RC=$?; T1=$(date +%s)

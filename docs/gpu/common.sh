@@ -53,6 +53,15 @@ measure_tiled_planning() {
     mark "bench plan tiled '$variant' rc=$?"
   done
 }
+# A previous slot's training state (collect.sh's resume.tar.* pieces, carried in
+# .gpu/resume), unpacked into folder $1 with its train/ folder renamed to $2 (default
+# train); does nothing when none was carried.
+unpack_resume() {
+  ls .gpu/resume/resume.tar.* >/dev/null 2>&1 || return 0
+  local run=${2:-train}
+  mkdir -p $1 && cat .gpu/resume/resume.tar.* | tar xf - -C $1 --transform "s,^train/,$run/,"
+  mark "resuming $1/$run at step $(python -c "import json; print(json.loads(open('$1/$run/metrics.jsonl').readlines()[-1])['env_steps'])")"
+}
 # SMPC success over 50 episodes for each preset named (presets/<name>.json), the time left
 # shared out evenly.
 plan_tables() {

@@ -62,10 +62,7 @@ VARIANT=${VARIANT:-}
 # export, sim2sim, report. A previous session's training state carried in .gpu/resume
 # (collect.sh's resume.tar.* pieces) is unpacked first: its teacher stage is skipped and
 # its training goes on from the checkpoint (the budget's 100k steps leave room for that).
-if ls .gpu/resume/resume.tar.* >/dev/null 2>&1; then
-  mkdir -p $W/box && cat .gpu/resume/resume.tar.* | tar xf - -C $W/box
-  mark "resumed training from step $(python -c "import json; print(json.loads(open('$W/box/train/metrics.jsonl').readlines()[-1])['env_steps'])")"
-fi
+unpack_resume $W/box
 # RESERVE_S (default 300) is left after the training for the eval, export and sim-to-sim
 NOW=$(date +%s); WALL=$((DEADLINE - NOW - ${RESERVE_S:-300})); [ $WALL -lt 120 ] && WALL=120
 echo $WALL > $W/train_wall_s

@@ -20,15 +20,15 @@ from tasks.robots.g1_robot import G1Robot
 SAMPLES = 50_000
 
 
-def lowest_palm(model: mujoco.MjModel, home: np.ndarray, lower: np.ndarray, upper: np.ndarray) -> float:
+def lowest_palm(model: mujoco.MjModel, home: np.ndarray, addresses: np.ndarray, lower, upper) -> float:
+    """The lowest left palm over SAMPLES poses of the joints at qpos `addresses`, drawn
+    uniformly in [lower, upper]."""
     data = mujoco.MjData(model)
-    joints = [model.actuator(i).trnid[0] for i in range(g1.ARMS.start, g1.ARMS.start + 7)]  # left arm
-    addresses = model.jnt_qposadr[joints]
     rng = np.random.default_rng(0)
     lowest = np.inf
     for _ in range(SAMPLES):
         data.qpos[:] = home
-        data.qpos[addresses] = rng.uniform(lower[:7], upper[:7])
+        data.qpos[addresses] = rng.uniform(lower, upper)
         mujoco.mj_kinematics(model, data)
         lowest = min(lowest, float(data.site(g1.HAND_SITES[0]).xpos[2]))
     return lowest
@@ -38,12 +38,14 @@ def main() -> None:
     robot = G1Robot()
     model = robot.spec().compile()
     home, _ = robot.home(model)
-    command_lower, command_upper = np.array(robot.limits.arm_lower), np.array(robot.limits.arm_upper)
-    joints = [model.actuator(i).trnid[0] for i in range(g1.ARMS.start, g1.ARMS.stop)]
-    print(f"box top: {BOX_SIZE:.2f} m")
-    print(f"lowest palm, planner's arm limits: {lowest_palm(model, home, command_lower, command_upper):.3f} m")
+    left_arm = slice(0, 7)  # of the 14 arm actuators, left first
+    joints = [model.actuator(i).trnid[0] for i in range(g1.ARMS.start, g1.ARMS.stop)][left_arm]
+    addresses = model.jnt_qposadr[joints]
+    command = np.array(robot.limits.arm_lower)[left_arm], np.array(robot.limits.arm_upper)[left_arm]
     ranges = model.jnt_range[joints]
-    print(f"lowest palm, full joint ranges: {lowest_palm(model, home, ranges[:, 0], ranges[:, 1]):.3f} m")
+    print(f"box top: {BOX_SIZE:.2f} m")
+    print(f"lowest palm, planner's arm limits: {lowest_palm(model, home, addresses, *command):.3f} m")
+    print(f"lowest palm, full joint ranges: {lowest_palm(model, home, addresses, ranges[:, 0], ranges[:, 1]):.3f} m")
 
 
 if __name__ == "__main__":
