@@ -25,6 +25,13 @@ UPRIGHT_STANDOFF_M = 0.75
 UPRIGHT_FOOT_TURN = math.pi / 4
 
 
+def tilt_to_go(quat: torch.Tensor) -> torch.Tensor:
+    """1 - the ring's tilt / 90 deg: 1 flat, 0 upright. Linear in the angle, so the first
+    degree of a lift already pays; `exp|z|` (flatness) is flat to second order there, and
+    a planner that never lifts far sees no difference between its samples."""
+    return 1.0 - torch.acos(z_axis_up(quat).abs().clamp(max=1.0)) / (math.pi / 2)
+
+
 class SpotTireUprightCost(CostModel):
     """Shaped after judo's SpotTireUpright (read for its structure, not its code): an
     orientation term much heavier than the rest, the gripper just inside the near rim,
@@ -36,6 +43,9 @@ class SpotTireUprightCost(CostModel):
     task = "spot_tire_upright"
     flatness: float = Field(
         default=20.0, ge=0, le=300, description="exp|world z of the ring axis| - 1: 1.72 flat, 0 upright"
+    )
+    tilt: float = Field(
+        default=0.0, ge=0, le=300, description="1 - ring tilt / 90 deg: linear in the angle, so a first lift pays"
     )
     gripper_to_rim: float = Field(
         default=1.0, ge=0, le=50, description="gripper to 5 cm inside the near rim, 10 cm above the flat tire's middle"
@@ -66,9 +76,11 @@ class SpotTireUprightCost(CostModel):
             feet.append(l2(env.sensor(f"{foot}_pos") - behind(tire, -side, TIRE_RADIUS, 0.1)))
         from_centre = (gripper - tire).norm(dim=1)
         low = gripper[:, 2] < TIRE_WIDTH + 0.05
+        quat = env.sensor("tire_quat")
         return torch.stack(
             [
-                torch.exp(z_axis_up(env.sensor("tire_quat")).abs()) - 1.0,
+                torch.exp(z_axis_up(quat).abs()) - 1.0,
+                tilt_to_go(quat),
                 l2(gripper - rim),
                 torch.minimum(feet[0], feet[1]),
                 ((base[:, :2] - tire[:, :2]).norm(dim=1) - UPRIGHT_STANDOFF_M).abs(),

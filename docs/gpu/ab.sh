@@ -18,6 +18,9 @@ RUNS=a
 # A previous slot's run a goes on from its checkpoint; the dataset is collected again
 # (same preset and seed).
 unpack_resume $W a
+# TABLES: SMPC success tables first (a new cost's table is short and worth more than the
+# last minutes of training), in at most TABLES_S seconds (default 300)
+[ -n "${TABLES:-}" ] && TABLES_DEADLINE=$(($(date +%s) + ${TABLES_S:-300})) plan_tables $TABLES
 T0=$(date +%s)
 python -m workbench.cli collect --preset $P --samples $SAMPLES --tiles 64 --backend warp --out $W/dataset > $W/collect.log 2>&1
 RC=$?; T1=$(date +%s)
