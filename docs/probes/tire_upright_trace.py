@@ -19,6 +19,7 @@ import torch
 from costs.registry import cost_model
 from tasks.geometry import z_axis_up
 from tasks.registry import make_task
+from tasks.robots.base import CONTROL_DT
 from workbench.plan_loop import PlanningLoop
 from workbench.presets import load_preset
 
@@ -39,14 +40,14 @@ def main() -> None:
     plant, names = loop.plant, list(type(cost).model_fields)
     weights = loop.smpc.weights
     print("t_s tilt_deg tire_z_m grip_radial_m grip_z_m base_dist_m | elite cost per term: " + " ".join(names))
-    steps_per_report = round(REPORT_EVERY_S / 0.02)
-    while plant.steps[0] * 0.02 < args.seconds:
+    steps_per_report = round(REPORT_EVERY_S / CONTROL_DT)
+    while plant.steps[0] * CONTROL_DT < args.seconds:
         plan = loop.smpc.plan(plant.get_state())
         elite_terms = plan.term_costs[0, plan.elite[0]] * weights
         for step in range(config.execution_steps):
             result = loop.plant_step(plan.actions[:, step])
             if bool(result.terminated[0] | result.truncated[0]):
-                print(f"episode ended at {plant.steps[0] * 0.02:.2f} s: success={bool(result.success[0])}")
+                print(f"episode ended at {plant.steps[0] * CONTROL_DT:.2f} s: success={bool(result.success[0])}")
                 return
             if int(plant.steps[0]) % steps_per_report == 0:
                 tire, gripper = plant.sensor("tire_pos")[0], plant.sensor("gripper_pos")[0]
@@ -56,7 +57,7 @@ def main() -> None:
                 base_dist = float((plant.sensor("base_pos")[0, :2] - tire[:2]).norm())
                 terms = " ".join(f"{float(v):.1f}" for v in elite_terms)
                 print(
-                    f"{plant.steps[0] * 0.02:5.1f} {tilt:5.1f} {float(tire[2]):.3f} {radial:.3f} "
+                    f"{plant.steps[0] * CONTROL_DT:5.1f} {tilt:5.1f} {float(tire[2]):.3f} {radial:.3f} "
                     f"{float(gripper[2]):.3f} {base_dist:.3f} | {terms}",
                     flush=True,
                 )
