@@ -12,12 +12,11 @@ so a cost change can be judged by what the robot does with it, not only by the r
 from __future__ import annotations
 
 import argparse
-import math
 
 import torch
 
 from costs.registry import cost_model
-from tasks.geometry import z_axis_up
+from costs.tire import tilt_to_go
 from tasks.registry import make_task
 from tasks.robots.base import CONTROL_DT
 from workbench.plan_loop import PlanningLoop
@@ -37,7 +36,7 @@ def main() -> None:
     config = preset.planner.model_copy(update={"samples_per_tile": args.samples})
     cost = cost_model(preset.task, preset.weights)
     loop = PlanningLoop(make_task(preset.task, preset.task_config), cost, config, seed=args.seed)
-    plant, names = loop.plant, list(type(cost).model_fields)
+    plant, names = loop.plant, cost.term_names()
     weights = loop.smpc.weights
     print("t_s tilt_deg tire_z_m grip_radial_m grip_z_m base_dist_m | elite cost per term: " + " ".join(names))
     steps_per_report = round(REPORT_EVERY_S / CONTROL_DT)
@@ -51,8 +50,7 @@ def main() -> None:
                 return
             if int(plant.steps[0]) % steps_per_report == 0:
                 tire, gripper = plant.sensor("tire_pos")[0], plant.sensor("gripper_pos")[0]
-                axis = z_axis_up(plant.sensor("tire_quat"))[0]
-                tilt = math.degrees(math.acos(float(axis.abs().clamp(max=1.0))))
+                tilt = 90.0 * (1.0 - float(tilt_to_go(plant.sensor("tire_quat"))[0]))
                 radial = float((gripper[:2] - tire[:2]).norm())
                 base_dist = float((plant.sensor("base_pos")[0, :2] - tire[:2]).norm())
                 terms = " ".join(f"{float(v):.1f}" for v in elite_terms)

@@ -11,23 +11,24 @@ from costs.registry import cost_model
 from costs.tire import tilt_to_go
 
 
+def tilted(degrees: float, axis: int = 0) -> float:
+    """tilt_to_go of a ring turned by `degrees` about world x (axis 0) or y (axis 1)."""
+    half = math.radians(degrees) / 2
+    quat = torch.tensor([[math.cos(half), 0.0, 0.0, 0.0]], dtype=torch.float64)
+    quat[0, 1 + axis] = math.sin(half)
+    return float(tilt_to_go(quat))
+
+
 @pytest.mark.parametrize("degrees", [0.0, 1.0, 30.0, 45.0, 89.0, 90.0, 135.0, 180.0])
 def test_tilt_to_go_falls_linearly_from_flat_to_upright(degrees: float) -> None:
-    half = math.radians(degrees) / 2
-    about_x = torch.tensor([[math.cos(half), math.sin(half), 0.0, 0.0]], dtype=torch.float64)
-    about_y = torch.tensor([[math.cos(half), 0.0, math.sin(half), 0.0]], dtype=torch.float64)
     tilt_from_flat = min(degrees, 180.0 - degrees)  # a ring flipped over is flat again
     expected = 1.0 - tilt_from_flat / 90.0
-    for quat in (about_x, about_y):
-        assert float(tilt_to_go(quat)) == pytest.approx(expected, abs=1e-6)
+    for axis in (0, 1):
+        assert tilted(degrees, axis) == pytest.approx(expected, abs=1e-6)
 
 
 def test_a_first_degree_of_lift_pays_as_much_as_any_other() -> None:
-    def at(degrees: float) -> float:
-        half = math.radians(degrees) / 2
-        return float(tilt_to_go(torch.tensor([[math.cos(half), math.sin(half), 0.0, 0.0]], dtype=torch.float64)))
-
-    assert at(0.0) - at(1.0) == pytest.approx(at(60.0) - at(61.0), rel=1e-3)
+    assert tilted(0.0) - tilted(1.0) == pytest.approx(tilted(60.0) - tilted(61.0), rel=1e-3)
 
 
 def test_tilt_is_a_tire_upright_weight_that_defaults_to_off() -> None:
