@@ -201,7 +201,7 @@ def cmd_plan(args: argparse.Namespace) -> int:
         rollout_solver_iterations=args.rollout_iterations,
         rollout_substeps=args.rollout_substeps,
     )
-    stats = loop.run(args.episodes)
+    stats = loop.run(args.episodes, max_wall_s=args.max_wall_s)
     summary = {
         "task": task_name,
         "backend": args.backend,
@@ -439,6 +439,9 @@ def build_parser() -> argparse.ArgumentParser:
     plan.add_argument("--parallel", type=_positive_int, default=1, help="episodes planned side by side")
     plan.add_argument("--seed", type=int, default=0)
     plan.add_argument("--out", help="write the summary JSON here")
+    plan.add_argument(
+        "--max-wall-s", type=_wall_seconds, help="stop after this many seconds; running episodes count as unfinished"
+    )
     _planner_flags(plan)
     _rollout_physics_flags(plan)
     plan.set_defaults(run=cmd_plan)

@@ -63,12 +63,15 @@ unpack_resume() {
   mark "resuming $1/$run at step $(python -c "import json; print(json.loads(open('$1/$run/metrics.jsonl').readlines()[-1])['env_steps'])")"
 }
 # SMPC success over 50 episodes for each preset named (presets/<name>.json), the time left
-# (until TABLES_DEADLINE, default DEADLINE) shared out evenly.
+# (until TABLES_DEADLINE, default DEADLINE) shared out evenly. A table cut off by its share
+# still writes its summary (`--max-wall-s`: finished episodes, and how many were running);
+# the minute's margin is for building the worlds and capturing the graphs.
 plan_tables() {
   local n=$# name left
   for name in "$@"; do
-    left=$(( (${TABLES_DEADLINE:-$DEADLINE} - $(date +%s)) / n )); n=$((n - 1)); [ $left -lt 30 ] && break
-    timeout $left python -m workbench.cli plan --preset presets/$name.json --backend warp --episodes 50 --parallel 50 --out $W/plan_$name.json > $W/plan_$name.log 2>&1
+    left=$(( (${TABLES_DEADLINE:-$DEADLINE} - $(date +%s)) / n )); n=$((n - 1)); [ $left -lt 90 ] && break
+    timeout $left python -m workbench.cli plan --preset presets/$name.json --backend warp --episodes 50 --parallel 50 \
+      --max-wall-s $((left - 60)) --out $W/plan_$name.json > $W/plan_$name.log 2>&1
     mark "plan $name rc=$?"
   done
 }

@@ -123,6 +123,24 @@ def test_smpc_solves_the_task_on_cpu_with_few_samples(task: str, episodes: int) 
     assert stats.invalid_rollouts == 0
 
 
+def test_a_wall_clock_cap_counts_the_running_episodes_as_unfinished() -> None:
+    loop = PlanningLoop(make_task("toy_push"), cost_model("toy_push"), PlannerConfig(samples_per_tile=16), parallel=2)
+    stats = loop.run(1000, progress=False, max_wall_s=1.0)
+    summary = stats.summary()
+    assert stats.unfinished == 2  # both worlds were mid-episode: 1000 cannot finish in a second
+    assert summary["unfinished"] == 2
+    assert summary["success_rate_if_unfinished_fail"] == round(stats.successes / (stats.episodes + 2), 4)
+    with pytest.raises(ValueError, match="max_wall_s=0"):
+        loop.run(1, progress=False, max_wall_s=0)
+
+
+def test_an_uncapped_run_reports_no_unfinished_episodes() -> None:
+    loop = PlanningLoop(make_task("toy_push"), cost_model("toy_push"), PlannerConfig(samples_per_tile=16), parallel=2)
+    summary = loop.run(2, progress=False).summary()
+    assert summary["episodes"] == 2
+    assert "unfinished" not in summary
+
+
 @pytest.mark.gpu
 @pytest.mark.skipif(not torch.cuda.is_available(), reason="needs a CUDA device")
 @pytest.mark.parametrize("task", ["toy_push", "spot_box_push"])
