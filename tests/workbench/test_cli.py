@@ -46,6 +46,18 @@ def test_bench_learner_times_each_precision_with_fp32_first(tmp_path: Path) -> N
     assert result.returncode == 2 and "'fp16' is not one of fp32, tf32, bf16" in result.stderr
 
 
+def test_plan_cut_off_by_its_wall_clock_cap_still_writes_a_summary(tmp_path: Path) -> None:
+    out = tmp_path / "plan.json"
+    args = ("plan", "--task", "toy_push", "--samples", "16", "--parallel", "2", "--episodes", "1000")
+    result = smpc2rl(*args, "--max-wall-s", "2", "--out", str(out))
+    assert result.returncode == 0, result.stderr
+    summary = json.loads(out.read_text())
+    assert summary["unfinished"] == 2 and summary["episodes"] < 1000
+    assert summary["success_rate_if_unfinished_fail"] <= summary["success_rate"]
+    result = smpc2rl(*args, "--max-wall-s", "0")
+    assert result.returncode == 2 and "--max-wall-s: 0: must lie in (0, 604800] seconds" in result.stderr
+
+
 def test_bad_flags_name_the_field_and_the_allowed_values() -> None:
     result = smpc2rl("bench", "sim", "--backends", "jax")
     assert result.returncode == 2
