@@ -38,14 +38,18 @@ class SpotTireUprightCost(CostModel):
     a front foot at the rim beside it to stop the ring sliding, the base at a stand-off,
     and penalties for the gripper deep in the hole or low away from the tire. The first
     version (flatness linear, gripper above the rim, no foot) never tilted the tire in
-    50 GPU episodes: a flat ring gives no signal until something lifts it."""
+    50 GPU episodes: a flat ring gives no signal until something lifts it. The exp-shaped
+    flatness is flat to second order there too, so the `tilt` term, linear in the angle,
+    is what pays for a first degree of lift (at K=256 on the CPU, 11 of 16 episodes stood
+    up with it; without it, 1 of the same 16 by 13.6 s, when 10 had with it;
+    docs/BENCHMARKS.md)."""
 
     task = "spot_tire_upright"
     flatness: float = Field(
         default=20.0, ge=0, le=300, description="exp|world z of the ring axis| - 1: 1.72 flat, 0 upright"
     )
     tilt: float = Field(
-        default=0.0, ge=0, le=300, description="1 - ring tilt / 90 deg: linear in the angle, so a first lift pays"
+        default=40.0, ge=0, le=300, description="1 - ring tilt / 90 deg: linear in the angle, so a first lift pays"
     )
     gripper_to_rim: float = Field(
         default=1.0, ge=0, le=50, description="gripper to 5 cm inside the near rim, 10 cm above the flat tire's middle"

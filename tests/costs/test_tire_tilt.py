@@ -3,12 +3,16 @@
 from __future__ import annotations
 
 import math
+from pathlib import Path
 
 import pytest
 import torch
 
 from costs.registry import cost_model
 from costs.tire import tilt_to_go
+from workbench.presets import load_preset
+
+PRESETS = Path(__file__).resolve().parents[2] / "presets"
 
 
 def tilted(degrees: float, axis: int = 0) -> float:
@@ -31,7 +35,10 @@ def test_a_first_degree_of_lift_pays_as_much_as_any_other() -> None:
     assert tilted(0.0) - tilted(1.0) == pytest.approx(tilted(60.0) - tilted(61.0), rel=1e-3)
 
 
-def test_tilt_is_a_tire_upright_weight_that_defaults_to_off() -> None:
-    model = cost_model("spot_tire_upright")
-    assert model.tilt == 0.0
-    assert model.term_names()[:2] == ["flatness", "tilt"]
+def test_tilt_is_on_by_default_and_the_no_tilt_preset_keeps_it_off() -> None:
+    """The no-tilt preset is the baseline its rows in docs/BENCHMARKS.md were measured with:
+    the weight has to stay off there now that the default has it on."""
+    assert cost_model("spot_tire_upright").tilt == 40.0
+    assert cost_model("spot_tire_upright").term_names()[:2] == ["flatness", "tilt"]
+    assert load_preset(PRESETS / "spot_tire_upright_no_tilt.json").full_weights()["tilt"] == 0.0
+    assert load_preset(PRESETS / "spot_tire_upright_default.json").full_weights()["tilt"] == 40.0
