@@ -71,9 +71,11 @@ class PlanStats:
 
     def _cut_short(self) -> dict[str, float | int]:
         """Side by side, the unfinished episodes are the slow ones, so the finished ones'
-        rate flatters: say how many were cut off and what the rate is if all of them fail."""
+        rate flatters: say how many were cut off, how far the plant had got (the longest an
+        unfinished episode can have run), and what the rate is if all of them fail."""
         return {
             "unfinished": self.unfinished,
+            "plant_s_at_cut": round(self.simulated_s, 2),
             "success_rate_if_unfinished_fail": round(self.successes / (self.episodes + self.unfinished), 4),
         }
 

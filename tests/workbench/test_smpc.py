@@ -129,6 +129,7 @@ def test_a_wall_clock_cap_counts_the_running_episodes_as_unfinished() -> None:
     summary = stats.summary()
     assert stats.unfinished == 2  # both worlds were mid-episode: 1000 cannot finish in a second
     assert summary["unfinished"] == 2
+    assert summary["plant_s_at_cut"] == pytest.approx(stats.simulated_s, abs=0.01) and stats.simulated_s > 0
     assert summary["success_rate_if_unfinished_fail"] == round(stats.successes / (stats.episodes + 2), 4)
     with pytest.raises(ValueError, match="max_wall_s=0"):
         loop.run(1, progress=False, max_wall_s=0)
