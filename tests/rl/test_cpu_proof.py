@@ -6,7 +6,8 @@ state noise and a cycle of latency on classic MuJoCo.
 
 Settings are the `toy_push_cpu` preset's: the paper's algorithm with budgets sized for
 two CPU cores (32 envs, batch 512, tau 0.1, gamma 0.97; see docs/BENCHMARKS.md).
-Seen: with expert data 100% at 1,800 env steps (115 s); without, 0% throughout.
+Seen: with expert data 100% at 1,800 env steps (115 s); without, 0% throughout. Once
+(session 14, CI) the expert run peaked at 81% by 2,000 steps, so the budget is 3,000.
 """
 
 from __future__ import annotations
@@ -24,7 +25,7 @@ from workbench.collect import CollectSettings, collect
 from workbench.presets import load_preset
 
 PRESET = Path(__file__).parents[2] / "presets" / "toy_push_cpu.json"
-STEPS = 2000
+STEPS = 3000
 
 
 def _successes(run: Path) -> list[float]:
