@@ -38,7 +38,8 @@ def test_a_first_degree_of_lift_pays_as_much_as_any_other() -> None:
 def test_tilt_is_on_by_default_and_the_no_tilt_preset_keeps_it_off() -> None:
     """The no-tilt preset is the baseline its rows in docs/BENCHMARKS.md were measured with:
     the weight has to stay off there now that the default has it on."""
-    assert cost_model("spot_tire_upright").tilt == 40.0
-    assert cost_model("spot_tire_upright").term_names()[:2] == ["flatness", "tilt"]
+    model = cost_model("spot_tire_upright")
+    assert model.tilt == 40.0
+    assert model.term_names()[:2] == ["flatness", "tilt"]
     assert load_preset(PRESETS / "spot_tire_upright_no_tilt.json").full_weights()["tilt"] == 0.0
     assert load_preset(PRESETS / "spot_tire_upright_default.json").full_weights()["tilt"] == 40.0

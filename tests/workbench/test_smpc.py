@@ -123,8 +123,12 @@ def test_smpc_solves_the_task_on_cpu_with_few_samples(task: str, episodes: int) 
     assert stats.invalid_rollouts == 0
 
 
+def _toy_loop() -> PlanningLoop:
+    return PlanningLoop(make_task("toy_push"), cost_model("toy_push"), PlannerConfig(samples_per_tile=16), parallel=2)
+
+
 def test_a_wall_clock_cap_counts_the_running_episodes_as_unfinished() -> None:
-    loop = PlanningLoop(make_task("toy_push"), cost_model("toy_push"), PlannerConfig(samples_per_tile=16), parallel=2)
+    loop = _toy_loop()
     stats = loop.run(1000, progress=False, max_wall_s=1.0)
     summary = stats.summary()
     assert stats.unfinished == 2  # both worlds were mid-episode: 1000 cannot finish in a second
@@ -136,7 +140,7 @@ def test_a_wall_clock_cap_counts_the_running_episodes_as_unfinished() -> None:
 
 
 def test_an_uncapped_run_reports_no_unfinished_episodes() -> None:
-    loop = PlanningLoop(make_task("toy_push"), cost_model("toy_push"), PlannerConfig(samples_per_tile=16), parallel=2)
+    loop = _toy_loop()
     summary = loop.run(2, progress=False).summary()
     assert summary["episodes"] == 2
     assert "unfinished" not in summary
