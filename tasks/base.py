@@ -99,6 +99,9 @@ class Task(ABC):
     robot_type: ClassVar[type[Robot]]
     object_body: ClassVar[str | None] = None
     """The manipulated body, if any: contact modes and randomisation refer to it."""
+    intended_mode: ClassVar[ContactMode | None] = None
+    """The one contact mode the task should be solved in (the paper's single-mode data):
+    weight search scores the share of contact steps in it; None for a task without an object."""
 
     def __init__(self, config: TaskConfig | None = None) -> None:
         self.config = config if config is not None else self.config_type()

@@ -18,7 +18,7 @@ import torch
 from pydantic import Field
 
 from tasks import objects
-from tasks.base import Range, Task, TaskConfig
+from tasks.base import ContactMode, Range, Task, TaskConfig
 from tasks.env import Env
 from tasks.observations import (
     arm_and_hands,
@@ -46,6 +46,7 @@ class BoxPushConfig(TaskConfig):
 class BoxPush(Task):
     config: BoxPushConfig
     object_body = "box"
+    intended_mode = ContactMode.ARM  # the hand(s), not kicks or body shoves
 
     def add_objects(self, spec: mujoco.MjSpec) -> None:
         objects.add_box(spec, (1.5, 0.0))

@@ -15,7 +15,7 @@ import math
 import torch
 from pydantic import Field
 
-from tasks.base import CrashLimits, Randomization, Range, Task, TaskConfig
+from tasks.base import ContactMode, CrashLimits, Randomization, Range, Task, TaskConfig
 from tasks.env import Env
 from tasks.geometry import z_axis_up
 from tasks.observations import arm_and_hands, object_pose, object_velocity, proprioception, relative
@@ -34,6 +34,7 @@ class TireConfig(TaskConfig):
 class TireTask(Task):
     config: TireConfig
     object_body = "tire"
+    intended_mode = ContactMode.ARM  # the paper's Spot tasks: arm contact
 
     def upright(self, env: Env) -> torch.Tensor:
         axis_z = z_axis_up(env.sensor("tire_quat"))  # the ring axis is the tire's local z

@@ -14,7 +14,7 @@ import mujoco
 import torch
 from pydantic import Field
 
-from tasks.base import CrashLimits, Range, Task, TaskConfig
+from tasks.base import ContactMode, CrashLimits, Range, Task, TaskConfig
 from tasks.env import Env
 from tasks.placement import place_free_body
 from tasks.robots.pusher import PlanarPusher
@@ -44,6 +44,7 @@ class ToyPush(Task):
     robot_type = PlanarPusher
     config: ToyPushConfig
     object_body = "puck"
+    intended_mode = ContactMode.ARM  # the pusher is the robot's one ("arm") part group
 
     def add_objects(self, spec: mujoco.MjSpec) -> None:
         body = spec.worldbody.add_body(name="puck", pos=[0.3, 0, PUCK_HEIGHT / 2])

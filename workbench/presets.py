@@ -48,6 +48,10 @@ class Preset(BaseModel):
     planner: PlannerConfig = PlannerConfig()
     training: dict[str, Any] = Field(default_factory=dict, description="overrides of the TD3 settings (rl.TD3Config)")
     thresholds: Thresholds = Thresholds()
+    metadata: dict[str, Any] = Field(
+        default_factory=dict,
+        description="where the preset came from (a weight search's scores and settings); not in the content hash",
+    )
 
     @model_validator(mode="before")
     @classmethod
@@ -73,7 +77,9 @@ class Preset(BaseModel):
 
     @property
     def content_hash(self) -> str:
-        content = self.model_dump(mode="json", exclude={"name"})
+        """Of what the preset does: its provenance (metadata) is left out, so a preset
+        keeps its hash when metadata is added and old presets keep theirs."""
+        content = self.model_dump(mode="json", exclude={"name", "metadata"})
         canonical = json.dumps(content, sort_keys=True, separators=(",", ":"))
         return hashlib.sha256(canonical.encode()).hexdigest()[:16]
 
