@@ -24,6 +24,7 @@ from workbench.budgets import BUDGETS
 from workbench.dataset import DatasetError
 from workbench.presets import InvalidPreset, load_preset, write_atomic
 from workbench.smpc import PlannerConfig
+from workbench.tune_cli import add_tune_parser
 
 PRESETS = Path(__file__).resolve().parent.parent / "presets"
 
@@ -533,6 +534,8 @@ def build_parser() -> argparse.ArgumentParser:
     export.add_argument("--to", choices=("npz", "hdf5", "minari", "rerun"), required=True)
     export.add_argument("--out", type=Path, help="output path (default: next to the dataset)")
     export.set_defaults(run=cmd_export)
+
+    add_tune_parser(sub)
     return parser
 
 

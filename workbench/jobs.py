@@ -1,11 +1,12 @@
-"""Background jobs (collect, train, export) that outlive the page and the server.
+"""Background jobs (collect, train, export, tune) that outlive the page and the server.
 
 A job is a folder `runs/<id>/` holding `job.json` (what was asked), `log.txt` (the
 command's output) and, once it ends, `exit.json` (its exit code). The server starts a
 small runner process in its own session (`python -m workbench.jobs <folder>`), which runs
 the `smpc2rl` subcommand and records how it ended; so a job keeps running when the server
 stops, and a restarted server finds it again by scanning `runs/`. Progress is read from
-what the subcommand writes anyway: a dataset's `progress.json`, a run's `metrics.jsonl`.
+what the subcommand writes anyway: a dataset's `progress.json`, a run's `metrics.jsonl`,
+a search's `trials.jsonl`.
 """
 
 from __future__ import annotations
@@ -21,7 +22,7 @@ from pathlib import Path
 
 from workbench.presets import write_atomic
 
-KINDS = ("collect", "train", "export")
+KINDS = ("collect", "train", "export", "tune")
 LOG_TAIL_CHARS = 2000
 
 
@@ -31,7 +32,7 @@ class Job:
     kind: str
     args: list[str]  # the smpc2rl subcommand and its flags
     output: str  # the folder or file the subcommand writes (its progress is read there)
-    total: int  # samples (collect) or env steps (train) asked for; 1 for export
+    total: int  # samples (collect), env steps (train) or trials (tune) asked for; 1 for export
     started: float
     pid: int = 0
 
@@ -125,6 +126,14 @@ class JobManager:
                 rate = last["env_steps_per_s"] * last["env_steps"] / max(1, last["transitions"])
                 eta = (job.total - done) / rate if rate else None
                 curve = [(r["env_steps"], r["success_rate"]) for r in records]
+        elif job.kind == "tune":  # a weight search: trials done, and the best success so far
+            records = _read_lines(output / "trials.jsonl")
+            done = len(records)
+            if records:
+                success = max(r["scores"]["success_rate"] for r in records)
+                spent = sum(r["wall_s"] for r in records)
+                rate = done / spent if spent else 0.0
+                eta = (job.total - done) / rate if rate else None
         if state == "done":
             done = max(done, job.total)
         return JobProgress(state, int(done), job.total, float(rate), eta, success, curve, _tail(folder / "log.txt"))

@@ -1,0 +1,129 @@
+"""Weight search: a tiny toy_push search end to end, resumed, bounded, reproducible, frozen."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+
+from costs.registry import COST_MODELS
+from workbench.cli import main
+from workbench.presets import Preset, load_preset
+from workbench.smpc import PlannerConfig
+from workbench.tune import (
+    TRIALS_FILE,
+    Objective,
+    SearchRequest,
+    TuneError,
+    append_line,
+    read_trials,
+    run_search,
+    weight_dimensions,
+)
+from workbench.ui.tune_panel import trial_label, trials_view
+
+pytest.importorskip("optuna")
+
+TINY = PlannerConfig(samples_per_tile=8, horizon_steps=10, control_points=3, execution_steps=5)
+PRESET = Preset(name="toy_tiny", task="toy_push", task_config={"time_limit_s": 0.6}, planner=TINY)
+
+
+def _request(out: Path, trials: int, **overrides) -> SearchRequest:
+    settings = {"episodes": 3, "seed": 5, "startup_trials": 2, **overrides}
+    return SearchRequest(preset=PRESET, out=out, trials=trials, **settings)
+
+
+def _trials(out: Path) -> list[dict]:
+    return [{k: v for k, v in r.items() if k != "wall_s"} for r in read_trials(out / TRIALS_FILE)]
+
+
+@pytest.fixture(scope="module")
+def full_search(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, dict]:
+    out = tmp_path_factory.mktemp("full")
+    return out, run_search(_request(out, 5), log=lambda _: None)
+
+
+def test_a_search_writes_one_line_per_trial_and_starts_from_the_preset(full_search) -> None:
+    out, result = full_search
+    records = read_trials(out / TRIALS_FILE)
+    assert [r["number"] for r in records] == list(range(5))
+    assert records[0]["source"] == "preset" and records[0]["weights"] == PRESET.full_weights()
+    assert result["trials"] == 5 and "lexicographic" in result["objective"]
+    scores = records[0]["scores"]
+    assert set(scores) >= {"success_rate", "completion_time_mean_s", "completion_time_std_s", "intended_mode_share"}
+
+
+def test_every_candidate_lies_within_the_weight_bounds(full_search) -> None:
+    bounds = COST_MODELS["toy_push"].bounds()
+    for record in read_trials(full_search[0] / TRIALS_FILE):
+        for term, value in record["weights"].items():
+            low, high, _ = bounds[term]
+            assert low <= value <= high, (record["number"], term, value)
+
+
+def test_a_resumed_search_repeats_no_trial_and_matches_an_uninterrupted_one(tmp_path: Path, full_search) -> None:
+    run_search(_request(tmp_path, 2), log=lambda _: None)
+    assert len(read_trials(tmp_path / TRIALS_FILE)) == 2
+    lines = []
+    run_search(_request(tmp_path, 5), log=lines.append)
+    assert lines[0].startswith("resuming: 2 trial(s)")
+    assert [r["number"] for r in read_trials(tmp_path / TRIALS_FILE)] == list(range(5))
+    # the same seed gives the same trials (CPU backend), interrupted or not
+    assert _trials(tmp_path) == _trials(full_search[0])
+
+
+def test_the_best_trial_is_frozen_as_a_preset_that_loads_with_its_scores(full_search) -> None:
+    _, result = full_search
+    preset = load_preset(result["preset"])
+    assert preset.name.startswith("toy_tiny_tuned-") and preset.content_hash[:8] in preset.name
+    assert preset.full_weights() == result["weights"]
+    tune = preset.metadata["tune"]
+    assert tune["trial"] == result["best_trial"] and tune["scores"] == result["scores"]
+    assert tune["search"]["seed"] == 5 and tune["search"]["objective_statement"] == result["objective"]
+
+
+def test_a_folder_holding_another_search_is_refused(tmp_path: Path) -> None:
+    run_search(_request(tmp_path, 1), log=lambda _: None)
+    with pytest.raises(TuneError, match="seed"):
+        run_search(_request(tmp_path, 2, seed=6), log=lambda _: None)
+
+
+def test_a_torn_last_line_is_dropped_on_resume(tmp_path: Path) -> None:
+    path = tmp_path / TRIALS_FILE
+    append_line(path, {"number": 0})
+    with open(path, "a") as stream:
+        stream.write('{"number": 1, "par')
+    assert read_trials(path) == [{"number": 0}]
+    assert path.read_text() == '{"number":0}\n'
+
+
+def test_zero_lower_bounds_are_searched_in_log_space_with_an_off_band() -> None:
+    effort = next(d for d in weight_dimensions("toy_push") if d.name == "weights.effort")
+    assert effort.log and effort.high == 2.0 and effort.low == pytest.approx(2.0 * 10**-3.5)
+    assert effort.value(effort.low) == 0.0 and effort.value(0.01) == 0.01
+    assert effort.value(effort.encode(0.0)) == 0.0
+
+
+def test_objectives_parse_into_lexicographic_or_weighted_and_refuse_unknown_metrics() -> None:
+    assert Objective.parse("success,intended,time").weights is None
+    assert Objective.parse("success=1,time=0.5").weights == (1.0, 0.5)
+    with pytest.raises(TuneError, match="speed"):
+        Objective.parse("success,speed")
+    with pytest.raises(TuneError, match="either"):
+        Objective.parse("success,time=1")
+
+
+def test_the_cli_refuses_the_intended_mode_objective_for_a_task_without_one(tmp_path: Path) -> None:
+    preset = Path(__file__).resolve().parents[2] / "presets" / "spot_reach_cpu.json"
+    assert main(["tune", "--preset", str(preset), "--trials", "1", "--out", str(tmp_path)]) == 2
+
+
+def test_the_panel_view_marks_the_best_trial_and_labels_every_trial(full_search) -> None:
+    records = read_trials(full_search[0] / TRIALS_FILE)
+    view = trials_view(records, time_limit_s=0.6)
+    assert view.best["number"] == full_search[1]["best_trial"]
+    assert len(view.success) == len(view.time_s) == len(view.share) == 5
+    assert all(t <= 0.6 for t in view.time_s)
+    assert set(view.options) == {trial_label(r) for r in records}
+    assert json.dumps(view.best_markdown)  # plain text for the page
