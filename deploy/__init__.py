@@ -1,1 +1,1 @@
-"""Deployment: policy export, the fixed-rate runtime loop with its robot seams; the sim-to-sim check is issue 8."""
+"""Deployment: policy export, the fixed-rate runtime loop with its robot seams, and the sim-to-sim check."""

@@ -1,1 +1,5 @@
-"""Sparse-reward offline-to-online TD3. Not built yet: see issue 6."""
+"""Sparse-reward offline-to-online TD3: networks (bounded critic), buffers, the trainer and evaluation.
+
+It trains on a task's environments with an SMPC dataset's transitions mixed in; its
+checkpoints are what `deploy` exports.
+"""

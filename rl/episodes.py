@@ -2,9 +2,9 @@
 
 A mean completion time hides why some episodes take 8 s and others 2 s. For each
 episode this keeps how close the task's object came to its goal and when, when the
-object last moved, and which robot parts touched it; in session 11 these showed that the
-box-push policy's slow and failed episodes shove the box past the goal or just short of
-it and then stand still instead of walking round it (docs/BENCHMARKS.md).
+object last moved, and which robot parts touched it. On box push these show that the
+policy's slow and failed episodes shove the box past the goal or just short of it and
+then stand still instead of walking round it (docs/BENCHMARKS.md).
 """
 
 from __future__ import annotations

@@ -1,7 +1,7 @@
 """The number format of the learner's matrix products, as one switch.
 
-At the paper's batch of 8192 the GPU learner set the pace of a training run (session 5:
-~9 ms per update on an H200 in exact fp32). TF32 tensor cores and bf16 autocast
+At the paper's batch of 8192 the GPU learner can set the pace of a training run (6.2-7.4
+ms per eager fp32 update on an H200 or H100, docs/BENCHMARKS.md). TF32 tensor cores and bf16 autocast
 (FastTD3's default) trade mantissa bits for speed; which one pays is measured with
 `smpc2rl bench learner`, not assumed: on an H100 they pay only with the update captured
 as a CUDA graph (`training.cuda_graph`; eager, the casts cost more than they save). Only the updates run
