@@ -26,8 +26,6 @@ from workbench.presets import InvalidPreset, load_preset, write_atomic
 from workbench.smpc import PlannerConfig
 from workbench.tune_cli import add_tune_parser
 
-PRESETS = Path(__file__).resolve().parent.parent / "presets"
-
 
 def _positive_ints(text: str) -> list[int]:
     try:
@@ -96,9 +94,12 @@ def cmd_serve(args: argparse.Namespace) -> int:
 def _default_serve_preset(task: str | None, backend: str) -> Path:
     """The task's CPU preset on the CPU backend where there is one (K small enough to plan
     at real time on a laptop), else its default (the paper's K=256)."""
+    from workbench.presets import shipped_presets_folder
+
+    shipped = shipped_presets_folder()
     task = task or "spot_box_push"
-    cpu = PRESETS / f"{task}_cpu.json"
-    return cpu if backend == "mujoco" and cpu.exists() else PRESETS / f"{task}_default.json"
+    cpu = shipped / f"{task}_cpu.json"
+    return cpu if backend == "mujoco" and cpu.exists() else shipped / f"{task}_default.json"
 
 
 def cmd_bench_ui(args: argparse.Namespace) -> int:

@@ -13,6 +13,7 @@ import hashlib
 import json
 import os
 import tempfile
+from importlib import resources
 from pathlib import Path
 from typing import Any
 
@@ -92,8 +93,29 @@ def describe_errors(error: ValidationError, subject: str = "value") -> str:
     return "; ".join(f"{'.'.join(map(str, e['loc'])) or subject}: {e['msg']}" for e in error.errors())
 
 
+def shipped_presets_folder() -> Path:
+    """The presets installed with the package: the repository's `presets/`, package data."""
+    return Path(str(resources.files("presets")))
+
+
+def find_preset(reference: str | Path) -> Path:
+    """A preset file by path, or a shipped preset by name from any working directory.
+
+    `toy_push_cpu`, `toy_push_cpu.json` and `presets/toy_push_cpu.json` all name the shipped
+    file unless that path exists where the command runs: a file that exists always wins."""
+    path = Path(reference)
+    if path.exists() or path.parent not in (Path("."), Path("presets")):
+        return path
+    folder = shipped_presets_folder()
+    shipped = folder / (path.name if path.suffix == ".json" else f"{path.name}.json")
+    if shipped.is_file():
+        return shipped
+    names = ", ".join(sorted(file.stem for file in folder.glob("*.json")))
+    raise InvalidPreset(f"preset {reference} is neither a file nor a shipped preset; shipped: {names}")
+
+
 def load_preset(path: str | Path) -> Preset:
-    path = Path(path)
+    path = find_preset(path)
     try:
         return Preset.model_validate_json(path.read_text())
     except FileNotFoundError:
