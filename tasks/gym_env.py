@@ -6,7 +6,9 @@ MuJoCo Warp on a GPU). `TaskEnv` is the same task with one world, a `gymnasium.E
 give what the project's own TD3 learns from:
 
 - action: the task's delta action in [-1, 1]^d (it moves the robot's command, Section 3.2);
-- observation: the actor's observation (with the task's observation noise), float32;
+- observation: the actor's observation (with the task's observation noise), float32; with
+  `observation="actor_critic"` a dict of it and the critic's exact observation ("actor",
+  "critic"), the layout of the Minari export;
 - reward: the paper's sparse reward: 0 at the goal, -1 otherwise, -2 / (1 - gamma) on a crash;
 - `terminated`: success or crash (no future); `truncated`: the task's time limit.
 
@@ -23,7 +25,8 @@ the package imports it):
 
 from __future__ import annotations
 
-from typing import Any, ClassVar
+import dataclasses
+from typing import Any, ClassVar, Literal
 
 import gymnasium
 import numpy as np
@@ -37,6 +40,7 @@ from tasks.registry import TASKS, make_task
 from tasks.sim import Backend
 
 NAMESPACE = "smpc2rl"
+Observation = Literal["actor", "actor_critic"]
 
 
 def env_id(task: str) -> str:
@@ -44,16 +48,40 @@ def env_id(task: str) -> str:
     return f"{NAMESPACE}/{TASKS[task].__name__}-v0"
 
 
+def env_spec(task: str, observation: Observation = "actor") -> gymnasium.envs.registration.EnvSpec:
+    """The registered spec of `task` with this observation: what a Minari dataset stores so
+    that `recover_environment()` builds the environment again."""
+    spec = gymnasium.spec(env_id(task))
+    return dataclasses.replace(spec, kwargs={**spec.kwargs, "observation": observation})
+
+
 def _build(task: str, task_config: dict[str, Any] | None, backend: Backend, nworld: int, seed: int, device: str | None):
     env = Env(make_task(task, task_config), backend, nworld, seed, device=device)
-    actor, _ = env.reset()
-    observation = spaces.Box(-np.inf, np.inf, (actor.shape[1],), np.float32)
+    actor, critic = env.reset()
+    sizes = {"actor": actor.shape[1], "critic": critic.shape[1]}
     action = spaces.Box(-1.0, 1.0, (env.action_size,), np.float32)
-    return env, observation, action
+    return env, sizes, action
+
+
+def _observation_space(sizes: dict[str, int], observation: Observation) -> spaces.Space:
+    def box(size: int) -> spaces.Box:
+        return spaces.Box(-np.inf, np.inf, (size,), np.float32)
+
+    if observation == "actor":
+        return box(sizes["actor"])
+    if observation == "actor_critic":
+        return spaces.Dict({name: box(size) for name, size in sizes.items()})
+    raise ValueError(f"observation={observation!r} must be 'actor' or 'actor_critic'")
 
 
 def _numpy(values: torch.Tensor, dtype: type) -> np.ndarray:
     return values.detach().to("cpu").numpy().astype(dtype, copy=False)
+
+
+def _observations(actor: torch.Tensor, critic: torch.Tensor, observation: Observation) -> Any:
+    if observation == "actor":
+        return _numpy(actor, np.float32)
+    return {"actor": _numpy(actor, np.float32), "critic": _numpy(critic, np.float32)}
 
 
 class VectorTaskEnv(VectorEnv):
@@ -67,10 +95,11 @@ class VectorTaskEnv(VectorEnv):
         backend: Backend = "mujoco",
         device: str | None = None,
         seed: int = 0,
+        observation: Observation = "actor",
     ) -> None:
-        self.env, self.single_observation_space, self.single_action_space = _build(
-            task, task_config, backend, num_envs, seed, device
-        )
+        self.env, sizes, self.single_action_space = _build(task, task_config, backend, num_envs, seed, device)
+        self.observation = observation
+        self.single_observation_space = _observation_space(sizes, observation)
         self.num_envs = num_envs
         self.observation_space = batch_space(self.single_observation_space, num_envs)
         self.action_space = batch_space(self.single_action_space, num_envs)
@@ -85,24 +114,25 @@ class VectorTaskEnv(VectorEnv):
         super().reset(seed=seed)
         if seed is not None:
             self.env.generator.manual_seed(seed)
-        actor, _ = self.env.reset()
+        actor, critic = self.env.reset()
         self._finished.zero_()
-        return _numpy(actor, np.float32), {}
+        return _observations(actor, critic, self.observation), {}
 
     def step(self, actions: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, dict[str, Any]]:
         action = torch.as_tensor(np.asarray(actions, dtype=np.float32), device=self.env.device)
         result = self.env.step(action.reshape(self.num_envs, -1))
-        actor, reward = result.actor_obs, result.reward
+        actor, critic, reward = result.actor_obs, result.critic_obs, result.reward
         terminated, truncated = result.terminated, result.truncated
         if bool(self._finished.any()):  # next-step autoreset: these worlds start again instead
             worlds = torch.nonzero(self._finished).flatten()
-            fresh, _ = self.env.reset(worlds)
-            actor = torch.where(self._finished[:, None], fresh, actor)
+            fresh_actor, fresh_critic = self.env.reset(worlds)
+            actor = torch.where(self._finished[:, None], fresh_actor, actor)
+            critic = torch.where(self._finished[:, None], fresh_critic, critic)
             reward = torch.where(self._finished, torch.zeros_like(reward), reward)
             terminated, truncated = terminated & ~self._finished, truncated & ~self._finished
         self._finished = terminated | truncated
         return (
-            _numpy(actor, np.float32),
+            _observations(actor, critic, self.observation),
             _numpy(reward, np.float64),
             _numpy(terminated, np.bool_),
             _numpy(truncated, np.bool_),
@@ -120,21 +150,24 @@ class TaskEnv(gymnasium.Env):
         backend: Backend = "mujoco",
         device: str | None = None,
         seed: int = 0,
+        observation: Observation = "actor",
     ) -> None:
-        self.env, self.observation_space, self.action_space = _build(task, task_config, backend, 1, seed, device)
+        self.env, sizes, self.action_space = _build(task, task_config, backend, 1, seed, device)
+        self.observation = observation
+        self.observation_space = _observation_space(sizes, observation)
 
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None) -> tuple[np.ndarray, dict]:
         super().reset(seed=seed)
         if seed is not None:
             self.env.generator.manual_seed(seed)
-        actor, _ = self.env.reset()
-        return _numpy(actor[0], np.float32), {}
+        actor, critic = self.env.reset()
+        return _observations(actor[0], critic[0], self.observation), {}
 
     def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
         action = torch.as_tensor(np.asarray(action, dtype=np.float32), device=self.env.device)
         result = self.env.step(action.reshape(1, -1))
         return (
-            _numpy(result.actor_obs[0], np.float32),
+            _observations(result.actor_obs[0], result.critic_obs[0], self.observation),
             float(result.reward[0]),
             bool(result.terminated[0]),
             bool(result.truncated[0]),

@@ -3,7 +3,8 @@
 - npz: every field, concatenated, plus the manifest as JSON text.
 - hdf5: one dataset per field, the manifest as a file attribute (h5py).
 - minari: the offline-RL standard; one Minari episode per stored episode, observations
-  as a Dict space {actor, critic}, written under `out` (MINARI_DATASETS_PATH).
+  as a Dict space {actor, critic}, written under `out` (MINARI_DATASETS_PATH), with the
+  task's Gymnasium spec (`tasks.gym_env`), so `recover_environment()` rebuilds the task.
 - rerun: a `.rrd` recording that replays each episode on its own timeline: base and
   object positions from the stored qpos, the goal-relative actions as scalars, and the
   contact mode as text.
@@ -49,6 +50,8 @@ def export_minari(manifest: Manifest, arrays: dict[str, np.ndarray], out: Path) 
     import minari
     from minari.data_collector import EpisodeBuffer
 
+    from tasks.gym_env import env_spec
+
     os.environ["MINARI_DATASETS_PATH"] = str(out)
     dataset_id = f"smpc2rl/{manifest.task.replace('_', '-')}/{manifest.preset_name.replace('_', '-')}-v0"
     actor_size = arrays["actor_obs"].shape[1]
@@ -79,6 +82,7 @@ def export_minari(manifest: Manifest, arrays: dict[str, np.ndarray], out: Path) 
     minari.create_dataset_from_buffers(
         dataset_id=dataset_id,
         buffer=buffers,
+        env=env_spec(manifest.task, "actor_critic"),
         observation_space=observation_space,
         action_space=action_space,
         algorithm_name=f"SMPC ({manifest.planner['optimizer']}), preset {manifest.preset_hash}",
