@@ -14,15 +14,14 @@ from abc import abstractmethod
 from typing import TYPE_CHECKING, ClassVar
 
 import torch
-from pydantic import BaseModel, ConfigDict
+
+from tasks.strict import StrictModel
 
 if TYPE_CHECKING:
     from tasks.env import Env
 
 
-class CostModel(BaseModel):
-    model_config = ConfigDict(frozen=True, extra="forbid")
-
+class CostModel(StrictModel):
     task: ClassVar[str]
 
     @classmethod

@@ -7,9 +7,12 @@ the frozen low-level controller turn the delta action into joint targets, and se
 to a `RobotInterface`. A Spot or G1 bridge implements those two small interfaces; the
 loop does not change.
 
-Safety: a state older than `max_state_age_s`, a non-finite state or a non-finite policy
-output stops the loop and sends `hold()` (zero velocity command, hold pose). A cycle
-that takes longer than its period is an overrun: counted and reported, not hidden.
+Safety: the loop stops and sends `hold()` (zero velocity command, hold pose) on a state
+older than `max_state_age_s`; on a state or goal of the wrong size, non-finite, larger
+than `max_abs_state` or past a joint's limits by more than `JOINT_LIMIT_MARGIN`; on a
+non-finite policy output or one outside [-1, 1]; and on any exception inside a cycle.
+It never sends a command computed from input it did not check. A cycle that takes
+longer than its period is an overrun: counted and reported, not hidden.
 """
 
 from __future__ import annotations
@@ -23,6 +26,12 @@ import torch
 
 from tasks.env import Env
 from tasks.robots.base import CONTROL_DT
+
+# How far (m or rad) a measured joint may read past its model limit: sensor noise and
+# contact penetration, not a joint that has left its range.
+JOINT_LIMIT_MARGIN = 0.1
+# Exported actions are clamped to [-1, 1]; anything further out is a wrong policy.
+ACTION_TOLERANCE = 1e-3
 
 
 @dataclass(frozen=True)
@@ -61,7 +70,10 @@ class Runtime:
         source: StateSource,
         clock=time.monotonic,
         max_state_age_s: float = 0.1,
+        max_abs_state: float = 1e3,
     ) -> None:
+        """`max_abs_state` bounds every qpos, qvel and goal entry (m, rad, m/s, rad/s): no
+        robot of these tasks is a kilometre away or turning a thousand radians a second."""
         if shadow.nworld != 1:
             raise ValueError(f"the shadow model must have 1 world, not {shadow.nworld}")
         self.shadow = shadow
@@ -70,6 +82,12 @@ class Runtime:
         self.source = source
         self.clock = clock
         self.max_state_age_s = max_state_age_s
+        self.max_abs_state = max_abs_state
+        model = shadow.model
+        limited = np.flatnonzero(model.jnt_limited.astype(bool) & (model.jnt_type >= 2))  # slide and hinge
+        self._limited_qpos = model.jnt_qposadr[limited]
+        self._joint_range = model.jnt_range[limited]
+        self._sizes = {"qpos": model.nq, "qvel": model.nv, "goal": shadow.goal.shape[1]}
 
     def _stop(self, report: RuntimeReport, reason: str) -> RuntimeReport:
         self.robot.hold()
@@ -77,16 +95,42 @@ class Runtime:
         report.events.append(f"cycle {report.cycles}: {reason}; robot told to hold")
         return report
 
+    def check(self, sample: StateSample) -> str | None:
+        """Why `sample` must not be acted on, or None if it may."""
+        arrays = {name: np.asarray(getattr(sample, name), dtype=np.float64) for name in self._sizes}
+        for name, size in self._sizes.items():
+            if arrays[name].shape != (size,):
+                return f"malformed state: {name} has shape {arrays[name].shape}, not ({size},)"
+        for name, values in arrays.items():
+            if not np.isfinite(values).all():
+                return f"non-finite {'goal' if name == 'goal' else 'state'}"
+            if np.abs(values).max(initial=0.0) > self.max_abs_state:
+                return f"{name} out of range: |{name}| > {self.max_abs_state:g}"
+        joints = arrays["qpos"][self._limited_qpos]
+        low, high = self._joint_range[:, 0] - JOINT_LIMIT_MARGIN, self._joint_range[:, 1] + JOINT_LIMIT_MARGIN
+        if ((joints < low) | (joints > high)).any():
+            return "qpos out of range: a joint is past its limits"
+        return None
+
     @torch.no_grad()
     def cycle(self, report: RuntimeReport) -> bool:
-        """One control cycle; False once the robot has been stopped."""
+        """One control cycle; False once the robot has been stopped. Whatever goes wrong
+        inside it, a bridge's own exception included, ends in `hold()`."""
+        try:
+            return self._cycle(report)
+        except Exception as error:  # any failure must stop the robot
+            self._stop(report, f"exception in cycle: {type(error).__name__}: {error}")
+            return False
+
+    def _cycle(self, report: RuntimeReport) -> bool:
         sample = self.source.read()
         now = self.clock()
         if sample is None or now - sample.stamp_s > self.max_state_age_s:
             self._stop(report, "stale state")
             return False
-        if not (np.isfinite(sample.qpos).all() and np.isfinite(sample.qvel).all()):
-            self._stop(report, "non-finite state")
+        problem = self.check(sample)
+        if problem is not None:
+            self._stop(report, problem)
             return False
         sim = self.shadow.sim
         sim.qpos[0] = torch.as_tensor(sample.qpos, dtype=sim.dtype)
@@ -98,7 +142,10 @@ class Runtime:
         if not bool(torch.isfinite(action).all()):
             self._stop(report, "non-finite policy output")
             return False
-        targets = self.shadow.controller.act(sim.qpos, sim.qvel, action)
+        if float(action.abs().max()) > 1.0 + ACTION_TOLERANCE:
+            self._stop(report, "policy output out of range [-1, 1]")
+            return False
+        targets = self.shadow.controller.act(sim.qpos, sim.qvel, action.clamp(-1.0, 1.0))
         self.robot.send(targets[0].double().cpu().numpy())
         return True
 

@@ -122,7 +122,7 @@ def sim2sim(policy: Path, episodes: int, disturbances: Disturbances, seed: int =
             if bool(task.crashed(plant)[0]):
                 crashes += 1
                 break
-    training = _training_numbers(metadata)
+    training = _training_numbers(policy, metadata)
     return {
         "policy": str(policy),
         "task": task.name,
@@ -148,9 +148,13 @@ class _SimClock:
         return self.now
 
 
-def _training_numbers(metadata: dict) -> dict | None:
-    """The run's last evaluation in its own simulator (metrics.jsonl of the training run)."""
-    metrics = Path(metadata.get("training_run") or "") / "metrics.jsonl"
+def _training_numbers(policy: Path, metadata: dict) -> dict | None:
+    """The run's last evaluation in its own simulator (metrics.jsonl of the training run,
+    whose folder the metadata gives relative to the policy file)."""
+    run = metadata.get("training_run")
+    if run is None:
+        return None
+    metrics = policy.parent / run / "metrics.jsonl"
     if not metrics.is_file():
         return None
     last = json.loads(metrics.read_text().splitlines()[-1])

@@ -10,10 +10,13 @@ from __future__ import annotations
 import torch
 
 from rl.nstep import OUTPUT as FIELDS
+from tasks.memory import require_memory
 
 
 class ReplayBuffer:
     def __init__(self, capacity: int, sizes: dict[str, int], device: torch.device) -> None:
+        width = sum(max(size, 1) for size in sizes.values())
+        require_memory(4 * capacity * width, torch.device(device), f"buffer_size={capacity:,} transitions")
         self.capacity = capacity
         self.device = device
         self.data = {

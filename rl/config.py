@@ -14,23 +14,30 @@ the learner sees is the task's sparse reward, times `reward_scale`; nothing dens
 
 from __future__ import annotations
 
-from pydantic import BaseModel, ConfigDict, Field
+from typing import Annotated
+
+from pydantic import Field, model_validator
 
 from rl.precision import Precision
+from tasks.strict import StrictModel
+
+# A hidden layer's width, and a network's depth: at least one layer of at least one unit.
+Width = Annotated[int, Field(ge=1, le=65536)]
+Hidden = Annotated[tuple[Width, ...], Field(min_length=1, max_length=16)]
+# Counts of steps or episodes: anything larger is a typo, not a run.
+MAX_COUNT = 10**9
 
 
-class TD3Config(BaseModel):
-    model_config = ConfigDict(frozen=True, extra="forbid")
-
-    buffer_size: int = Field(default=2**24, ge=1, description="online replay capacity, transitions")
+class TD3Config(StrictModel):
+    buffer_size: int = Field(default=2**24, ge=1, le=2**31, description="online replay capacity, transitions")
     gradient_steps: int = Field(default=8, ge=1, le=1024, description="N_grad: updates per environment step")
-    batch_size: int = Field(default=8192, ge=2, description="N_b")
+    batch_size: int = Field(default=8192, ge=2, le=2**20, description="N_b")
     gamma: float = Field(default=0.99, gt=0, lt=1)
     n_step: int = Field(default=1, ge=1, le=64, description="n-step returns; 1 is the paper's plain TD3")
     tau: float = Field(default=0.005, gt=0, le=1, description="Polyak factor of the target networks")
     actor_lr: float = Field(default=3e-4, gt=0, le=1)
     critic_lr: float = Field(default=1e-4, gt=0, le=1)
-    policy_delay: int = Field(default=2, ge=1, description="critic updates per actor update")
+    policy_delay: int = Field(default=2, ge=1, le=1024, description="critic updates per actor update")
     smoothing_noise: float = Field(default=0.05, ge=0, le=1, description="target policy smoothing std")
     smoothing_clip: float = Field(default=0.1, ge=0, le=1)
     action_regularization: float = Field(default=5e-4, ge=0, le=1, description="weight of the actor's mean a^2")
@@ -57,12 +64,14 @@ class TD3Config(BaseModel):
     exploration_noise_min: float = Field(default=0.05, ge=0, le=1, description="per-env noise std, lowest")
     exploration_noise_max: float = Field(default=0.4, ge=0, le=1, description="per-env noise std, highest")
     num_envs: int = Field(default=1024, ge=1, le=1_000_000)
-    learning_starts: int = Field(default=10, ge=0, description="environment steps before the first update")
-    actor_hidden: tuple[int, ...] = (512, 256, 128)
-    critic_hidden: tuple[int, ...] = (1024, 512, 256)
-    eval_interval: int = Field(default=500, ge=1, description="environment steps between evaluations")
-    eval_episodes: int = Field(default=64, ge=1)
-    checkpoint_interval: int = Field(default=2000, ge=1)
+    learning_starts: int = Field(
+        default=10, ge=0, le=MAX_COUNT, description="environment steps before the first update"
+    )
+    actor_hidden: Hidden = (512, 256, 128)
+    critic_hidden: Hidden = (1024, 512, 256)
+    eval_interval: int = Field(default=500, ge=1, le=MAX_COUNT, description="environment steps between evaluations")
+    eval_episodes: int = Field(default=64, ge=1, le=1_000_000)
+    checkpoint_interval: int = Field(default=2000, ge=1, le=MAX_COUNT)
     precision: Precision = Field(
         default="fp32",
         description="learner matmuls: fp32 (exact), tf32 (CUDA tensor cores) or bf16 (autocast, as FastTD3)",
@@ -75,6 +84,15 @@ class TD3Config(BaseModel):
         default=True,
         description="keep the online buffer in checkpoints; off for GPU-size buffers (a resume refills it)",
     )
+
+    @model_validator(mode="after")
+    def _consistent(self) -> TD3Config:
+        if self.exploration_noise_min > self.exploration_noise_max:
+            raise ValueError(
+                f"exploration_noise_min={self.exploration_noise_min} must be <= "
+                f"exploration_noise_max={self.exploration_noise_max}"
+            )
+        return self
 
 
 def for_task(task: str, **overrides: object) -> TD3Config:

@@ -26,6 +26,9 @@ def mlp(inputs: int, hidden: tuple[int, ...], outputs: int) -> nn.Sequential:
     return nn.Sequential(*layers)
 
 
+NORMALIZER_EPSILON = 1e-8  # added to the variance before its square root
+
+
 class RunningNormalizer(nn.Module):
     """Per-feature running mean and variance (Welford, batched); frozen in eval mode.
 
@@ -51,7 +54,7 @@ class RunningNormalizer(nn.Module):
         self.count.copy_(total)
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
-        return ((x - self.mean) / torch.sqrt(self.var + 1e-8)).clamp(-self.clip, self.clip)
+        return ((x - self.mean) / torch.sqrt(self.var + NORMALIZER_EPSILON)).clamp(-self.clip, self.clip)
 
 
 class Actor(nn.Module):

@@ -17,10 +17,11 @@ from typing import TYPE_CHECKING, ClassVar
 
 import mujoco
 import torch
-from pydantic import BaseModel, ConfigDict, Field, model_validator
+from pydantic import Field, model_validator
 
 from tasks.geometry import z_axis_up
 from tasks.robots.base import CONTROL_DT, Robot
+from tasks.strict import StrictModel
 
 if TYPE_CHECKING:
     from tasks.env import Env
@@ -36,13 +37,14 @@ class ContactMode(IntEnum):
     MIXED = 4
 
 
+MAX_SCALE = 10.0  # largest randomisation factor of an object parameter
+
 GROUP_MODES = {"arm": ContactMode.ARM, "legs": ContactMode.LEGS, "body": ContactMode.BODY}
 
 
-class Range(BaseModel):
+class Range(StrictModel):
     """A closed interval [low, high] for uniform sampling."""
 
-    model_config = ConfigDict(frozen=True, extra="forbid")
     low: float
     high: float
 
@@ -56,30 +58,31 @@ class Range(BaseModel):
         return self.low + (self.high - self.low) * torch.rand(n, generator=generator, dtype=torch.float64)
 
 
-class CrashLimits(BaseModel):
-    model_config = ConfigDict(frozen=True, extra="forbid")
+class CrashLimits(StrictModel):
     min_base_height_m: float = Field(ge=0, description="the torso's site below this height is a crash")
     max_tilt_rad: float = Field(gt=0, le=math.pi, description="the torso tilted more than this is a crash")
 
 
-class Randomization(BaseModel):
+class Randomization(StrictModel):
     """Scale factors of the object's nominal parameters, drawn per episode."""
 
-    model_config = ConfigDict(frozen=True, extra="forbid")
     mass_scale: Range = Range(low=0.8, high=1.2)
     size_scale: Range = Range(low=0.9, high=1.1)
     friction_scale: Range = Range(low=0.7, high=1.3)
 
     @model_validator(mode="after")
     def _positive(self) -> Randomization:
+        """Beyond these factors the scene is another scene, and its physics may go unstable."""
         for name in ("mass_scale", "size_scale", "friction_scale"):
-            if getattr(self, name).low <= 0:
+            scale = getattr(self, name)
+            if scale.low <= 0:
                 raise ValueError(f"{name}.low must be > 0")
+            if scale.high > MAX_SCALE:
+                raise ValueError(f"{name}.high={scale.high} must be <= {MAX_SCALE}")
         return self
 
 
-class TaskConfig(BaseModel):
-    model_config = ConfigDict(frozen=True, extra="forbid")
+class TaskConfig(StrictModel):
     time_limit_s: float = Field(gt=0, le=600, description="episode length before truncation")
     gamma: float = Field(default=0.99, gt=0, lt=1, description="discount; sets the crash penalty")
     observation_noise: float = Field(default=0.01, ge=0, le=1, description="std of the actor's observation noise")

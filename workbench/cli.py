@@ -21,8 +21,9 @@ from tasks.registry import TASKS
 from tasks.scenes import SCENES
 from tasks.sim import BACKENDS
 from workbench.budgets import BUDGETS
+from workbench.collect import CollectSettings
 from workbench.dataset import DatasetError
-from workbench.presets import InvalidPreset, load_preset, write_atomic
+from workbench.presets import InvalidPreset, describe_errors, load_preset, write_atomic
 from workbench.smpc import PlannerConfig
 from workbench.tune_cli import add_tune_parser
 
@@ -228,7 +229,7 @@ def _emit(summary: dict, out: str | None) -> None:
 
 
 def cmd_collect(args: argparse.Namespace) -> int:
-    from workbench.collect import CollectSettings, collect
+    from workbench.collect import collect
 
     preset = load_preset(args.preset)
     out = args.out or Path("runs") / f"dataset-{preset.name}-{preset.content_hash}"
@@ -239,6 +240,7 @@ def cmd_collect(args: argparse.Namespace) -> int:
         seed=args.seed,
         shard_samples=args.shard_samples,
         first_episode_id=args.first_episode_id,
+        max_episodes_without_success=args.max_episodes_without_success,
     )
     workers, devices = args.workers, args.devices.split(",") if args.devices else None
     if args.gpus is not None:
@@ -279,7 +281,7 @@ def cmd_dataset_info(args: argparse.Namespace) -> int:
 def cmd_export(args: argparse.Namespace) -> int:
     from workbench.export import export_dataset
 
-    path = export_dataset(args.dataset, args.to, args.out)
+    path = export_dataset(args.dataset, args.to, args.out, force=args.force)
     print(f"wrote {path}")
     return 0
 
@@ -459,6 +461,12 @@ def build_parser() -> argparse.ArgumentParser:
     collect.add_argument("--devices", help="with --workers: one CUDA device per worker, e.g. cuda:0,cuda:1")
     collect.add_argument("--gpus", help="'all' or N: one worker per GPU (sets --workers and --devices)")
     collect.add_argument("--first-episode-id", type=int, default=0, help=argparse.SUPPRESS)
+    collect.add_argument(
+        "--max-episodes-without-success",
+        type=_positive_int,
+        default=CollectSettings.max_episodes_without_success,
+        help="stop when the teacher finishes this many episodes in a row without a success",
+    )
     collect.add_argument("--out", type=Path, help="dataset folder (resumed if it exists)")
     collect.set_defaults(run=cmd_collect)
 
@@ -534,6 +542,7 @@ def build_parser() -> argparse.ArgumentParser:
     export.add_argument("dataset", type=Path)
     export.add_argument("--to", choices=("npz", "hdf5", "minari", "rerun"), required=True)
     export.add_argument("--out", type=Path, help="output path (default: next to the dataset)")
+    export.add_argument("--force", action="store_true", help="replace an existing export at that path")
     export.set_defaults(run=cmd_export)
 
     add_tune_parser(sub)
@@ -565,8 +574,11 @@ def main(argv: list[str] | None = None) -> int:
     started = time.perf_counter()
     try:
         code = args.run(args)
-    except (assets.AssetError, InvalidPreset, ValidationError, ValueError, DatasetError, FileNotFoundError) as error:
-        print(f"error: {error}", file=sys.stderr)
+    except ValidationError as error:
+        print(f"error: {describe_errors(error)}", file=sys.stderr)
+        return 2
+    except (assets.AssetError, InvalidPreset, ValueError, DatasetError, OSError) as error:
+        print(f"error: {error}", file=sys.stderr)  # an OSError names its file
         return 2
     if args.command != "assets":
         print(f"done in {time.perf_counter() - started:.1f} s", file=sys.stderr)

@@ -9,6 +9,12 @@ are kept only if it ended in success. Samples are staged with their episode id a
 written in shards once their episode is known to have succeeded, so a shard never
 holds part of an episode and a killed run loses only unfinished work.
 
+A resume first checks every stored shard against its checksum and refuses another
+preset or seed; a finished collection is left untouched. A tile whose every rollout
+went unstable ends its episode as invalid (counted, never stored), and a teacher that
+finishes `max_episodes_without_success` episodes in a row without a success stops the
+run with `TeacherStalled`: more of the same would never reach the target.
+
 Everything is batched over tiles; the only per-step Python is the loop over the
 horizon inside the planner.
 """
@@ -30,12 +36,25 @@ from tasks.env import Env
 from tasks.registry import make_task
 from tasks.robots.base import CONTROL_DT
 from tasks.sim import Backend
-from workbench.dataset import DatasetError, FieldSpec, Manifest, code_version, load_manifest, save_manifest, write_shard
+from workbench.dataset import (
+    DatasetError,
+    FieldSpec,
+    Manifest,
+    code_version,
+    load_manifest,
+    save_manifest,
+    verify_shards,
+    write_shard,
+)
 from workbench.presets import Preset, write_atomic
 from workbench.smpc import SMPC
 from workbench.tiling import share_objects
 
 RESUME_SEED_STRIDE = 1_000_003
+
+
+class TeacherStalled(ValueError):
+    """The preset's teacher keeps failing: collecting on would never reach the target."""
 
 
 @dataclass(frozen=True)
@@ -47,6 +66,8 @@ class CollectSettings:
     shard_samples: int = 20_000
     progress: bool = True
     first_episode_id: int = 0  # workers of one parallel collection use disjoint ranges
+    # A teacher that succeeds 1 time in 20 fails 100 in a row with probability 0.6%.
+    max_episodes_without_success: int = 100
 
 
 def _schema(env: Env) -> dict[str, FieldSpec]:
@@ -70,13 +91,14 @@ def _schema(env: Env) -> dict[str, FieldSpec]:
 
 
 class Collector:
-    def __init__(self, preset: Preset, settings: CollectSettings, out: Path) -> None:
+    def __init__(self, preset: Preset, settings: CollectSettings, out: Path, manifest: Manifest) -> None:
+        """`manifest`: what `open_dataset` gave for `out`."""
         self.preset = preset
         self.settings = settings
         self.out = out
         task = make_task(preset.task, preset.task_config)
         k, m = preset.planner.samples_per_tile, settings.tiles
-        self.manifest = self._open(out, task, settings)
+        self.manifest = manifest
         seed = settings.seed + RESUME_SEED_STRIDE * len(self.manifest.shards)  # a resumed run draws new episodes
         self.starts = Env(task, settings.backend, nworld=m, seed=seed)
         self.rollouts = Env(task, settings.backend, nworld=m * k, seed=seed + 1, model=self.starts.model)
@@ -95,30 +117,7 @@ class Collector:
         self.episode_steps = torch.zeros(m, dtype=torch.long, device=self.starts.device)
         self.staged: list[dict[str, torch.Tensor]] = []
         self.succeeded: list[int] = []
-
-    def _open(self, out: Path, task, settings: CollectSettings) -> Manifest:
-        if (out / "manifest.json").exists():
-            manifest = load_manifest(out)
-            if manifest.preset_hash != self.preset.content_hash or manifest.task != task.name:
-                raise DatasetError(
-                    f"{out} holds a dataset of preset {manifest.preset_name} ({manifest.preset_hash}); "
-                    f"this run is {self.preset.name} ({self.preset.content_hash}): choose another --out"
-                )
-            return manifest
-        out.mkdir(parents=True, exist_ok=True)
-        manifest = Manifest(
-            task=task.name,
-            preset_name=self.preset.name,
-            preset_hash=self.preset.content_hash,
-            planner=self.preset.planner.model_dump(),
-            seed=settings.seed,
-            code_version=code_version(),
-            control_dt_s=CONTROL_DT,
-            object_qpos_address=None,
-            fields={},
-            next_episode_id=settings.first_episode_id,
-        )
-        return manifest
+        self.episodes_since_success = 0
 
     def _new_episode_ids(self, count: int) -> torch.Tensor:
         first = self.manifest.next_episode_id
@@ -135,19 +134,38 @@ class Collector:
                 self._flush()
             if self.settings.progress:
                 self._progress(started, collected_before)
+            if self.episodes_since_success >= self.settings.max_episodes_without_success:
+                self._stall()
         if self.settings.progress:
             print(file=sys.stderr)
         return self.manifest
+
+    def _stall(self) -> None:
+        """Keep what succeeded so far, then stop with a message that says what to change."""
+        if self.succeeded:
+            self._flush()
+        if self.manifest.shards:
+            save_manifest(self.out, self.manifest)
+        statistics = self.manifest.statistics
+        raise TeacherStalled(
+            f"the teacher of preset {self.preset.name} finished {self.episodes_since_success} episodes in a row "
+            f"without a success ({statistics.successful_episodes} of {statistics.finished_episodes} so far, "
+            f"{statistics.invalid_episodes} invalid); {self.manifest.samples} of {self.settings.samples} samples "
+            f"stored in {self.out}. Tune the preset (`smpc2rl plan --preset ...`) or raise "
+            f"--max-episodes-without-success"
+        )
 
     def _replan(self) -> None:
         plan = self.smpc.plan(self.tile_state, record=True)
         steps = plan.executed
         n_e = self.smpc.config.execution_steps
         done = steps["terminated"] | steps["truncated"]  # (M, N_e)
+        rows = torch.arange(len(done), device=done.device)
+        invalid = torch.isinf(plan.costs[rows, plan.elite])  # every rollout of the tile was invalid
         # A step is committed if no earlier step of its tile ended the episode.
         ended_before = torch.cumsum(done.int(), dim=1) - done.int()
         valid = ended_before == 0
-        finished = done.any(dim=1)
+        finished = done.any(dim=1) | invalid
         previous_actor = torch.cat([self.actor[:, None], steps["actor_obs"][:, :-1]], dim=1)
         previous_critic = torch.cat([self.critic[:, None], steps["critic_obs"][:, :-1]], dim=1)
         step_index = self.episode_steps[:, None] + torch.arange(n_e, device=valid.device)
@@ -167,21 +185,19 @@ class Collector:
             "qpos": steps["qpos"],
         }
         self.staged.append({key: value[valid].cpu() for key, value in chunk.items()})
-        modes = torch.bincount(steps["contact_mode"][valid].flatten().cpu(), minlength=len(ContactMode))
         statistics = self.manifest.statistics
-        for mode in ContactMode:
-            statistics.contact_mode_counts[mode.name.lower()] = statistics.contact_mode_counts.get(
-                mode.name.lower(), 0
-            ) + int(modes[mode])
         # Episode outcomes of tiles that finished within this chunk.
         last = torch.argmax(done.int(), dim=1)
-        rows = torch.arange(len(last), device=last.device)
-        success = finished & steps["success"][rows, last]
+        success = finished & ~invalid & steps["success"][rows, last]
         lengths = self.episode_steps + last + 1
         statistics.finished_episodes += int(finished.sum())
         statistics.successful_episodes += int(success.sum())
+        statistics.invalid_episodes += int(invalid.sum())
         statistics.completion_times_s.extend((lengths[success].float() * CONTROL_DT).tolist())
         self.succeeded.extend(self.episode[success].tolist())
+        self.episodes_since_success = 0 if success.any() else self.episodes_since_success + int(finished.sum())
+        if invalid.any() and self.settings.progress:
+            print(f"\n{int(invalid.sum())} episode(s) invalid: every rollout went unstable", file=sys.stderr)
         # Advance: finished tiles start new episodes, the others continue from the elite.
         self.tile_state = plan.state_after_execution
         self.actor, self.critic = steps["actor_obs"][:, -1].clone(), steps["critic_obs"][:, -1].clone()
@@ -212,6 +228,10 @@ class Collector:
         arrays = {key: value[keep].numpy().astype(self.manifest.fields[key].dtype) for key, value in staged.items()}
         order = np.lexsort((arrays["step"], arrays["episode_id"]))
         arrays = {key: value[order] for key, value in arrays.items()}
+        counts = self.manifest.statistics.contact_mode_counts
+        stored = np.bincount(arrays["contact_mode"].astype(np.int64), minlength=len(ContactMode))
+        for mode in ContactMode:
+            counts[mode.name.lower()] = counts.get(mode.name.lower(), 0) + int(stored[mode])
         write_shard(self.out, self.manifest, arrays, episodes=len(self.succeeded))
         self.staged = [{key: value[pending] for key, value in staged.items()}]
         self.succeeded = []
@@ -243,7 +263,43 @@ class Collector:
         )
 
 
+def open_dataset(preset: Preset, settings: CollectSettings, out: Path) -> Manifest:
+    """The manifest to collect into: a new one, or the one at `out` once its shards are
+    verified and its preset and seed are this run's."""
+    if not (out / "manifest.json").exists():
+        out.mkdir(parents=True, exist_ok=True)
+        return Manifest(
+            task=preset.task,
+            preset_name=preset.name,
+            preset_hash=preset.content_hash,
+            planner=preset.planner.model_dump(),
+            seed=settings.seed,
+            code_version=code_version(),
+            control_dt_s=CONTROL_DT,
+            object_qpos_address=None,
+            fields={},
+            next_episode_id=settings.first_episode_id,
+        )
+    manifest = load_manifest(out)
+    if manifest.preset_hash != preset.content_hash or manifest.task != preset.task:
+        raise DatasetError(
+            f"{out} holds a dataset of preset {manifest.preset_name} ({manifest.preset_hash}); "
+            f"this run is {preset.name} ({preset.content_hash}): choose another --out"
+        )
+    if manifest.seed != settings.seed:
+        raise DatasetError(
+            f"{out} was collected with --seed {manifest.seed}, not {settings.seed}: resume it with "
+            f"--seed {manifest.seed} or choose another --out"
+        )
+    verify_shards(out, manifest)
+    return manifest
+
+
 def collect(preset: Preset, settings: CollectSettings, out: Path) -> Manifest:
-    manifest = Collector(preset, settings, out).run()
+    """Collect into `out` until it holds `settings.samples`; rerun after a kill to resume."""
+    manifest = open_dataset(preset, settings, out)
+    if manifest.samples >= settings.samples:
+        return manifest  # finished: nothing is simulated and nothing rewritten
+    manifest = Collector(preset, settings, out, manifest).run()
     save_manifest(out, manifest)
     return manifest

@@ -54,6 +54,7 @@ def collect_parallel(
             "--seed", str(settings.seed + index * WORKER_SEED_STRIDE),
             "--first-episode-id", str(index * WORKER_EPISODE_STRIDE),
             "--shard-samples", str(settings.shard_samples), "--out", str(part),
+            "--max-episodes-without-success", str(settings.max_episodes_without_success),
         ]  # fmt: skip
         environment = dict(os.environ)
         if devices is not None:
@@ -87,6 +88,7 @@ def merge_workers(out: Path, parts: list[Path]) -> Manifest:
     statistics = Statistics(
         finished_episodes=sum(m.statistics.finished_episodes for m in manifests),
         successful_episodes=sum(m.statistics.successful_episodes for m in manifests),
+        invalid_episodes=sum(m.statistics.invalid_episodes for m in manifests),
         completion_times_s=[t for m in manifests for t in m.statistics.completion_times_s],
         contact_mode_counts={
             mode: sum(m.statistics.contact_mode_counts.get(mode, 0) for m in manifests)

@@ -54,8 +54,9 @@ class Statistics(BaseModel):
     model_config = ConfigDict(extra="forbid")
     finished_episodes: int = 0
     successful_episodes: int = 0
+    invalid_episodes: int = Field(default=0, description="ended by unstable physics in the plant (not successes)")
     completion_times_s: list[float] = Field(default_factory=list)
-    contact_mode_counts: dict[str, int] = Field(default_factory=dict)
+    contact_mode_counts: dict[str, int] = Field(default_factory=dict, description="over the stored steps only")
 
     @property
     def success_rate(self) -> float:
@@ -70,6 +71,7 @@ class Statistics(BaseModel):
             "teacher_success_rate": round(self.success_rate, 4),
             "finished_episodes": self.finished_episodes,
             "successful_episodes": self.successful_episodes,
+            "invalid_episodes": self.invalid_episodes,
             "completion_time_mean_s": round(float(times.mean()), 3) if times.size else None,
             "completion_time_std_s": round(float(times.std()), 3) if times.size else None,
             "completion_time_histogram": {"counts": histogram.tolist(), "edges_s": np.round(edges, 3).tolist()},
@@ -149,7 +151,7 @@ def write_shard(folder: Path, manifest: Manifest, arrays: dict[str, np.ndarray],
     return record
 
 
-def read_shard(folder: Path, record: ShardRecord) -> dict[str, np.ndarray]:
+def _checked_payload(folder: Path, record: ShardRecord) -> bytes:
     path = folder / record.file
     try:
         payload = path.read_bytes()
@@ -157,7 +159,17 @@ def read_shard(folder: Path, record: ShardRecord) -> dict[str, np.ndarray]:
         raise DatasetError(f"shard {path} is listed in the manifest but missing") from None
     if hashlib.sha256(payload).hexdigest() != record.sha256:
         raise DatasetError(f"shard {path} is corrupt: its sha256 does not match the manifest")
-    with np.load(io.BytesIO(payload)) as archive:
+    return payload
+
+
+def verify_shards(folder: Path, manifest: Manifest) -> None:
+    """Check every listed shard against its checksum (before a resume builds on them)."""
+    for record in manifest.shards:
+        _checked_payload(folder, record)
+
+
+def read_shard(folder: Path, record: ShardRecord) -> dict[str, np.ndarray]:
+    with np.load(io.BytesIO(_checked_payload(folder, record))) as archive:
         return {key: archive[key] for key in archive.files}
 
 

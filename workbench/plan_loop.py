@@ -4,7 +4,8 @@ The plant runs P episodes side by side (one tile of the planner each); every rep
 starts from the plant's exact state (the SMPC expert is privileged in simulation, as in
 the paper, and knows each episode's randomised object), and the plant executes the
 elite's first N_e steps. Finished episodes are recorded and restarted; a plant world
-that goes non-finite is reset and counted as diverged.
+whose physics goes unstable (non-finite, or reset by MuJoCo) ends its episode, which
+is counted as diverged and not as a success.
 """
 
 from __future__ import annotations
@@ -168,7 +169,7 @@ class PlanningLoop:
                 counting = active & ~fresh
                 for mode in result.contact_mode[counting].tolist():
                     stats.mode_counts[mode] += 1
-                diverged = ~torch.isfinite(result.critic_obs).all(dim=1)
+                diverged = ~torch.isfinite(result.critic_obs).all(dim=1) | plant.sim.unstable().to(active.device)
                 finished = (result.terminated | result.truncated | diverged) & counting
                 for world in torch.nonzero(finished).flatten().tolist():
                     self._record(stats, world, result, bool(diverged[world]))
@@ -192,7 +193,7 @@ class PlanningLoop:
         stats.episodes += 1
         if diverged:
             stats.diverged += 1
-            print(f"\nplant world {world} diverged (non-finite state); reset", file=sys.stderr)
+            print(f"\nplant world {world} diverged (unstable physics); episode invalid, reset", file=sys.stderr)
         elif bool(result.success[world]):
             stats.successes += 1
             stats.completion_times_s.append(float(self.plant.steps[world]) * CONTROL_DT)

@@ -13,15 +13,17 @@ import hashlib
 import json
 import os
 import tempfile
+from collections.abc import Callable
 from importlib import resources
 from pathlib import Path
 from typing import Any
 
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
+from pydantic import Field, ValidationError, model_validator
 
 from costs.registry import COST_MODELS, cost_model
 from rl.config import TD3Config
 from tasks.registry import TASKS, make_task
+from tasks.strict import StrictModel
 from workbench.smpc import PlannerConfig
 
 
@@ -29,17 +31,15 @@ class InvalidPreset(ValueError):
     """A preset file that does not validate; the message names the file and the field."""
 
 
-class Thresholds(BaseModel):
+class Thresholds(StrictModel):
     """Acceptance thresholds a headless run of the preset must meet (all optional)."""
 
-    model_config = ConfigDict(frozen=True, extra="forbid")
     teacher_success: float | None = Field(default=None, ge=0, le=1)
     policy_success: float | None = Field(default=None, ge=0, le=1)
     policy_time_ratio: float | None = Field(default=None, gt=0, description="policy time / teacher time, at most")
 
 
-class Preset(BaseModel):
-    model_config = ConfigDict(frozen=True, extra="forbid")
+class Preset(StrictModel):
     name: str = Field(min_length=1, max_length=80, pattern=r"^[A-Za-z0-9_.-]+$")
     task: str
     task_config: dict[str, Any] = Field(default_factory=dict, description="overrides of the task's config")
@@ -67,13 +67,15 @@ class Preset(BaseModel):
     def _known(self) -> Preset:
         if self.task not in TASKS:
             raise ValueError(f"task={self.task!r} must be one of {', '.join(TASKS)}")
-        unknown = set(self.weights) - set(COST_MODELS[self.task].term_names())
+        terms = COST_MODELS[self.task].term_names()
+        unknown = set(self.weights) - set(terms)
         if unknown:
-            raise ValueError(f"weights {sorted(unknown)} are not terms of {self.task}'s cost model")
-        cost_model(self.task, self.weights)  # bounds
-        make_task(self.task, self.task_config)  # task settings
-
-        TD3Config(**self.training)
+            raise ValueError(
+                f"weights {sorted(unknown)} are not terms of {self.task}'s cost model; its terms: {', '.join(terms)}"
+            )
+        _within("weights", lambda: cost_model(self.task, self.weights))  # bounds
+        _within("task_config", lambda: make_task(self.task, self.task_config))
+        _within("training", lambda: TD3Config(**self.training))
         return self
 
     @property
@@ -88,9 +90,30 @@ class Preset(BaseModel):
         return cost_model(self.task, self.weights).model_dump()
 
 
-def describe_errors(error: ValidationError, subject: str = "value") -> str:
-    """A pydantic error as one line: `field.path: message; ...` (the field named first)."""
-    return "; ".join(f"{'.'.join(map(str, e['loc'])) or subject}: {e['msg']}" for e in error.errors())
+def _within(field: str, build: Callable[[], object]) -> None:
+    """Validate a part of the preset with its own model, naming its fields from the preset's root."""
+    try:
+        build()
+    except ValidationError as error:
+        raise ValueError(describe_errors(error, field, prefix=f"{field}.")) from None
+
+
+def describe_errors(error: ValidationError, subject: str = "value", prefix: str = "") -> str:
+    """A pydantic error as one line: `field.path: message; ...` (the field named first).
+
+    A validator's own message already names its fields, so it is shown without pydantic's
+    "Value error, " and without a subject."""
+    parts = []
+    for entry in error.errors():
+        message = entry["msg"].removeprefix("Value error, ")
+        location = ".".join(map(str, entry["loc"]))
+        if location:
+            parts.append(f"{prefix}{location}: {message}")
+        elif entry["type"] == "value_error":
+            parts.append(message)
+        else:
+            parts.append(f"{subject}: {message}")
+    return "; ".join(parts)
 
 
 def shipped_presets_folder() -> Path:
@@ -115,28 +138,64 @@ def find_preset(reference: str | Path) -> Path:
 
 
 def load_preset(path: str | Path) -> Preset:
+    """The preset at `path`; any reason it cannot be read is an `InvalidPreset` naming the file."""
     path = find_preset(path)
     try:
-        return Preset.model_validate_json(path.read_text())
+        text = path.read_text(encoding="utf-8")
     except FileNotFoundError:
         raise InvalidPreset(f"preset {path} does not exist") from None
+    except IsADirectoryError:
+        raise InvalidPreset(f"preset {path} is a directory, not a preset file") from None
+    except UnicodeDecodeError as error:
+        raise InvalidPreset(f"preset {path} is not UTF-8 text (byte {error.start}): not a preset file") from None
+    except OSError as error:
+        raise InvalidPreset(f"preset {path} cannot be read: {error.strerror}") from None
+    try:
+        return Preset.model_validate_json(text)
     except ValidationError as error:
         raise InvalidPreset(f"preset {path} is invalid: {describe_errors(error, 'preset')}") from None
 
 
-def write_atomic(path: Path, text: str) -> None:
-    """Write a file so that readers see the old content or the new one, never a part."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    descriptor, scratch = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.")
+def _umask() -> int:
+    """The process's umask, read without changing it where Linux says it."""
     try:
-        with os.fdopen(descriptor, "w") as stream:
+        for line in Path("/proc/self/status").read_text().splitlines():
+            if line.startswith("Umask:"):
+                return int(line.split()[1], 8)
+    except OSError:
+        pass
+    mask = os.umask(0o022)
+    os.umask(mask)
+    return mask
+
+
+def replace_atomic(path: Path, write: Callable[[Path], None]) -> None:
+    """Have `write(scratch)` fill a file beside `path`, then rename it into place, so that
+    readers see the old content or the new one, never a part. The file gets the mode a
+    plain `open` would give it (0666 less the umask), not the scratch file's private 0600."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    descriptor, name = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".partial")
+    os.close(descriptor)
+    scratch = Path(name)
+    try:
+        write(scratch)
+        os.chmod(scratch, 0o666 & ~_umask())
+        os.replace(scratch, path)
+    except BaseException:
+        scratch.unlink(missing_ok=True)
+        raise
+
+
+def write_atomic(path: Path, text: str) -> None:
+    """Write a text file atomically (see `replace_atomic`), synced to disk before the rename."""
+
+    def write(scratch: Path) -> None:
+        with open(scratch, "w") as stream:
             stream.write(text)
             stream.flush()
             os.fsync(stream.fileno())
-        os.replace(scratch, path)
-    except BaseException:
-        Path(scratch).unlink(missing_ok=True)
-        raise
+
+    replace_atomic(path, write)
 
 
 def save_preset(preset: Preset, folder: Path) -> Path:

@@ -13,11 +13,13 @@ PS (predictive sampling, the paper's choice), CEM and MPPI share all of this and
 only in `update`. Every rule commits the best *simulated* rollout; CEM and MPPI move
 the warm start to their elite mean / weighted mean.
 
-A rollout that goes non-finite or overflows its contact buffers gets infinite cost, is
-counted, and is never chosen. Weights are read from `weights`, a tensor updated in
-place: an edit takes effect at the next plan, with nothing rebuilt. Weights only scale
-the per-term costs after the rollout, so the captured control step (the simulator's
-`capture`: one CUDA graph of policy, physics and cost terms) never changes.
+A rollout that goes non-finite, unstable or overflows its contact buffers gets infinite
+cost, is counted, and is never chosen (unless every rollout of its tile is invalid: then
+the tile's `Plan.costs` of the elite is infinite, and a caller must not trust its steps).
+Weights are read from `weights`, a tensor updated in place: an edit takes effect at the
+next plan, with nothing rebuilt. Weights only scale the per-term costs after the
+rollout, so the captured control step (the simulator's `capture`: one CUDA graph of
+policy, physics and cost terms) never changes.
 """
 
 from __future__ import annotations
@@ -28,20 +30,26 @@ from dataclasses import dataclass, replace
 from typing import Literal
 
 import torch
-from pydantic import BaseModel, ConfigDict, Field, model_validator
+from pydantic import Field, model_validator
 
 from costs.base import CostModel
 from tasks.base import ContactMode
 from tasks.env import Env, StepResult
+from tasks.memory import require_memory
+from tasks.strict import StrictModel
 from workbench.splines import Spline
 
 Optimizer = Literal["ps", "cem", "mppi"]
 
 
-class PlannerConfig(BaseModel):
+# Rollout steps one replan may simulate (K x T). The paper's 256 x 50 is 12,800; past this a
+# replan takes tens of seconds on a CPU, which is no longer model-predictive control.
+MAX_STEPS_PER_REPLAN = 2**22
+
+
+class PlannerConfig(StrictModel):
     """Table 3 of the paper, as defaults."""
 
-    model_config = ConfigDict(frozen=True, extra="forbid")
     samples_per_tile: int = Field(default=256, ge=1, le=65536, description="K: rollouts per problem")
     horizon_steps: int = Field(default=50, ge=2, le=1000, description="T: planning horizon (50 Hz steps)")
     control_points: int = Field(default=10, ge=2, le=100, description="N_c: spline knots over the horizon")
@@ -67,7 +75,18 @@ class PlannerConfig(BaseModel):
             )
         if self.sigma_min > self.sigma_max:
             raise ValueError(f"planner.sigma_min={self.sigma_min} must be <= planner.sigma_max={self.sigma_max}")
+        steps = self.samples_per_tile * self.horizon_steps
+        if steps > MAX_STEPS_PER_REPLAN:
+            raise ValueError(
+                f"planner.samples_per_tile x planner.horizon_steps (K x T = {self.samples_per_tile} x "
+                f"{self.horizon_steps} = {steps:,}) must be <= {MAX_STEPS_PER_REPLAN:,} rollout steps per replan"
+            )
         return self
+
+    def buffer_bytes(self, tiles: int, action_size: int) -> int:
+        """What one planner holds that grows with M x K x T: the sampled, clamped and stored
+        action sequences (float32), about four copies. The worlds themselves are the simulator's."""
+        return 4 * 4 * tiles * self.samples_per_tile * self.horizon_steps * action_size
 
 
 @dataclass(frozen=True)
@@ -79,7 +98,7 @@ class Plan:
     costs: torch.Tensor  # (M, K) discounted total cost of every rollout (inf: invalid)
     term_costs: torch.Tensor  # (M, K, nterms) discounted cost per term
     state_after_execution: torch.Tensor  # (M, S) elite world state after N_e steps
-    invalid: int  # rollouts discarded (non-finite or buffer overflow), all tiles
+    invalid: int  # rollouts discarded (non-finite, unstable or buffer overflow), all tiles
     seconds: float  # wall time of the call
     executed: dict[str, torch.Tensor] | None = None  # (M, N_e, ...) elite steps, if recorded
     trace: Trace | None = None  # for drawing, if asked
@@ -108,6 +127,11 @@ class SMPC:
                 f"planner env has {env.nworld} worlds; tiles x samples_per_tile = "
                 f"{tiles} x {config.samples_per_tile} = {tiles * config.samples_per_tile}"
             )
+        require_memory(
+            config.buffer_bytes(tiles, env.action_size),
+            env.device,
+            f"the planner's action buffers (M x K x T = {tiles} x {config.samples_per_tile} x {config.horizon_steps})",
+        )
         self.config = config
         self.env = env
         self.cost = cost
@@ -176,6 +200,7 @@ class SMPC:
         m, k, horizon = self.tiles, config.samples_per_tile, config.horizon_steps
         if self._rollout_step is None:
             self._rollout_step = env.sim.capture(self._control_step) if self.capture else self._control_step
+        env.sim.clear_overflow()  # before set_state: a bad start state is flagged as it is loaded
         env.set_state(tile_states.repeat_interleave(k, dim=0))
         knots = self.sample_knots()
         actions = self.spline.actions(knots).clamp(-1.0, 1.0)  # (M, K, T, d)
@@ -185,7 +210,6 @@ class SMPC:
         self._alive.fill_(True)
         self._invalid.zero_()
         self._tail.zero_()
-        env.sim.clear_overflow()
         state_after = None
         recorded: list[tuple[StepResult, torch.Tensor, torch.Tensor]] = []
         tracer = _Tracer(env, horizon, ghost_steps) if ghost_steps is not None else None
@@ -199,7 +223,7 @@ class SMPC:
                 recorded.append((result, terms @ self.weights, env.sim.qpos.float().clone()))
             if t == config.execution_steps - 1:
                 state_after = env.get_state()
-        invalid = self._invalid | env.sim.overflow()
+        invalid = self._invalid | env.sim.overflow() | env.sim.unstable()
         costs = self._term_costs @ self.weights
         costs = torch.where(invalid, torch.full_like(costs, float("inf")), costs).reshape(m, k)
         elite = torch.argmin(costs, dim=1)

@@ -74,9 +74,14 @@ class Simulator(ABC):
     def overflow(self) -> torch.Tensor:
         """(nworld,) bool: worlds whose contact/constraint buffers overflowed since reset."""
 
+    def unstable(self) -> torch.Tensor:
+        """(nworld,) bool: worlds whose physics went unstable since reset. Here a non-finite
+        state; a backend that repairs such a world itself (classic MuJoCo) says so instead."""
+        return ~(torch.isfinite(self.qpos).all(dim=1) & torch.isfinite(self.qvel).all(dim=1))
+
     @abstractmethod
     def clear_overflow(self, worlds: Worlds = None) -> None:
-        """Forget past overflows of the chosen worlds (after they were reset)."""
+        """Forget past overflows and instabilities of the chosen worlds (after they were reset)."""
 
     @abstractmethod
     def refresh_constants(self) -> None:

@@ -21,7 +21,13 @@ from mujoco import batch as mjbatch
 
 from tasks.sim.base import PER_WORLD_FIELDS, Simulator, Worlds
 
-_OVERFLOW_WARNINGS = (mujoco.mjtWarning.mjWARN_CONTACTFULL, mujoco.mjtWarning.mjWARN_CNSTRFULL)
+_OVERFLOW_WARNINGS = [int(w) for w in (mujoco.mjtWarning.mjWARN_CONTACTFULL, mujoco.mjtWarning.mjWARN_CNSTRFULL)]
+# MuJoCo resets a world whose state went bad to its default pose and only warns: without
+# these the world would carry on from a teleport, with finite numbers that hide it.
+_UNSTABLE_WARNINGS = [
+    int(w)
+    for w in (mujoco.mjtWarning.mjWARN_BADQPOS, mujoco.mjtWarning.mjWARN_BADQVEL, mujoco.mjtWarning.mjWARN_BADQACC)
+]
 
 
 def _view(array: np.ndarray) -> torch.Tensor:
@@ -54,6 +60,8 @@ class MujocoSimulator(Simulator):
         self.sensordata = _view(self._batch.bind("sensordata"))
         self.model_fields = {name: _view(self._batch.expand(name)) for name in PER_WORLD_FIELDS}
         self._overflowed = torch.zeros(nworld, dtype=torch.bool)
+        self._unstable = torch.zeros(nworld, dtype=torch.bool)
+        self._warnings_seen = self._batch.warning[:, :, 1].copy()
         self.reset()
 
     def get_state(self, worlds: Worlds = None) -> torch.Tensor:
@@ -68,11 +76,11 @@ class MujocoSimulator(Simulator):
         if nsubsteps < 1:
             raise ValueError(f"nsubsteps={nsubsteps} must be >= 1")
         self._batch.step(nstep=nsubsteps)
-        self._note_overflow()
+        self._note_warnings()
 
     def forward(self) -> None:
         self._batch.forward()
-        self._note_overflow()
+        self._note_warnings()
 
     def refresh_constants(self) -> None:
         self._batch.set_const()
@@ -80,15 +88,25 @@ class MujocoSimulator(Simulator):
     def synchronize(self) -> None:
         pass  # Batch calls return when the work is done
 
-    def _note_overflow(self) -> None:
-        counts = self._batch.warning[:, [int(w) for w in _OVERFLOW_WARNINGS], 1]
-        self._overflowed |= torch.from_numpy(counts.sum(axis=1) > 0)
+    def _note_warnings(self) -> None:
+        """Flag the worlds whose warning counters rose: the counters live in each world's
+        data and survive `set_state`, so only a rise since the last look is news."""
+        counts = self._batch.warning[:, :, 1]
+        raised = torch.from_numpy(counts > self._warnings_seen)
+        self._warnings_seen = counts.copy()
+        self._overflowed |= raised[:, _OVERFLOW_WARNINGS].any(dim=1)
+        self._unstable |= raised[:, _UNSTABLE_WARNINGS].any(dim=1)
 
     def overflow(self) -> torch.Tensor:
         return self._overflowed.clone()
 
+    def unstable(self) -> torch.Tensor:
+        return self._unstable.clone()
+
     def clear_overflow(self, worlds: Worlds = None) -> None:
-        self._overflowed[self.indices(worlds)] = False
+        index = self.indices(worlds)
+        self._overflowed[index] = False
+        self._unstable[index] = False
 
     def _overflow_hint(self) -> str:
         return "MuJoCo's arena is full: raise the model's <size memory=...>"

@@ -1,0 +1,52 @@
+"""The base of every settings model: frozen, no unknown fields, finite numbers, no booleans as numbers.
+
+Task configs, cost weights, planner and training settings all come from JSON a user
+wrote (a preset, the UI, a CLI flag). Pydantic on its own reads `true` as 1, accepts
+NaN and Infinity, and checks NaN against a bound (so a NaN weight is reported as "must
+be <= 20"). Every such model inherits from `StrictModel` instead, so the rule is
+declared once and holds at every boundary, nested models and tuples of numbers included.
+"""
+
+from __future__ import annotations
+
+import typing
+from typing import Any
+
+from pydantic import BaseModel, ConfigDict, ValidationInfo, field_validator
+
+
+def _mentions(annotation: Any, kind: Any) -> bool:
+    """Whether `kind` appears anywhere in a (possibly generic or union) annotation."""
+    if annotation is kind:
+        return True
+    return any(_mentions(argument, kind) for argument in typing.get_args(annotation))
+
+
+def _bool_at(value: Any) -> list[str] | None:
+    """Where a boolean sits in `value` (a path of keys and indices; [] for `value` itself)."""
+    if isinstance(value, bool):
+        return []
+    items = value.items() if isinstance(value, dict) else enumerate(value) if isinstance(value, list | tuple) else ()
+    for key, item in items:
+        inner = _bool_at(item)
+        if inner is not None:
+            return [str(key), *inner]
+    return None
+
+
+class StrictModel(BaseModel):
+    model_config = ConfigDict(frozen=True, extra="forbid", allow_inf_nan=False)
+
+    @field_validator("*", mode="before")
+    @classmethod
+    def _no_bool_for_numbers(cls, value: Any, info: ValidationInfo) -> Any:
+        """A field of numbers given true/false is an error, not 1/0 (fields typed bool or Any
+        are left alone; an Any field is validated by the model it feeds)."""
+        annotation = cls.model_fields[info.field_name].annotation
+        numeric = _mentions(annotation, int) or _mentions(annotation, float)
+        if not numeric or _mentions(annotation, bool) or _mentions(annotation, Any):
+            return value
+        where = _bool_at(value)
+        if where is not None:
+            raise ValueError(f"{'.'.join(where) + ': ' if where else ''}must be a number, not true or false")
+        return value
