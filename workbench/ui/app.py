@@ -29,6 +29,7 @@ from workbench.ui.controls import add_field_widgets
 from workbench.ui.jobs_panel import JobsPanel
 from workbench.ui.presets_panel import PresetsPanel
 from workbench.ui.scene import ModelDrawing
+from workbench.ui.tune_panel import TunePanel
 
 RENDER_HZ = 30
 COST_HISTORY = 120  # replans shown in the rolling cost plot
@@ -64,6 +65,9 @@ class WorkbenchApp:
         self._build_planner_panel()
         self.presets = PresetsPanel(self.server.gui, self, presets_dir)
         self.jobs = JobsPanel(self.server.gui, self, JobManager(runs_dir))
+        self.tune = TunePanel(
+            self.server.gui, JobManager(runs_dir), backend, self.current_preset, self.apply_preset, self.presets.freeze
+        )
         self._thread = threading.Thread(target=self._render_loop, name="render", daemon=True)
 
     # --- lifecycle ----------------------------------------------------------------------

@@ -129,6 +129,8 @@ class TunePanel:
         self.mode = task.intended_mode.name.lower() if task.intended_mode is not None else "intended mode"
         self.records: list[dict] = []
         self._shown: tuple[str, int] | None = None  # (search, trials) drawn last
+        self._lock = threading.RLock()
+        self._updating = False  # set while refresh itself changes the dropdowns
         with gui.add_folder("Tune", expand_by_default=False):
             self.trials = gui.add_number("Trials", initial_value=30, min=1, step=1)
             self.episodes = gui.add_number("Episodes per trial", initial_value=16, min=1, step=1, hint="side by side")
@@ -136,13 +138,12 @@ class TunePanel:
             self.planner = gui.add_checkbox("Also planner settings", initial_value=False, hint="sigma range and T")
             gui.add_button("Tune").on_click(lambda _: self.launch())
             self.search = gui.add_dropdown("Search", options=(NONE,), initial_value=NONE)
-            self.search.on_update(lambda _: self.refresh(force=True))
+            self.search.on_update(lambda _: None if self._updating else self.refresh(force=True))
             self.plot = gui.add_image(np.full((10, 10, 3), 255, dtype=np.uint8), label="trials", format="png")
             self.best = gui.add_markdown("No search yet.")
             self.trial = gui.add_dropdown("Trial", options=(NONE,), initial_value=NONE)
             gui.add_button("Load trial into planner").on_click(lambda _: self.load())
             self.message = gui.add_markdown("")
-        self._lock = threading.Lock()
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._watch, name="tune-panel", daemon=True)
         self._thread.start()
@@ -174,17 +175,22 @@ class TunePanel:
         while not self._stop.wait(REFRESH_S):
             try:
                 self.refresh()
-            except Exception as error:  # the server stopped under us, or a file mid-write
-                if self._stop.is_set():
+            except Exception as error:  # a file mid-write, or the server stopped under us
+                try:
+                    self.message.content = f"**Tune panel:** {error}"
+                except Exception:
                     return
-                self.message.content = f"**Tune panel:** {error}"
 
     def stop(self) -> None:
         self._stop.set()
 
     def refresh(self, force: bool = False, select: str | None = None) -> None:
         with self._lock:  # the watcher thread and page callbacks both refresh
-            self._refresh(force, select)
+            self._updating = True
+            try:
+                self._refresh(force, select)
+            finally:
+                self._updating = False
 
     def _refresh(self, force: bool, select: str | None) -> None:
         searches = self.searches()
