@@ -22,6 +22,7 @@ prior mass) and otherwise spans three decades below its upper bound.
 
 from __future__ import annotations
 
+import io
 import json
 import os
 import time
@@ -41,6 +42,7 @@ from workbench.smpc import PlannerConfig
 TRIALS_FILE = "trials.jsonl"
 SEARCH_FILE = "search.json"
 RESULT_FILE = "result.json"
+SCATTER_FILE = "scatter.png"
 ZERO_DECADES = 3.0  # a weight with lower bound 0 spans this many decades below its upper bound ...
 OFF_DECADES = 0.5  # ... and this further half-decade below them means 0 (the term off)
 
@@ -496,8 +498,58 @@ def finish(request: SearchRequest, settings: SearchSettings, records: list[dict]
         result.update(best_trial=best["number"], scores=best["scores"], weights=best["weights"], preset=str(path))
         if best["planner"]:
             result["planner"] = best["planner"]
+    task = make_task(settings.task, request.preset.task_config)
+    mode = task.intended_mode.name.lower() if task.intended_mode is not None else "intended mode"
+    png = scatter_png(records, task.config.time_limit_s, mode) if records else None
+    if png is not None:
+        (request.out / SCATTER_FILE).write_bytes(png)
+        result["scatter"] = str(request.out / SCATTER_FILE)
     write_atomic(request.out / RESULT_FILE, json.dumps(result, indent=1) + "\n")
     return result
+
+
+def trial_points(records: list[dict], time_limit_s: float) -> tuple[list[int], list[float], list[float], list[float]]:
+    """(numbers, completion time mean, success rate, intended share) per trial; a trial
+    without a success sits at the time limit, one without contact at share 0."""
+    numbers = [r["number"] for r in records]
+    times = [r["scores"]["completion_time_mean_s"] or time_limit_s for r in records]
+    success = [r["scores"]["success_rate"] for r in records]
+    share = [r["scores"]["intended_mode_share"] or 0.0 for r in records]
+    return numbers, times, success, share
+
+
+def scatter_png(records: list[dict], time_limit_s: float, mode: str) -> bytes | None:
+    """Success against completion time, coloured by intended-mode share, the best starred
+    (matplotlib, the `report` extra, off-screen); None without matplotlib."""
+    try:
+        import matplotlib
+    except ImportError:
+        return None
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    numbers, times, success, share = trial_points(records, time_limit_s)
+    figure, axis = plt.subplots(figsize=(4.6, 3.2), dpi=100)
+    try:
+        points = axis.scatter(times, success, c=share, cmap="viridis", vmin=0, vmax=1, s=28, edgecolors="k", lw=0.4)
+        best = best_trial(records)
+        if best is not None:
+            index = numbers.index(best["number"])
+            axis.scatter([times[index]], [success[index]], marker="*", s=220, c="red", zorder=3, label="best")
+            axis.legend(loc="lower right")
+        figure.colorbar(points, ax=axis, label=f"{mode} share of contact steps")
+        axis.set_xlim(0, time_limit_s * 1.05)
+        axis.set_ylim(-0.05, 1.05)
+        axis.set_xlabel("completion time mean (s; at the limit: no success)")
+        axis.set_ylabel("success rate")
+        axis.set_title(f"{len(records)} trials")
+        axis.grid(alpha=0.3)
+        figure.tight_layout()
+        buffer = io.BytesIO()
+        figure.savefig(buffer, format="png")
+    finally:
+        plt.close(figure)
+    return buffer.getvalue()
 
 
 def trials_reaching(records: list[dict], success: float, intended: float) -> dict[str, Any] | None:

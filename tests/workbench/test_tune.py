@@ -127,5 +127,5 @@ def test_the_panel_view_marks_the_best_trial_and_labels_every_trial(full_search)
     assert all(t <= 0.6 for t in view.time_s)
     assert set(view.options) == {trial_label(r) for r in records}
     assert json.dumps(view.best_markdown)  # plain text for the page
-    image = scatter_image(view, 0.6, "arm")
+    image = scatter_image(records, 0.6, "arm")
     assert image is None or (image.ndim == 3 and image.shape[2] == 3)

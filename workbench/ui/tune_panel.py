@@ -25,7 +25,7 @@ from tasks.registry import make_task
 from workbench.jobs import Job, JobManager, _read_json, _read_lines
 from workbench.presets import Preset
 from workbench.smpc import PlannerConfig
-from workbench.tune import TRIALS_FILE, best_trial
+from workbench.tune import TRIALS_FILE, best_trial, scatter_png, trial_points
 
 REFRESH_S = 1.0
 NONE = "(none yet)"
@@ -66,47 +66,26 @@ def trials_view(records: list[dict], time_limit_s: float) -> TrialsView:
         text = f"**Best so far** {trial_label(best)} (of {len(records)})  \n{weights}" + (
             f"  \nplanner: {planner}" if planner else ""
         )
+    numbers, time_s, success, share = trial_points(records, time_limit_s)
     return TrialsView(
-        numbers=[r["number"] for r in records],
-        success=[r["scores"]["success_rate"] for r in records],
-        time_s=[r["scores"]["completion_time_mean_s"] or time_limit_s for r in records],
-        share=[r["scores"]["intended_mode_share"] or 0.0 for r in records],
+        numbers=numbers,
+        success=success,
+        time_s=time_s,
+        share=share,
         best=best,
         options=tuple(trial_label(r) for r in ranked),
         best_markdown=text,
     )
 
 
-def scatter_image(view: TrialsView, time_limit_s: float, mode: str) -> np.ndarray | None:
-    """The trials as an RGB image (matplotlib, the `report` extra); None without it."""
-    try:
-        import matplotlib
-    except ImportError:
+def scatter_image(records: list[dict], time_limit_s: float, mode: str) -> np.ndarray | None:
+    """The trials' scatter as an RGB array for `gui.add_image`; None without matplotlib."""
+    png = scatter_png(records, time_limit_s, mode)
+    if png is None:
         return None
-    matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    figure, axis = plt.subplots(figsize=(4.2, 3.0), dpi=100)
-    try:
-        points = axis.scatter(
-            view.time_s, view.success, c=view.share, cmap="viridis", vmin=0, vmax=1, s=28, edgecolors="k", lw=0.4
-        )
-        if view.best is not None:
-            index = view.numbers.index(view.best["number"])
-            axis.scatter([view.time_s[index]], [view.success[index]], marker="*", s=220, c="red", zorder=3)
-        figure.colorbar(points, ax=axis, label=f"{mode} share of contact steps")
-        axis.set_xlim(0, time_limit_s * 1.05)
-        axis.set_ylim(-0.05, 1.05)
-        axis.set_xlabel("completion time mean (s; limit = no success)")
-        axis.set_ylabel("success rate")
-        axis.grid(alpha=0.3)
-        figure.tight_layout()
-        buffer = io.BytesIO()
-        figure.savefig(buffer, format="png")
-    finally:
-        plt.close(figure)
-    buffer.seek(0)
-    return (plt.imread(buffer, format="png")[:, :, :3] * 255).astype(np.uint8)
+    return (plt.imread(io.BytesIO(png), format="png")[:, :, :3] * 255).astype(np.uint8)
 
 
 class TunePanel:
@@ -208,7 +187,7 @@ class TunePanel:
         self._shown = (self.search.value, len(records))
         self.records = records
         view = trials_view(records, self.time_limit_s)
-        image = scatter_image(view, self.time_limit_s, self.mode) if records else None
+        image = scatter_image(records, self.time_limit_s, self.mode) if records else None
         if image is not None:
             self.plot.image = image
         settings = _read_json(folder / "search.json")
