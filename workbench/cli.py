@@ -88,7 +88,7 @@ def cmd_serve(args: argparse.Namespace) -> int:
     from workbench.ui.app import serve
 
     preset = args.preset or _default_serve_preset(args.task, args.backend)
-    serve(preset, args.backend, args.host, args.port, args.seconds, args.rollout_substeps)
+    serve(preset, args.backend, args.host, args.port, args.seconds, args.rollout_substeps, args.adaptive_samples)
     return 0
 
 
@@ -380,6 +380,12 @@ def build_parser() -> argparse.ArgumentParser:
     serving.add_argument("--host", default="127.0.0.1")
     serving.add_argument("--port", type=int, default=8080)
     serving.add_argument("--seconds", type=_seconds, help="stop after this long (smoke runs)")
+    serving.add_argument(
+        "--adaptive-samples",
+        action=argparse.BooleanOptionalAction,
+        default=None,
+        help="lower K while a replan is slower than real time (default: on for mujoco, off for warp)",
+    )
     _rollout_substeps_flag(serving)
     serving.set_defaults(run=cmd_serve)
 

@@ -12,9 +12,17 @@ running open loop on an old plan. Motion is therefore steady, and no plan acts o
 stale state; the readout says how much plant time one replan buys ("could run at").
 Edits from the page (weights, planner settings, goal, reset) are queued and applied by
 the planner thread before its next replan, so an edit never lands halfway through a
-plan. The executor publishes an immutable `Snapshot` per step, which the renderer reads
-without holding up either thread. `run_once` is the same work done synchronously
-(single-stepping while paused, and the tests).
+plan. A settings edit that rebuilds the sampler (K, T, N_c) swaps the sample worlds and
+the planner together and drops the plans made with the old ones, so no replan, readout
+or trace mixes two settings. The executor publishes an immutable `Snapshot` per step,
+which the renderer reads without holding up either thread. `run_once` is the same work
+done synchronously (single-stepping while paused, and the tests).
+
+Adaptive K: on a slow machine the user's K may not plan in real time. With
+`adaptive_samples` (on by default on the CPU backend) the planner lowers K, within
+[MIN_ADAPTIVE_SAMPLES, the user's K], while a replan takes longer than the N_e steps it
+buys, and raises it back when there is room; the readout shows the K in use. The user's
+settings (`config`, what a frozen preset records) keep the K the user set.
 """
 
 from __future__ import annotations
@@ -43,6 +51,14 @@ from workbench.tiling import share_objects
 MODE_NAMES = {mode: mode.name.lower() for mode in ContactMode}
 # How many executed steps the mode-switch warning looks back over.
 MODE_WINDOW_STEPS = 50
+# Adaptive K never goes below this (fewer samples barely explore), nor above the user's K.
+MIN_ADAPTIVE_SAMPLES = 8
+# Replans at one K before adaptive K judges it (the first replans after a rebuild are slow).
+ADAPT_AFTER_REPLANS = 3
+# Adaptive K lowers K when a replan takes more than this share of the plant time it buys,
+# and raises it when the larger K is predicted to take less than the lower share.
+ADAPT_SLOW_SHARE, ADAPT_FAST_SHARE = 1.0, 0.7
+ADAPT_STEP = 1.4  # the factor K moves by
 
 
 @dataclass(frozen=True)
@@ -52,6 +68,8 @@ class PlanView:
     actions: torch.Tensor  # (T, d) the elite's actions, on the plant's device
     first_step: int  # the plant step it starts at (its start state is the plant's at that step)
     plan_ms: float
+    samples_per_tile: int  # the K it was planned with
+    execution_steps: int  # the N_e it was planned for
     term_costs: dict[str, float]
     costs: np.ndarray
     trace: Trace
@@ -79,6 +97,7 @@ class Snapshot:
     object_size_scale: float = 1.0  # the episode's randomised object size (drawn to scale)
     plant_rate: float = 1.0  # how fast the plant runs now, as a fraction of real time
     outcomes: tuple[str, ...] = field(default=())
+    samples_per_tile: int = 0  # the K of the plan shown (adaptive K may be below the user's)
 
 
 class LivePlanner:
@@ -90,9 +109,11 @@ class LivePlanner:
         ghost_count: int = 3,
         realtime: bool = True,
         rollout_substeps: int | None = None,
+        adaptive_samples: bool | None = None,
     ) -> None:
         """`rollout_substeps`: coarser sample worlds, as PlanningLoop's (a faster page, a
-        planning model that differs from the plant)."""
+        planning model that differs from the plant). `adaptive_samples`: adapt K to keep
+        the loop near real time (default: on for the CPU backend)."""
         self.preset = preset
         self.task = make_task(preset.task, preset.task_config)
         self.cost = cost_model(preset.task, preset.weights)
@@ -105,9 +126,12 @@ class LivePlanner:
         self.rollout_substeps = rollout_substeps
         self._rollout_model = sample_world_model(self.plant.model, substeps=rollout_substeps)
         self._seed = seed
-        self.config = preset.planner
+        self.adaptive_samples = backend == "mujoco" if adaptive_samples is None else adaptive_samples
+        self.config = preset.planner  # the user's settings; the planner's own are smpc.config
         self.rollouts: Env | None = None
         self.smpc: SMPC | None = None
+        self._replans_at_k = 0
+        self._plan_s_at_k = 0.0  # smoothed replan time at the current K
         self._build(self.config)
         self._episode_start = self.plant.get_state()
         self.episode = 0
@@ -131,7 +155,17 @@ class LivePlanner:
         self.error: str | None = None
 
     # --- building -----------------------------------------------------------------------
-    def _build(self, config: PlannerConfig) -> None:
+    def _build(self, config: PlannerConfig, keep_plans: bool = False) -> None:
+        """Make `config` the planner's settings (planner thread only). The sample worlds and
+        the planner are replaced together. A user's change of K, T, N_c or N_e drops the
+        plans made under the old settings, so the next plan starts from the plant's state
+        now; adaptive K keeps them (`keep_plans`: only K moved, and each plan is whole)."""
+        previous = self.smpc
+        structure = ("samples_per_tile", "horizon_steps", "control_points", "execution_steps")
+        changed = previous is not None and any(getattr(previous.config, k) != getattr(config, k) for k in structure)
+        if changed and not keep_plans:
+            with self._plant_lock:
+                self._view = self._next_view = None
         samples = config.samples_per_tile
         if self.rollouts is None or self.rollouts.nworld != samples:
             self.rollouts = Env(
@@ -143,12 +177,35 @@ class LivePlanner:
                 physics_substeps=self.rollout_substeps,
             )
             share_objects(self.plant, self.rollouts, torch.arange(1), samples)
-        previous = self.smpc
-        self.smpc = SMPC(config, self.rollouts, self.cost, tiles=1, seed=self._seed)
-        self.smpc.warm_start_shift = 0  # plan_now shifts by the steps that really passed
-        if previous is not None and previous.warm_start.shape == self.smpc.warm_start.shape:
-            self.smpc.warm_start.copy_(previous.warm_start)
-        self.config = config
+        smpc = SMPC(config, self.rollouts, self.cost, tiles=1, seed=self._seed)
+        smpc.warm_start_shift = 0  # plan_now shifts by the steps that really passed
+        if previous is not None and previous.warm_start.shape == smpc.warm_start.shape:
+            smpc.warm_start.copy_(previous.warm_start)
+        self.smpc = smpc
+        self._replans_at_k, self._plan_s_at_k = 0, 0.0
+
+    def _adapt_samples(self, plan_s: float) -> None:
+        """Adaptive K: move K towards what plans in real time, within [floor, user's K]."""
+        config = self.smpc.config
+        self._replans_at_k += 1
+        smoothing = 0.5 if self._replans_at_k > 1 else 1.0
+        self._plan_s_at_k = (1 - smoothing) * self._plan_s_at_k + smoothing * plan_s
+        ceiling = self.config.samples_per_tile
+        floor = min(ceiling, MIN_ADAPTIVE_SAMPLES)
+        if not self.adaptive_samples or self._replans_at_k < ADAPT_AFTER_REPLANS:
+            return
+        buys_s = config.execution_steps * CONTROL_DT
+        k = config.samples_per_tile
+        if self._plan_s_at_k > ADAPT_SLOW_SHARE * buys_s and k > floor:
+            wanted = max(floor, round(k / ADAPT_STEP))
+        elif k < ceiling:
+            larger = min(ceiling, math.ceil(k * ADAPT_STEP))
+            # Replan time grows at most in proportion to K (part of it does not grow at all).
+            wanted = larger if self._plan_s_at_k * larger / k < ADAPT_FAST_SHARE * buys_s else k
+        else:
+            wanted = k
+        if wanted != k:
+            self._build(config.model_copy(update={"samples_per_tile": wanted}), keep_plans=True)
 
     # --- edits from the page (any thread; applied at the next replan) ----------------------
     def _enqueue(self, edit: Callable[[], None]) -> None:
@@ -166,9 +223,29 @@ class LivePlanner:
         self._enqueue(apply)
 
     def set_planner(self, **changes: object) -> None:
-        config = PlannerConfig(**{**self.config.model_dump(), **changes})
+        """Validated now against the user's settings so far, applied at the next replan."""
+        previous = self.config
+        config = PlannerConfig(**{**previous.model_dump(), **changes})
         self.config = config
-        self._enqueue(lambda: self._build(config))
+
+        def apply() -> None:
+            planned = config
+            if self.adaptive_samples and config.samples_per_tile == previous.samples_per_tile:
+                adapted = min(self.smpc.config.samples_per_tile, config.samples_per_tile)  # K was not edited
+                planned = config.model_copy(update={"samples_per_tile": adapted})
+            self._build(planned)
+
+        self._enqueue(apply)
+
+    def set_adaptive_samples(self, enabled: bool) -> None:
+        """Adaptive K on or off; off returns to the user's K at the next replan."""
+
+        def apply() -> None:
+            self.adaptive_samples = enabled
+            if not enabled and self.smpc.config != self.config:
+                self._build(self.config)
+
+        self._enqueue(apply)
 
     def set_goal(self, position: tuple[float, float, float]) -> None:
         goal = torch.tensor(position, dtype=torch.float32)
@@ -206,7 +283,7 @@ class LivePlanner:
                 self._episode_start = self.plant.get_state()
             else:
                 self.plant.set_state(self._episode_start)
-            share_objects(self.plant, self.rollouts, torch.arange(1), self.config.samples_per_tile)
+            share_objects(self.plant, self.rollouts, torch.arange(1), self.rollouts.nworld)
             share_objects(self.plant, self.predictor, torch.arange(1), 1)
             self.smpc.reset_warm_start()
             self._executed_modes.clear()
@@ -268,7 +345,8 @@ class LivePlanner:
         self._apply_pending()
         if self._episode_over:
             self._restart(randomize=True)
-        smpc, config = self.smpc, self.config
+        smpc = self.smpc
+        config = smpc.config
         with self._plant_lock:
             state, now = self.plant.get_state(), self._plant_step
             current = self._next_view or self._view
@@ -294,6 +372,8 @@ class LivePlanner:
             actions=plan.actions[0],
             first_step=first,
             plan_ms=1000 * plan_s,
+            samples_per_tile=config.samples_per_tile,
+            execution_steps=config.execution_steps,
             term_costs=dict(zip(type(self.cost).term_names(), terms, strict=True)),
             costs=plan.costs[0].cpu().numpy(),
             trace=trace,
@@ -305,6 +385,7 @@ class LivePlanner:
             else:
                 self._next_view = view
         self.plans += 1
+        self._adapt_samples(plan_s)
         return view
 
     def _predict(self, state: torch.Tensor, view: PlanView, now: int, steps: int) -> torch.Tensor:
@@ -339,7 +420,7 @@ class LivePlanner:
                 episode_time_s=time_s,
                 status=status,
                 plan_ms=view.plan_ms,
-                real_time_factor=self.config.execution_steps * CONTROL_DT / max(view.plan_ms / 1000, 1e-9),
+                real_time_factor=view.execution_steps * CONTROL_DT / max(view.plan_ms / 1000, 1e-9),
                 term_costs=view.term_costs,
                 total_cost=float(sum(view.term_costs.values())),
                 costs=view.costs,
@@ -350,14 +431,15 @@ class LivePlanner:
                 object_size_scale=float(self.plant.scales[0, 1]),
                 plant_rate=CONTROL_DT / self.step_period_s,
                 outcomes=tuple(self._outcomes),
+                samples_per_tile=view.samples_per_tile,
             )
             return self.snapshot
 
     def run_once(self) -> Snapshot:
         """Synchronously: one replan, then its N_e steps (paced to real time if asked)."""
-        self.plan_now()
+        view = self.plan_now()
         tick = time.perf_counter()
-        for _ in range(self.config.execution_steps):
+        for _ in range(view.execution_steps):
             self.execute_step()
             if self._episode_over:
                 break

@@ -2,13 +2,15 @@
 
 from __future__ import annotations
 
+import time
 from pathlib import Path
 
 import pytest
 import torch
 from pydantic import ValidationError
 
-from workbench.live import LivePlanner, _ghost_steps, _mode_switch
+from tasks.robots.base import CONTROL_DT
+from workbench.live import ADAPT_AFTER_REPLANS, MIN_ADAPTIVE_SAMPLES, LivePlanner, _ghost_steps, _mode_switch
 from workbench.presets import load_preset
 
 PRESET = Path(__file__).resolve().parents[2] / "presets" / "toy_push_cpu.json"
@@ -89,3 +91,69 @@ def test_coarser_sample_worlds_stay_coarse_when_k_changes() -> None:
     snapshot = live.run_once()
     assert live.rollouts.nworld == 4 and live.rollouts.physics_substeps == 1
     assert snapshot is not None
+
+
+def test_adaptive_k_lowers_k_while_replans_are_slow_and_raises_it_back() -> None:
+    preset = load_preset(PRESET)
+    live = LivePlanner(
+        preset.model_copy(update={"planner": preset.planner.model_copy(update={"samples_per_tile": 32})}),
+        adaptive_samples=True,
+    )
+    buys_s = live.config.execution_steps * CONTROL_DT
+    for _ in range(ADAPT_AFTER_REPLANS):
+        live._adapt_samples(3 * buys_s)  # replans three times slower than real time
+    assert live.smpc.config.samples_per_tile < 32 and live.rollouts.nworld == live.smpc.config.samples_per_tile
+    assert live.config.samples_per_tile == 32  # the user's K, what a frozen preset records
+    while live.smpc.config.samples_per_tile > MIN_ADAPTIVE_SAMPLES:
+        live._adapt_samples(3 * buys_s)
+    assert live.smpc.config.samples_per_tile == MIN_ADAPTIVE_SAMPLES  # never below the floor
+    while live.smpc.config.samples_per_tile < 32:
+        live._adapt_samples(0.1 * buys_s)  # plenty of room
+    assert live.smpc.config.samples_per_tile == 32  # never above the user's K
+    for _ in range(2 * ADAPT_AFTER_REPLANS):
+        live._adapt_samples(0.1 * buys_s)
+    assert live.smpc.config.samples_per_tile == 32
+    snapshot = live.run_once()
+    assert snapshot.samples_per_tile == 32 and snapshot.costs.shape == (32,)
+
+
+def test_without_adaptive_k_the_users_k_stays() -> None:
+    preset = load_preset(PRESET)
+    live = LivePlanner(
+        preset.model_copy(update={"planner": preset.planner.model_copy(update={"samples_per_tile": 32})}),
+        adaptive_samples=False,
+    )
+    for _ in range(2 * ADAPT_AFTER_REPLANS):
+        live._adapt_samples(10.0)
+    assert live.smpc.config.samples_per_tile == 32
+
+
+def test_no_snapshot_mixes_two_settings_while_k_and_t_change_under_the_running_loops() -> None:
+    preset = load_preset(PRESET)
+    live = LivePlanner(
+        preset.model_copy(update={"planner": preset.planner.model_copy(update={"samples_per_tile": 8})}),
+        realtime=False,
+        adaptive_samples=False,
+    )
+    seen: list[tuple[int, tuple[int, ...], tuple[int, ...]]] = []
+    live.start()
+    try:
+        for samples, horizon in ((12, 30), (6, 40), (10, 25), (8, 50)):
+            live.set_planner(samples_per_tile=samples, horizon_steps=horizon)
+            deadline = time.monotonic() + 120
+            while time.monotonic() < deadline and not live.error:
+                snapshot = live.snapshot
+                if snapshot is not None and snapshot.samples_per_tile == samples:
+                    break
+                if snapshot is not None:
+                    seen.append((snapshot.samples_per_tile, snapshot.costs.shape, tuple(snapshot.trace.points.shape)))
+                time.sleep(0.005)
+            snapshot = live.snapshot
+            assert snapshot.samples_per_tile == samples, live.error
+            assert snapshot.trace.points.shape[2] == horizon
+            seen.append((snapshot.samples_per_tile, snapshot.costs.shape, tuple(snapshot.trace.points.shape)))
+    finally:
+        live.stop()
+    assert live.error is None
+    for samples, costs_shape, points_shape in seen:
+        assert costs_shape == (samples,) and points_shape[1] == samples

@@ -50,9 +50,13 @@ class WorkbenchApp:
         runs_dir: Path = Path("runs"),
         realtime: bool = True,
         rollout_substeps: int | None = None,
+        adaptive_samples: bool | None = None,
     ) -> None:
+        """`adaptive_samples`: adapt K to real time (default: on for the CPU backend)."""
         self.server = viser.ViserServer(host=host, port=port, verbose=False)
-        self.live = LivePlanner(preset, backend, realtime=realtime, rollout_substeps=rollout_substeps)
+        self.live = LivePlanner(
+            preset, backend, realtime=realtime, rollout_substeps=rollout_substeps, adaptive_samples=adaptive_samples
+        )
         self.backend = backend
         self.render_enabled = True
         self._stop = threading.Event()
@@ -117,6 +121,12 @@ class WorkbenchApp:
             reset.on_click(lambda _: live.reset(randomize=False))
             randomize = gui.add_button("Randomise episode")
             randomize.on_click(lambda _: live.reset(randomize=True))
+            self.adaptive = gui.add_checkbox(
+                "Adapt K to real time",
+                initial_value=live.adaptive_samples,
+                hint="lower K while a replan takes longer than the steps it buys; presets keep your K",
+            )
+            self.adaptive.on_update(lambda _: live.set_adaptive_samples(self.adaptive.value))
             self.error = gui.add_markdown("")
             terms = [
                 uplot.Series(label=name, stroke=TERM_COLORS[i % len(TERM_COLORS)], width=2)
@@ -256,7 +266,8 @@ class WorkbenchApp:
             f"t = {snapshot.episode_time_s:.1f} s · {snapshot.status}  \n"
             f"plan {snapshot.plan_ms:.0f} ms · could run at **{snapshot.real_time_factor:.2f}x real time** · "
             f"plant at {min(1.0, snapshot.plant_rate):.2f}x · "
-            f"K = {live.config.samples_per_tile} · total cost {snapshot.total_cost:.1f}"
+            f"{_samples_readout(snapshot.samples_per_tile, live.config.samples_per_tile, live.adaptive_samples)} · "
+            f"total cost {snapshot.total_cost:.1f}"
             + ("  \n" + " · ".join(snapshot.outcomes[-3:]) if snapshot.outcomes else "")
         )
         self._cost_history.append((live.plans, list(snapshot.term_costs.values())))
@@ -267,6 +278,13 @@ class WorkbenchApp:
         executed = _mix(snapshot.executed_modes)
         warning = f"\n\n⚠️ **{snapshot.mode_switch}**" if snapshot.mode_switch else ""
         self.modes.content = f"samples (dominant mode): {samples}  \nexecuted (last 50 steps): {executed}{warning}"
+
+
+def _samples_readout(planned: int, chosen: int, adaptive: bool) -> str:
+    """The K in use; with adaptive K, the user's K beside it."""
+    if not adaptive:
+        return f"K = {planned}"
+    return f"K = {planned} (adaptive, up to {chosen})"
 
 
 def _mix(shares: dict[str, float]) -> str:
@@ -286,9 +304,17 @@ def serve(
     port: int,
     seconds: float | None = None,
     rollout_substeps: int | None = None,
+    adaptive_samples: bool | None = None,
 ) -> None:
     """Run the page until interrupted (or for `seconds`, for smoke runs)."""
-    app = WorkbenchApp(load_preset(preset_path), backend, host, port, rollout_substeps=rollout_substeps)
+    app = WorkbenchApp(
+        load_preset(preset_path),
+        backend,
+        host,
+        port,
+        rollout_substeps=rollout_substeps,
+        adaptive_samples=adaptive_samples,
+    )
     app.start()
     print(f"smpc2rl workbench: {app.url}  ({app.live.preset.name} on {backend}; Ctrl+C stops)", flush=True)
     try:
