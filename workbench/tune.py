@@ -536,7 +536,7 @@ def scatter_png(records: list[dict], time_limit_s: float, mode: str) -> bytes | 
         if best is not None:
             index = numbers.index(best["number"])
             axis.scatter([times[index]], [success[index]], marker="*", s=220, c="red", zorder=3, label="best")
-            axis.legend(loc="lower right")
+            axis.legend(loc="upper right")
         figure.colorbar(points, ax=axis, label=f"{mode} share of contact steps")
         axis.set_xlim(0, time_limit_s * 1.05)
         axis.set_ylim(-0.05, 1.05)
