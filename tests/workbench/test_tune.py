@@ -3,12 +3,14 @@
 from __future__ import annotations
 
 import json
+from dataclasses import asdict
 from pathlib import Path
 
 import pytest
 
 from costs.registry import COST_MODELS
 from workbench.cli import main
+from workbench.jobs import Job, JobManager
 from workbench.presets import Preset, load_preset
 from workbench.smpc import PlannerConfig
 from workbench.tune import (
@@ -129,3 +131,15 @@ def test_the_panel_view_marks_the_best_trial_and_labels_every_trial(full_search)
     assert json.dumps(view.best_markdown)  # plain text for the page
     image = scatter_image(records, 0.6, "arm")
     assert image is None or (image.ndim == 3 and image.shape[2] == 3)
+
+
+def test_a_tune_job_reports_trials_done_and_the_best_success(tmp_path: Path, full_search) -> None:
+    manager = JobManager(tmp_path)
+    folder = manager.next_folder("tune", "toy")
+    job = Job(id=folder.name, kind="tune", args=["tune"], output=str(full_search[0]), total=8, started=0.0)
+    (folder / "job.json").write_text(json.dumps(asdict(job)))
+    (folder / "exit.json").write_text(json.dumps({"code": None, "cancelled": True}))
+    progress = manager.progress(manager.jobs()[0])
+    records = read_trials(full_search[0] / TRIALS_FILE)
+    assert (progress.state, progress.done, progress.total) == ("cancelled", 5, 8)
+    assert progress.success_rate == max(r["scores"]["success_rate"] for r in records)
