@@ -19,8 +19,11 @@ from workbench.tune import (
     SearchRequest,
     TuneError,
     append_line,
+    candidate,
+    planner_dimensions,
     read_trials,
     run_search,
+    start_params,
     weight_dimensions,
 )
 from workbench.ui.tune_panel import scatter_image, trial_label, trials_view
@@ -143,3 +146,15 @@ def test_a_tune_job_reports_trials_done_and_the_best_success(tmp_path: Path, ful
     records = read_trials(full_search[0] / TRIALS_FILE)
     assert (progress.state, progress.done, progress.total) == ("cancelled", 5, 8)
     assert progress.success_rate == max(r["scores"]["success_rate"] for r in records)
+
+
+def test_searched_planner_settings_give_a_valid_planner_at_every_corner() -> None:
+    dimensions = weight_dimensions("toy_push") + planner_dimensions(TINY)
+    for corner in ("low", "high"):
+        params = {d.name: getattr(d, corner) for d in dimensions}
+        _, planner = candidate(dimensions, params, TINY)
+        assert planner.sigma_min <= planner.sigma_max
+        assert max(TINY.control_points, TINY.execution_steps) <= planner.horizon_steps <= 2 * TINY.horizon_steps
+        assert planner.samples_per_tile == TINY.samples_per_tile  # K, the budget, is not searched
+    start = start_params(dimensions, PRESET.full_weights(), TINY)
+    assert candidate(dimensions, start, TINY) == (PRESET.full_weights(), TINY)
