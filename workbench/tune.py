@@ -22,11 +22,14 @@ prior mass) and otherwise spans three decades below its upper bound.
 
 from __future__ import annotations
 
+import fcntl
 import io
 import json
 import os
 import time
 import warnings
+from collections.abc import Iterator
+from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -391,7 +394,28 @@ def run_search(request: SearchRequest, log=print) -> dict[str, Any]:
     optuna.logging.set_verbosity(optuna.logging.WARNING)
     settings = search_settings(request)
     request.out.mkdir(parents=True, exist_ok=True)
-    _check_same_search(request.out, settings)
+    with _exclusive(request.out):
+        _check_same_search(request.out, settings)
+        return _search(request, settings, log)
+
+
+@contextmanager
+def _exclusive(folder: Path) -> Iterator[None]:
+    """One search process per folder: a second would append the same trial numbers."""
+    with open(folder / ".lock", "w") as lock:
+        try:
+            fcntl.flock(lock, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            raise TuneError(f"{folder} is being searched by another process; wait, or give another --out") from None
+        try:
+            yield
+        finally:
+            fcntl.flock(lock, fcntl.LOCK_UN)
+
+
+def _search(request: SearchRequest, settings: SearchSettings, log) -> dict[str, Any]:
+    import optuna
+
     dimensions = _dimensions(settings.task, settings.planner, settings.search_planner)
     distributions = {d.name: d.distribution() for d in dimensions}
     time_limit_s = make_task(settings.task, request.preset.task_config).config.time_limit_s

@@ -18,6 +18,7 @@ from workbench.tune import (
     Objective,
     SearchRequest,
     TuneError,
+    _exclusive,
     append_line,
     candidate,
     planner_dimensions,
@@ -158,3 +159,8 @@ def test_searched_planner_settings_give_a_valid_planner_at_every_corner() -> Non
         assert planner.samples_per_tile == TINY.samples_per_tile  # K, the budget, is not searched
     start = start_params(dimensions, PRESET.full_weights(), TINY)
     assert candidate(dimensions, start, TINY) == (PRESET.full_weights(), TINY)
+
+
+def test_a_folder_already_being_searched_is_refused(tmp_path: Path) -> None:
+    with _exclusive(tmp_path), pytest.raises(TuneError, match="another process"):
+        run_search(_request(tmp_path, 1), log=lambda _: None)
