@@ -2,7 +2,7 @@
 
 Plots: success rate and expert fraction over training, completion-time histograms of
 teacher and policy, and the contact-mode mix of the teacher's episodes and its dataset.
-matplotlib (the `report` extra) draws them off-screen.
+matplotlib draws them off-screen.
 """
 
 from __future__ import annotations
