@@ -62,7 +62,14 @@ def _replans_per_s(app: WorkbenchApp, seconds: float, gaps: list[float]) -> floa
 def bench_ui(
     preset_path: Path, backend: Backend, seconds: float, port: int, out: str | None, browser: bool = True
 ) -> dict:
-    app = WorkbenchApp(load_preset(preset_path), backend, port=port, realtime=False, adaptive_samples=False)
+    app = WorkbenchApp(
+        load_preset(preset_path),
+        backend,
+        port=port,
+        realtime=False,
+        adaptive_samples=False,
+        idle_without_clients=False,
+    )
     app.start()
     try:
         with _browser_tab(app.url, browser) as connected:

@@ -147,6 +147,7 @@ class LivePlanner:
         self._threads: list[threading.Thread] = []
         self._stop = threading.Event()
         self.paused = False
+        self.idle = False  # nobody is watching: both loops rest (set by the page's server)
         self._single_steps = 0
         self._executed_modes: deque[int] = deque(maxlen=MODE_WINDOW_STEPS)
         self._outcomes: deque[str] = deque(maxlen=20)
@@ -263,6 +264,11 @@ class LivePlanner:
     def pause(self, paused: bool) -> None:
         self.paused = paused
 
+    def set_idle(self, idle: bool) -> None:
+        """Rest while no page is open (no CPU spent on plans nobody sees); the episode
+        continues where it was when one opens."""
+        self.idle = idle
+
     def single_step(self) -> None:
         """While paused, plan once and execute its N_e steps."""
         with self._lock:
@@ -318,6 +324,10 @@ class LivePlanner:
 
     def _plan_loop(self) -> None:
         while not self._stop.is_set():
+            if self.idle:
+                self._apply_pending()
+                time.sleep(0.05)
+                continue
             if self.paused:
                 with self._lock:
                     stepping = self._single_steps > 0
@@ -333,7 +343,7 @@ class LivePlanner:
     def _execute_loop(self) -> None:
         tick = time.perf_counter()
         while not self._stop.is_set():
-            if not self.paused:
+            if not (self.paused or self.idle):
                 self.execute_step()
             period = self.step_period_s
             tick = max(tick + period, time.perf_counter() - period)  # no catching up after a stall

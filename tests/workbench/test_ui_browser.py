@@ -4,6 +4,8 @@ The server is the real app (real planner thread on MuJoCo, real viser server, re
 processes writing to a temporary `runs/`); the tests act only through the page and
 check the effects where they land: the planner's weight tensor, files on disk.
 Screenshots go to `$SMPC2RL_TEST_ARTIFACTS` (default `runs/test-artifacts/`).
+Every page a test opens is closed when the test ends, pass or fail, so one failing test
+leaves the next one a quiet browser; deadlines are sized for a loaded two-core machine.
 """
 
 from __future__ import annotations
@@ -12,11 +14,11 @@ import json
 import os
 import shutil
 import socket
-import time
 from collections.abc import Callable, Iterator
 from pathlib import Path
 
 import pytest
+from polling import PAGE_TIMEOUT_S, until
 
 playwright = pytest.importorskip("playwright.sync_api")
 
@@ -41,16 +43,6 @@ def _free_port() -> int:
         return probe.getsockname()[1]
 
 
-def _until(condition: Callable[[], object], timeout: float, what: str) -> object:
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
-        value = condition()
-        if value:
-            return value
-        time.sleep(0.1)
-    raise AssertionError(f"timed out after {timeout:.0f} s waiting for {what}")
-
-
 @pytest.fixture(scope="module")
 def app(tmp_path_factory: pytest.TempPathFactory) -> Iterator[WorkbenchApp]:
     folder = tmp_path_factory.mktemp("workbench")
@@ -65,10 +57,12 @@ def app(tmp_path_factory: pytest.TempPathFactory) -> Iterator[WorkbenchApp]:
         runs_dir=folder / "runs",
     )
     app.start()
-    yield app
-    for job in app.jobs.manager.jobs():
-        app.jobs.manager.cancel(job)
-    app.stop()
+    try:
+        yield app
+    finally:
+        for job in app.jobs.manager.jobs():
+            app.jobs.manager.cancel(job)
+        app.stop()
 
 
 @pytest.fixture(scope="module")
@@ -77,15 +71,30 @@ def browser() -> Iterator[object]:
         chromium = driver.chromium.launch(
             executable_path=CHROMIUM, args=["--no-sandbox", "--use-gl=swiftshader", "--enable-unsafe-swiftshader"]
         )
-        yield chromium
-        chromium.close()
+        try:
+            yield chromium
+        finally:
+            chromium.close()
 
 
-def _open(browser: object, app: WorkbenchApp) -> object:
-    page = browser.new_page(viewport={"width": 1400, "height": 900})
-    page.goto(app.url)
-    page.get_by_text("toy_push", exact=False).first.wait_for(timeout=30_000)
-    return page
+@pytest.fixture
+def open_page(browser: object, app: WorkbenchApp) -> Iterator[Callable[[], object]]:
+    """Opens a tab on the workbench, showing the page; every tab is closed at teardown."""
+    pages: list[object] = []
+
+    def open_() -> object:
+        page = browser.new_page(viewport={"width": 1400, "height": 900})
+        pages.append(page)
+        page.set_default_timeout(1000 * PAGE_TIMEOUT_S)
+        page.goto(app.url)
+        page.get_by_text("toy_push", exact=False).first.wait_for()
+        return page
+
+    try:
+        yield open_
+    finally:
+        for page in pages:
+            page.close()
 
 
 def _number_input(page: object, label: str) -> object:
@@ -96,6 +105,11 @@ def _number_input(page: object, label: str) -> object:
     return row.locator("input.mantine-NumberInput-input").first
 
 
+def _weight(app: WorkbenchApp, index: int) -> float:
+    """The weight the planner plans with now (adaptive K may have rebuilt the planner)."""
+    return float(app.live.smpc.weights[index])
+
+
 def _set_number(page: object, label: str, value: float) -> None:
     box = _number_input(page, label)
     box.fill(str(value))
@@ -103,44 +117,40 @@ def _set_number(page: object, label: str, value: float) -> None:
     box.blur()
 
 
-def test_page_loads_and_a_slider_edit_reaches_the_planner(app: WorkbenchApp, browser: object) -> None:
-    page = _open(browser, app)
-    _until(lambda: app.live.plans > 2, 60, "the planner to replan")
+def test_page_loads_and_a_slider_edit_reaches_the_planner(app: WorkbenchApp, open_page: Callable[[], object]) -> None:
+    page = open_page()
+    until(lambda: app.live.plans > 2, PAGE_TIMEOUT_S, "the planner to replan")
     _set_number(page, "puck_to_goal", 12.5)
     index = type(app.live.cost).term_names().index("puck_to_goal")
-    _until(lambda: abs(float(app.live.smpc.weights[index]) - 12.5) < 1e-6, 20, "the new weight in the planner")
+    until(lambda: abs(_weight(app, index) - 12.5) < 1e-6, PAGE_TIMEOUT_S, "the new weight in the planner")
     plans = app.live.plans
-    _until(lambda: app.live.plans > plans + 1, 30, "replans with the new weight")
+    until(lambda: app.live.plans > plans + 1, PAGE_TIMEOUT_S, "replans with the new weight")
     ARTIFACTS.mkdir(parents=True, exist_ok=True)
     page.screenshot(path=str(ARTIFACTS / "workbench-toy_push.png"))
-    page.close()
 
 
-def test_two_tabs_show_the_same_settings(app: WorkbenchApp, browser: object) -> None:
-    first, second = _open(browser, app), _open(browser, app)
+def test_two_tabs_show_the_same_settings(app: WorkbenchApp, open_page: Callable[[], object]) -> None:
+    first, second = open_page(), open_page()
     _set_number(first, "effort", 0.4)
-    _until(lambda: _number_input(second, "effort").input_value() == "0.4", 20, "the second tab to follow")
+    until(lambda: _number_input(second, "effort").input_value() == "0.4", PAGE_TIMEOUT_S, "the second tab to follow")
     index = type(app.live.cost).term_names().index("effort")
-    _until(lambda: abs(float(app.live.smpc.weights[index]) - 0.4) < 1e-6, 20, "the planner to follow")
-    first.close()
-    second.close()
+    until(lambda: abs(_weight(app, index) - 0.4) < 1e-6, PAGE_TIMEOUT_S, "the planner to follow")
 
 
-def test_freeze_writes_a_content_hashed_preset(app: WorkbenchApp, browser: object) -> None:
-    page = _open(browser, app)
+def test_freeze_writes_a_content_hashed_preset(app: WorkbenchApp, open_page: Callable[[], object]) -> None:
+    page = open_page()
     _set_number(page, "pusher_behind_puck", 3.0)
-    _until(lambda: app.live.cost.pusher_behind_puck == 3.0, 20, "the edit")
+    until(lambda: app.live.cost.pusher_behind_puck == 3.0, PAGE_TIMEOUT_S, "the edit")
     page.get_by_role("button", name="Freeze preset").click()
-    path = _until(lambda: app.frozen, 20, "a frozen preset")
+    path = until(lambda: app.frozen, PAGE_TIMEOUT_S, "a frozen preset")
     saved = json.loads(Path(path).read_text())
     assert saved["weights"]["pusher_behind_puck"] == 3.0
     assert Path(path).name.startswith("toy_push_tuned-")
-    page.get_by_text("Frozen:", exact=False).first.wait_for(timeout=10_000)
-    page.close()
+    page.get_by_text("Frozen:", exact=False).first.wait_for()
 
 
-def test_a_broken_preset_shows_an_error_in_the_page(app: WorkbenchApp, browser: object) -> None:
-    page = _open(browser, app)
+def test_a_broken_preset_shows_an_error_in_the_page(app: WorkbenchApp, open_page: Callable[[], object]) -> None:
+    page = open_page()
     page.get_by_role("button", name="Refresh list").click()
     row = page.locator("label", has_text="Load").first.locator(
         "xpath=ancestor::div[contains(@class, 'mantine-Flex-root')][1]"
@@ -148,30 +158,30 @@ def test_a_broken_preset_shows_an_error_in_the_page(app: WorkbenchApp, browser: 
     row.locator("input").first.click()
     page.get_by_role("option", name="broken.json").click()
     message = page.locator("p", has_text="Cannot load broken.json").first
-    message.wait_for(timeout=10_000)
+    message.wait_for()
     assert "samples_per_tile" in message.inner_text()
     plans = app.live.plans
-    _until(lambda: app.live.plans > plans, 30, "planning to go on")
-    page.close()
+    until(lambda: app.live.plans > plans, PAGE_TIMEOUT_S, "planning to go on")
 
 
-def test_collect_button_starts_a_job_whose_progress_advances(app: WorkbenchApp, browser: object) -> None:
-    page = _open(browser, app)
+def test_collect_button_starts_a_job_whose_progress_advances(
+    app: WorkbenchApp, open_page: Callable[[], object]
+) -> None:
+    page = open_page()
     _set_number(page, "Samples to collect", 400)
     _set_number(page, "Tiles", 4)
     page.get_by_role("button", name="Collect").click()
-    job = _until(lambda: app.jobs.manager.jobs(), 20, "a job folder")[-1]
+    job = until(lambda: app.jobs.manager.jobs(), PAGE_TIMEOUT_S, "a job folder")[-1]
     assert job.kind == "collect" and "--samples" in job.args and "400" in job.args
-    page.get_by_text(job.id, exact=False).first.wait_for(timeout=20_000)
+    page.get_by_text(job.id, exact=False).first.wait_for()
     progress = Path(job.output) / "progress.json"
-    first = _until(lambda: progress.exists() and json.loads(progress.read_text())["samples"] > 0, 120, "progress")
-    assert first
+    started = until(lambda: progress.exists() and json.loads(progress.read_text())["samples"] > 0, 120, "progress")
+    assert started
     before = json.loads(progress.read_text())["samples"]
-    _until(
+    until(
         lambda: json.loads(progress.read_text())["samples"] > before or app.jobs.manager.progress(job).state == "done",
         120,
         "more samples",
     )
-    page.locator("p", has_text="/400").first.wait_for(timeout=10_000)  # the job panel's count
+    page.locator("p", has_text="/400").first.wait_for()  # the job panel's count
     page.screenshot(path=str(ARTIFACTS / "workbench-collect-job.png"))
-    page.close()

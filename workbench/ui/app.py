@@ -51,14 +51,21 @@ class WorkbenchApp:
         realtime: bool = True,
         rollout_substeps: int | None = None,
         adaptive_samples: bool | None = None,
+        shadows: bool | None = None,
+        idle_without_clients: bool = True,
     ) -> None:
-        """`adaptive_samples`: adapt K to real time (default: on for the CPU backend)."""
+        """`adaptive_samples`: adapt K to real time (default: on for the CPU backend).
+        `shadows`: cast shadows in the scene (default: only with the GPU backend, since a
+        machine without a GPU draws the page in software, where shadows multiply the cost
+        of every frame). `idle_without_clients`: the planner rests while no tab is open."""
         self.server = viser.ViserServer(host=host, port=port, verbose=False)
         self.live = LivePlanner(
             preset, backend, realtime=realtime, rollout_substeps=rollout_substeps, adaptive_samples=adaptive_samples
         )
         self.backend = backend
         self.render_enabled = True
+        self.shadows = backend == "warp" if shadows is None else shadows
+        self.idle_without_clients = idle_without_clients
         self._stop = threading.Event()
         self._last_snapshot: Snapshot | None = None
         self._last_trace = None
@@ -96,6 +103,7 @@ class WorkbenchApp:
         self.server.initial_camera.position = (-2.2, -3.2, 2.4)
         self.server.initial_camera.look_at = (0.8, 0.0, 0.3)
         scene.add_grid("/grid", width=12, height=12, cell_size=0.5, plane="xy")
+        scene.configure_default_lights(True, cast_shadow=self.shadows)
         self.plant_drawing = ModelDrawing(self.server, model, "/plant")
         self.ghosts = [
             ModelDrawing(self.server, model, f"/ghost{i}", opacity=0.25) for i in range(self.live.ghost_count)
@@ -158,6 +166,12 @@ class WorkbenchApp:
             self.mode_filter = gui.add_dropdown("Only mode", options=MODE_FILTERS, initial_value="all")
             self.render_box = gui.add_checkbox("Render scene", initial_value=True, hint="off: measure planning alone")
             self.render_box.on_update(lambda _: setattr(self, "render_enabled", self.render_box.value))
+            self.shadows_box = gui.add_checkbox(
+                "Shadows", initial_value=self.shadows, hint="off: much cheaper frames where the browser has no GPU"
+            )
+            self.shadows_box.on_update(
+                lambda _: self.server.scene.configure_default_lights(True, cast_shadow=self.shadows_box.value)
+            )
         with gui.add_folder("Contact modes"):
             self.modes = gui.add_markdown("")
 
@@ -199,6 +213,8 @@ class WorkbenchApp:
     def _render_loop(self) -> None:
         while not self._stop.is_set():
             started = time.perf_counter()
+            if self.idle_without_clients:
+                self.live.set_idle(not self.server.get_clients())
             snapshot = self.live.snapshot
             if self.live.error:
                 self.error.content = f"**{self.live.error}**"

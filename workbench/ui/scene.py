@@ -15,6 +15,9 @@ import trimesh
 import viser
 
 VISIBLE_GROUPS = 3  # groups 0, 1, 2
+# A body is redrawn only when it moved more than this since it was last drawn (m, and
+# quaternion components): a still robot costs the browser no frames.
+MOVED_M, TURNED = 1e-4, 1e-4
 _GT = mujoco.mjtGeom
 
 
@@ -71,6 +74,7 @@ class ModelDrawing:
         self.frames: dict[int, viser.FrameHandle] = {}
         self.meshes: dict[int, tuple[viser.MeshHandle, np.ndarray, dict]] = {}  # geom -> handle, vertices, rest
         self._scales: dict[int, float] = {}
+        self._drawn: dict[int, tuple[np.ndarray, np.ndarray]] = {}  # body -> the pose last sent
         static = root == "/plant"  # world-body geoms (walls, markers) are drawn once, with the plant
         for geom in drawn_geoms(model):
             body = int(model.geom_bodyid[geom])
@@ -111,8 +115,13 @@ class ModelDrawing:
         self.data.qpos[:] = qpos
         mujoco.mj_kinematics(self.model, self.data)
         for body, frame in self.frames.items():
-            frame.position = self.data.xpos[body]
-            frame.wxyz = self.data.xquat[body]
+            position, wxyz = self.data.xpos[body], self.data.xquat[body]
+            last = self._drawn.get(body)
+            still = last is not None and np.abs(position - last[0]).max() < MOVED_M
+            if still and np.abs(wxyz - last[1]).max() < TURNED:
+                continue
+            frame.position, frame.wxyz = position, wxyz
+            self._drawn[body] = (position.copy(), wxyz.copy())
 
     def set_visible(self, visible: bool) -> None:
         for frame in self.frames.values():
