@@ -25,6 +25,7 @@ from workbench.jobs import JobManager
 from workbench.live import LivePlanner, Snapshot
 from workbench.presets import Preset, describe_errors, load_preset
 from workbench.smpc import PlannerConfig
+from workbench.ui.access import guard
 from workbench.ui.controls import add_field_widgets
 from workbench.ui.jobs_panel import JobsPanel
 from workbench.ui.presets_panel import PresetsPanel
@@ -59,6 +60,8 @@ class WorkbenchApp:
         machine without a GPU draws the page in software, where shadows multiply the cost
         of every frame). `idle_without_clients`: the planner rests while no tab is open."""
         self.server = viser.ViserServer(host=host, port=port, verbose=False)
+        self.access = guard(self.server)  # before anything is drawn: a foreign page never sees state
+        self.requested_port = port
         self.live = LivePlanner(
             preset, backend, realtime=realtime, rollout_substeps=rollout_substeps, adaptive_samples=adaptive_samples
         )
@@ -93,8 +96,15 @@ class WorkbenchApp:
         self.server.stop()
 
     @property
+    def port(self) -> int:
+        """The port bound: viser moves on to the next free one when the requested one is taken."""
+        return self.server.get_port()
+
+    @property
     def url(self) -> str:
-        return f"http://{self.server.get_host()}:{self.server.get_port()}"
+        """The page's address, with this launch's access token (nothing else opens the page)."""
+        host = self.server.get_host()
+        return f"http://{f'[{host}]' if ':' in host else host}:{self.port}/{self.access.token}/"
 
     # --- scene ----------------------------------------------------------------------------
     def _build_scene(self) -> None:
@@ -332,7 +342,13 @@ def serve(
         adaptive_samples=adaptive_samples,
     )
     app.start()
-    print(f"smpc2rl workbench: {app.url}  ({app.live.preset.name} on {backend}; Ctrl+C stops)", flush=True)
+    if app.port != port:
+        print(f"smpc2rl workbench: port {port} is not available; serving on port {app.port} instead", flush=True)
+    print(
+        f"smpc2rl workbench: {app.url}  ({app.live.preset.name} on {backend}; Ctrl+C stops)\n"
+        "  open this address: it carries this launch's access token, without which the page is refused",
+        flush=True,
+    )
     try:
         deadline = time.monotonic() + seconds if seconds else None
         while deadline is None or time.monotonic() < deadline:

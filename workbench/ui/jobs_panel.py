@@ -78,12 +78,15 @@ class JobsPanel:
         return self._launch("train", folder, args, folder / "run", steps)
 
     def export(self) -> Job | None:
+        kind = self.format.value
+        if kind not in EXPORT_FORMATS:  # the page sent a value the dropdown does not offer
+            self.message.content = f"**Not exported:** the format must be one of {', '.join(EXPORT_FORMATS)}."
+            return None
         preset = self._preset()
         dataset = self.latest_dataset(preset) if preset else None
         if dataset is None:
             self.message.content = "**No finished dataset to export**: collect one first."
             return None
-        kind = self.format.value
         folder = self.manager.next_folder("export", preset.stem)
         target = folder / f"dataset.{'h5' if kind == 'hdf5' else kind}"
         args = ["export", str(dataset), "--to", kind, "--out", str(target)]

@@ -3,6 +3,9 @@
 Freezing names the file after its content hash (`<name>-<hash8>.json`), so a frozen
 preset is never overwritten and every dataset or run made from it can cite it. A file
 that does not validate is listed too; loading it shows the validation error in the page.
+The page reads and writes only files directly in the presets folder: a name the page sends
+that is not one of them (a `..`, an absolute path, a link out of the folder) is refused
+with one message, whether or not a file is there, so the page cannot probe the disk.
 """
 
 from __future__ import annotations
@@ -38,7 +41,19 @@ class PresetsPanel:
             self.diff = gui.add_markdown(self.diff_text())
 
     def _options(self) -> tuple[str, ...]:
-        return (NONE, *sorted(path.name for path in self.folder.glob("*.json")))
+        return (NONE, *sorted(path.name for path in self.folder.glob("*.json") if self.preset_file(path.name)))
+
+    def preset_file(self, filename: str) -> Path | None:
+        """The file a page-sent name stands for: a `*.json` directly in the presets folder
+        once links are resolved, or None for anything else (existing or not)."""
+        if not isinstance(filename, str) or not filename.endswith(".json") or Path(filename).name != filename:
+            return None
+        try:
+            folder = self.folder.resolve()
+            path = (folder / filename).resolve()
+        except (OSError, ValueError):  # a NUL byte, a link loop
+            return None
+        return path if path.parent == folder else None
 
     def refresh(self) -> None:
         self.choice.options = self._options()
@@ -61,7 +76,10 @@ class PresetsPanel:
     def load(self, filename: str) -> None:
         if filename == NONE:
             return
-        path = self.folder / filename
+        path = self.preset_file(filename)
+        if path is None:
+            self.message.content = f"**Not loaded:** the page loads only the presets listed from `{self.folder}`."
+            return
         try:
             preset = load_preset(path)
             self.app.apply_preset(preset)
