@@ -185,3 +185,46 @@ def test_collect_button_starts_a_job_whose_progress_advances(
     )
     page.locator("p", has_text="/400").first.wait_for()  # the job panel's count
     page.screenshot(path=str(ARTIFACTS / "workbench-collect-job.png"))
+
+
+def test_a_page_from_another_site_cannot_open_the_websocket(
+    app: WorkbenchApp, browser: object, open_page: Callable[[], object]
+) -> None:
+    """Another site here is a page on another local port (Chromium itself keeps public sites
+    off loopback); it is refused even knowing the token, while a server without the check
+    lets it in."""
+    import threading
+    from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
+
+    import viser
+
+    class OtherSite(BaseHTTPRequestHandler):
+        def do_GET(self) -> None:
+            self.send_response(200)
+            self.send_header("Content-Type", "text/html")
+            self.end_headers()
+            self.wfile.write(b"<p>another site</p>")
+
+        def log_message(self, *args: object) -> None:
+            pass
+
+    open_page()  # the printed URL opens the page
+    site = ThreadingHTTPServer(("127.0.0.1", 0), OtherSite)
+    threading.Thread(target=site.serve_forever, daemon=True).start()
+    unchecked = viser.ViserServer(host="127.0.0.1", port=_free_port(), verbose=False)
+    page = browser.new_page()
+    try:
+        page.goto(f"http://127.0.0.1:{site.server_port}/")
+        outcome = """([url, protocol]) => new Promise((resolve) => {
+            const socket = new WebSocket(url, [protocol]);
+            socket.onopen = () => { resolve("open"); socket.close(); };
+            socket.onclose = (event) => resolve(`closed ${event.code}`);
+        })"""
+        protocol = f"viser-v{viser.__version__}"
+        assert page.evaluate(outcome, [f"ws://127.0.0.1:{unchecked.get_port()}", protocol]) == "open"
+        websocket = app.url.replace("http://", "ws://").rstrip("/")
+        assert page.evaluate(outcome, [websocket, protocol]) == "closed 1006"  # refused in the handshake
+    finally:
+        page.close()
+        unchecked.stop()
+        site.shutdown()
