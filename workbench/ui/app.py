@@ -9,6 +9,8 @@ drawing, contact modes, presets, and background jobs.
 
 from __future__ import annotations
 
+import contextlib
+import io
 import sys
 import threading
 import time
@@ -59,7 +61,8 @@ class WorkbenchApp:
         `shadows`: cast shadows in the scene (default: only with the GPU backend, since a
         machine without a GPU draws the page in software, where shadows multiply the cost
         of every frame). `idle_without_clients`: the planner rests while no tab is open."""
-        self.server = viser.ViserServer(host=host, port=port, verbose=False)
+        with contextlib.redirect_stdout(io.StringIO()):  # viser's banner shows an address without the token
+            self.server = viser.ViserServer(host=host, port=port, verbose=False)
         self.access = guard(self.server)  # before anything is drawn: a foreign page never sees state
         self.requested_port = port
         self.live = LivePlanner(
