@@ -1,30 +1,23 @@
-"""`smpc2rl run-preset` on the toy preset, end to end on the CPU, then resumed."""
+"""`smpc2rl run-preset` on the toy preset, end to end on the CPU, then resumed.
+
+The first run is the session's shared `toy_preset_run` (tests/conftest.py)."""
 
 from __future__ import annotations
 
 import json
-import subprocess
-import sys
-from pathlib import Path
 
 import pytest
 
+from tests.toy_run import TOY_PRESET, PresetRun, run_preset
 from workbench.presets import load_preset
 from workbench.run_preset import _verdicts
 
-ROOT = Path(__file__).resolve().parents[2]
-PRESET = ROOT / "presets" / "toy_push_cpu.json"
-
-
-def _run(out: Path, *extra: str) -> subprocess.CompletedProcess:
-    command = [sys.executable, "-m", "workbench.cli", "run-preset", str(PRESET), "--budget", "small", "--out", str(out)]
-    return subprocess.run([*command, *extra], capture_output=True, text=True, timeout=1200)
+PRESET = TOY_PRESET
 
 
 @pytest.mark.slow
-def test_toy_preset_runs_end_to_end_meets_its_thresholds_resumes_and_trains_on(tmp_path: Path) -> None:
-    out = tmp_path / "toy"
-    first = _run(out)
+def test_toy_preset_runs_end_to_end_meets_its_thresholds_resumes_and_trains_on(toy_preset_run: PresetRun) -> None:
+    out, first = toy_preset_run.out, toy_preset_run.result
     assert first.returncode == 0, first.stdout[-3000:] + first.stderr[-3000:]
     report = json.loads((out / "report.json").read_text())
     assert report["passed"] and report["preset_hash"] == load_preset(PRESET).content_hash
@@ -34,15 +27,15 @@ def test_toy_preset_runs_end_to_end_meets_its_thresholds_resumes_and_trains_on(t
     episodes = (out / "eval_episodes.jsonl").read_text().splitlines()
     assert len(episodes) == report["policy"]["episodes"] and "slow tail" in (out / "report.md").read_text()
     assert report["sim2sim"]["success_rate"] >= 0.8
-    second = _run(out)
+    second = run_preset(out)
     assert second.returncode == 0, second.stderr[-3000:]
     for stage in ("teacher.json", "dataset.done.json", "train.done.json", "sim2sim.json"):
         assert f"{stage} exists for this preset and budget; skipped" in second.stderr
-    longer = _run(out, "--train-steps", "4100")  # the budget's is 4000: trains the policy on
+    longer = run_preset(out, "--train-steps", "4100")  # the budget's is 4000: trains the policy on
     assert longer.returncode == 0, longer.stderr[-3000:]
     assert "dataset.done.json exists" in longer.stderr and "train.done.json exists" not in longer.stderr
     assert json.loads((out / "report.json").read_text())["training"]["env_steps"] == 4100
-    other_size = _run(out, "--samples", "7000")  # the budget's is 6000: not in this folder
+    other_size = run_preset(out, "--samples", "7000")  # the budget's is 6000: not in this folder
     assert other_size.returncode != 0 and "samples=7000" in other_size.stderr and "--out" in other_size.stderr
 
 
