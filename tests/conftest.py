@@ -1,26 +1,54 @@
-"""What every test shares: one learner thread, and one end-to-end run of the toy preset.
+"""What every test shares: one learner thread, and the toy preset's two long runs.
 
 Torch runs one intra-op thread, as the CLI does (MuJoCo's thread pool owns the cores):
 on a machine whose other core is busy, a second torch thread spins on a barrier for
 every small op and slows training by orders of magnitude.
 
-`toy_preset_run` is `smpc2rl run-preset toy_push_cpu --budget small`, run once per test
-session: SMPC teacher episodes, expert collection, TD3 with the expert data, evaluation,
-ONNX export, sim-to-sim and the report. The CLI's tests check the run and its resumes;
-the learning test reads the same run's training curve.
+`toy_preset_run` (`smpc2rl run-preset toy_push_cpu --budget small`) and
+`toy_no_expert_run` (the same preset's TD3 without expert data) start in the background
+once collection shows that a selected test needs them, and run beside the other tests.
+The CLI's tests check the preset run and its resumes; the learning test compares the two
+training curves.
 """
 
 from __future__ import annotations
 
+import shutil
+import tempfile
+from pathlib import Path
+
 import pytest
 import torch
 
-from tests.toy_run import PresetRun, run_preset
+from tests.toy_run import Background, Finished, start_no_expert_training, start_preset_run
 
 torch.set_num_threads(1)
 
+_STARTERS = {"toy_preset_run": start_preset_run, "toy_no_expert_run": start_no_expert_training}
+_RUNS: dict[str, Background] = {}
+
+
+def pytest_collection_finish(session: pytest.Session) -> None:
+    wanted = {name for item in session.items for name in getattr(item, "fixturenames", ()) if name in _STARTERS}
+    if not wanted:
+        return
+    folder = Path(tempfile.mkdtemp(prefix="smpc2rl-toy-runs-"))
+    for name in sorted(wanted):
+        _RUNS[name] = _STARTERS[name](folder / name)
+
+
+def pytest_sessionfinish(session: pytest.Session, exitstatus: int) -> None:
+    for run in _RUNS.values():
+        run.stop()
+    if _RUNS and exitstatus == 0:  # a failed session keeps the runs' folders to look at
+        shutil.rmtree(next(iter(_RUNS.values())).out.parent, ignore_errors=True)
+
 
 @pytest.fixture(scope="session")
-def toy_preset_run(tmp_path_factory: pytest.TempPathFactory) -> PresetRun:
-    out = tmp_path_factory.mktemp("run_preset") / "toy"
-    return PresetRun(out, run_preset(out))
+def toy_preset_run() -> Finished:
+    return _RUNS["toy_preset_run"].wait()
+
+
+@pytest.fixture(scope="session")
+def toy_no_expert_run() -> Finished:
+    return _RUNS["toy_no_expert_run"].wait()

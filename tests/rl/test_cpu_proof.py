@@ -4,13 +4,14 @@ expert data does not; the learned policy then keeps working through export and t
 sim-to-sim check (ONNX, the deployment runtime, state noise and a cycle of latency on
 classic MuJoCo).
 
-The run with expert data is the session's `toy_preset_run` (`smpc2rl run-preset
-toy_push_cpu --budget small`, tests/conftest.py): its training curve must pass 90% within
-the first STEPS env steps. This test trains the same preset for STEPS without the
-expert data. Settings are the `toy_push_cpu` preset's: the paper's algorithm with
-budgets sized for two CPU cores (32 envs, batch 512, tau 0.1, gamma 0.97; see
-docs/BENCHMARKS.md). Seen: with expert data 100% at 1,800 env steps; without, 0%
-throughout; one run with expert data peaked at 81% by 2,000 steps, so STEPS is 3,000.
+Both runs are the session's (tests/conftest.py): `toy_preset_run` (`smpc2rl run-preset
+toy_push_cpu --budget small`), whose training curve must pass 90% within the first
+STEPS env steps, and `toy_no_expert_run`, the same preset's TD3 for STEPS without the
+expert data, which must stay below 10%. Settings are the `toy_push_cpu` preset's: the
+paper's algorithm with budgets sized for two CPU cores (32 envs, batch 512, tau 0.1,
+gamma 0.97; see docs/BENCHMARKS.md). Seen: with expert data 100% at 1,800 env steps;
+without, 0% throughout; one run with expert data peaked at 81% by 2,000 steps, so STEPS
+is 3,000.
 """
 
 from __future__ import annotations
@@ -20,11 +21,9 @@ from pathlib import Path
 
 import pytest
 
-from rl.run import train
-from tests.toy_run import TOY_PRESET, PresetRun
-from workbench.presets import load_preset
+from tests.toy_run import NO_EXPERT_STEPS, Finished
 
-STEPS = 3000
+STEPS = NO_EXPERT_STEPS
 
 
 def _successes(run: Path, steps: int) -> list[float]:
@@ -33,12 +32,13 @@ def _successes(run: Path, steps: int) -> list[float]:
 
 
 @pytest.mark.slow
-def test_expert_data_makes_sparse_td3_learn_and_its_absence_does_not(toy_preset_run: PresetRun, tmp_path: Path) -> None:
-    assert toy_preset_run.result.returncode == 0, toy_preset_run.result.stderr[-3000:]
-    preset = load_preset(TOY_PRESET)
-    train(preset, None, tmp_path / "without_expert", STEPS)
+def test_expert_data_makes_sparse_td3_learn_and_its_absence_does_not(
+    toy_preset_run: Finished, toy_no_expert_run: Finished
+) -> None:
+    for run in (toy_preset_run, toy_no_expert_run):
+        assert run.result.returncode == 0, run.result.stderr[-3000:]
     with_expert = _successes(toy_preset_run.out / "train", STEPS)
-    without_expert = _successes(tmp_path / "without_expert", STEPS)
+    without_expert = _successes(toy_no_expert_run.out, STEPS)
     print(f"success with expert data: {with_expert}\nwithout: {without_expert}")
     assert max(with_expert) >= 0.9
     assert max(without_expert) < 0.1

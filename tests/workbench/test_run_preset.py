@@ -1,6 +1,6 @@
 """`smpc2rl run-preset` on the toy preset, end to end on the CPU, then resumed.
 
-The first run is the session's shared `toy_preset_run` (tests/conftest.py)."""
+The first run is the session's `toy_preset_run`, started in the background (tests/conftest.py)."""
 
 from __future__ import annotations
 
@@ -8,7 +8,7 @@ import json
 
 import pytest
 
-from tests.toy_run import TOY_PRESET, PresetRun, run_preset
+from tests.toy_run import TOY_PRESET, Finished, run_preset
 from workbench.presets import load_preset
 from workbench.run_preset import _verdicts
 
@@ -16,7 +16,7 @@ PRESET = TOY_PRESET
 
 
 @pytest.mark.slow
-def test_toy_preset_runs_end_to_end_meets_its_thresholds_resumes_and_trains_on(toy_preset_run: PresetRun) -> None:
+def test_toy_preset_runs_end_to_end_meets_its_thresholds_resumes_and_trains_on(toy_preset_run: Finished) -> None:
     out, first = toy_preset_run.out, toy_preset_run.result
     assert first.returncode == 0, first.stdout[-3000:] + first.stderr[-3000:]
     report = json.loads((out / "report.json").read_text())
