@@ -14,13 +14,11 @@ import urllib.request
 from collections.abc import Iterator
 from pathlib import Path
 
-import msgspec
 import pytest
 import viser
 from polling import PAGE_TIMEOUT_S
-from viser._messages import ViewerCameraMessage
+from tabs import free_port, open_tab, websocket_url
 from websockets.exceptions import ConnectionClosed, InvalidStatus
-from websockets.sync.client import ClientConnection, connect
 
 from workbench.presets import load_preset
 from workbench.ui.access import AccessPolicy, guard
@@ -28,40 +26,11 @@ from workbench.ui.app import WorkbenchApp, serve
 
 ROOT = Path(__file__).resolve().parents[2]
 PRESET = ROOT / "presets" / "toy_push_cpu.json"
-SUBPROTOCOL = f"viser-v{viser.__version__}"
-
-
-def _free_port() -> int:
-    with socket.socket() as probe:
-        probe.bind(("127.0.0.1", 0))
-        return probe.getsockname()[1]
-
-
-def _websocket_url(page_url: str) -> str:
-    """Where viser's client opens its websocket: the page's address, less query and final slash."""
-    return page_url.replace("http://", "ws://").split("?")[0].rstrip("/")
-
-
-def _tab(url: str, origin: str | None = None) -> ClientConnection:
-    tab = connect(url, subprotocols=[SUBPROTOCOL], origin=origin, open_timeout=PAGE_TIMEOUT_S)
-    camera = ViewerCameraMessage(
-        wxyz=(1.0, 0.0, 0.0, 0.0),
-        position=(-2.0, -3.0, 2.0),
-        fov=1.0,
-        near=0.01,
-        far=100.0,
-        image_height=480,
-        image_width=640,
-        look_at=(0.0, 0.0, 0.0),
-        up_direction=(0.0, 0.0, 1.0),
-    )
-    tab.send(msgspec.msgpack.encode(camera.as_serializable_dict()))
-    return tab
 
 
 def _refused(url: str, origin: str | None = None) -> int:
     with pytest.raises(InvalidStatus) as refusal:
-        _tab(url, origin).close()
+        open_tab(url, origin).close()
     return refusal.value.response.status_code
 
 
@@ -71,7 +40,7 @@ def app(tmp_path_factory: pytest.TempPathFactory) -> Iterator[WorkbenchApp]:
     folder = tmp_path_factory.mktemp("access")
     presets = folder / "presets"
     presets.mkdir()
-    app = WorkbenchApp(load_preset(PRESET), port=_free_port(), presets_dir=presets, runs_dir=folder / "runs")
+    app = WorkbenchApp(load_preset(PRESET), port=free_port(), presets_dir=presets, runs_dir=folder / "runs")
     try:
         yield app
     finally:
@@ -83,14 +52,14 @@ def test_the_printed_url_opens_the_page_and_its_websocket(app: WorkbenchApp) -> 
     assert re.fullmatch(rf"http://127\.0\.0\.1:{app.port}/[A-Za-z0-9_-]{{32}}/", app.url)
     with urllib.request.urlopen(app.url, timeout=PAGE_TIMEOUT_S) as page:
         assert page.status == 200 and b"<html" in page.read()
-    with _tab(_websocket_url(app.url), origin=f"http://127.0.0.1:{app.port}") as tab:
+    with open_tab(websocket_url(app.url), origin=f"http://127.0.0.1:{app.port}") as tab:
         assert tab.recv(timeout=PAGE_TIMEOUT_S)  # the page's state arrives
-    with _tab(_websocket_url(app.url), origin=f"http://localhost:{app.port}") as tab:
+    with open_tab(websocket_url(app.url), origin=f"http://localhost:{app.port}") as tab:
         assert tab.recv(timeout=PAGE_TIMEOUT_S)
 
 
 def test_a_websocket_from_a_foreign_origin_is_refused(app: WorkbenchApp) -> None:
-    url = _websocket_url(app.url)
+    url = websocket_url(app.url)
     assert _refused(url, origin="http://evil.example") == 403
     assert _refused(url, origin=f"http://evil.example:{app.port}") == 403  # a DNS name rebound to 127.0.0.1
     assert _refused(url, origin="http://127.0.0.1:1") == 403  # another server on this machine
@@ -104,7 +73,7 @@ def test_a_client_without_the_token_is_refused(app: WorkbenchApp) -> None:
     assert _refused(f"{base}/") == 403
     assert _refused(f"{base}/{'x' * len(app.access.token)}") == 403
     assert _refused(f"{base}/{app.access.token}/deeper") == 403
-    assert _refused(f"{base}/?websocket={_websocket_url(app.url)}") == 403
+    assert _refused(f"{base}/?websocket={websocket_url(app.url)}") == 403
     with pytest.raises(urllib.error.HTTPError) as page:
         urllib.request.urlopen(f"http://127.0.0.1:{app.port}/", timeout=PAGE_TIMEOUT_S)
     assert page.value.code == 403 and b"smpc2rl serve" in page.value.read()
@@ -154,16 +123,16 @@ def test_origins_that_name_the_server_itself() -> None:
 
 
 def test_connections_opened_before_the_guard_are_cut_and_other_servers_are_untouched() -> None:
-    guarded = viser.ViserServer(host="127.0.0.1", port=_free_port(), verbose=False)
-    other = viser.ViserServer(host="127.0.0.1", port=_free_port(), verbose=False)
+    guarded = viser.ViserServer(host="127.0.0.1", port=free_port(), verbose=False)
+    other = viser.ViserServer(host="127.0.0.1", port=free_port(), verbose=False)
     try:
-        early = _tab(f"ws://127.0.0.1:{guarded.get_port()}")
+        early = open_tab(f"ws://127.0.0.1:{guarded.get_port()}")
         guard(guarded)
         with pytest.raises(ConnectionClosed):
             while True:
                 early.recv(timeout=PAGE_TIMEOUT_S)
         assert _refused(f"ws://127.0.0.1:{guarded.get_port()}") == 403
-        with _tab(f"ws://127.0.0.1:{other.get_port()}", origin="http://anywhere.example") as tab:
+        with open_tab(f"ws://127.0.0.1:{other.get_port()}", origin="http://anywhere.example") as tab:
             assert tab.recv(timeout=PAGE_TIMEOUT_S)
     finally:
         guarded.stop()
