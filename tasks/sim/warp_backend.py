@@ -6,10 +6,16 @@ n `mjw.step` calls (one graph per n, captured on first use) on the simulator's o
 stream (`stream`), ordered after and before the caller's torch stream. `capture(work)`
 records a whole control step, torch code and physics alike, into one CUDA graph on that
 stream: warp joins torch's capture as an external one, so the two share one graph.
+
+Warp keeps one current stream per device for the whole process (what `ScopedStream`
+sets and a capture reads), so two threads driving two simulators (the page's executor
+and planner) would launch onto, and capture from, each other's stream. `_WARP_WORK`
+makes each stream-scoped block of warp work, and each capture, one at a time.
 """
 
 from __future__ import annotations
 
+import threading
 from collections.abc import Callable
 
 import mujoco
@@ -26,6 +32,8 @@ _BUFFER_OVERFLOW_MASK = int(mjw.OverflowType.ALL) & ~int(mjw.OverflowType.ITERAT
 _UNSUPPORTED = ("history", "plugin_state", "plastic")
 # What set_const recomputes from PER_WORLD_FIELDS; per world too, so each world keeps its own.
 _DERIVED_FIELDS = ("body_subtreemass", "body_invweight0", "dof_invweight0", "geom_aabb", "geom_rbound")
+# One block of stream-scoped warp work at a time in the process (see the module docstring).
+_WARP_WORK = threading.RLock()
 
 
 def default_device() -> str:
@@ -89,10 +97,11 @@ class WarpSimulator(Simulator):
                 work()
             return
         caller = torch.cuda.current_stream(self.device)
-        self.stream.wait_stream(caller)
-        with wp.ScopedDevice(self._wp_device), wp.ScopedStream(self._wp_stream), torch.cuda.stream(self.stream):
-            work()
-        caller.wait_stream(self.stream)
+        with _WARP_WORK:
+            self.stream.wait_stream(caller)
+            with wp.ScopedDevice(self._wp_device), wp.ScopedStream(self._wp_stream), torch.cuda.stream(self.stream):
+                work()
+            caller.wait_stream(self.stream)
 
     def get_state(self, worlds: Worlds = None) -> torch.Tensor:
         index = self.indices(worlds)
@@ -154,6 +163,7 @@ class WarpSimulator(Simulator):
         self._recording = True
         try:
             with (
+                _WARP_WORK,
                 wp.ScopedDevice(self._wp_device),
                 wp.ScopedStream(self._wp_stream),
                 torch.cuda.graph(graph, stream=self.stream, capture_error_mode="thread_local"),
