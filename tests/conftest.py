@@ -6,7 +6,8 @@ every small op and slows training by orders of magnitude.
 
 `toy_preset_run` (`smpc2rl run-preset toy_push_cpu --budget small`) and
 `toy_no_expert_run` (the same preset's TD3 without expert data) start in the background
-once collection shows that a selected test needs them, and run beside the other tests.
+once collection shows that a selected test needs them; the tests that read them run
+last, so the rest of the suite runs beside them.
 The CLI's tests check the preset run and its resumes; the learning test compares the two
 training curves.
 """
@@ -26,6 +27,16 @@ torch.set_num_threads(1)
 
 _STARTERS = {"toy_preset_run": start_preset_run, "toy_no_expert_run": start_no_expert_training}
 _RUNS: dict[str, Background] = {}
+
+
+def _needs_a_toy_run(item: pytest.Item) -> bool:
+    return bool(_STARTERS.keys() & set(getattr(item, "fixturenames", ())))
+
+
+def pytest_collection_modifyitems(items: list[pytest.Item]) -> None:
+    """The tests that wait for a toy run go last, so the rest of the suite runs beside it."""
+    waiting = [item for item in items if _needs_a_toy_run(item)]
+    items[:] = [item for item in items if not _needs_a_toy_run(item)] + waiting
 
 
 def pytest_collection_finish(session: pytest.Session) -> None:
