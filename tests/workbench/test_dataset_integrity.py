@@ -141,12 +141,14 @@ def test_minari_into_an_existing_file_is_a_clear_error(dataset: Path, tmp_path: 
     assert "is a file; a Minari export is a folder" in capsys.readouterr().err
 
 
-@pytest.mark.skipif(os.geteuid() == 0, reason="root writes anywhere")
 @pytest.mark.parametrize("fmt", ["npz", "hdf5", "minari", "rerun"])
 def test_a_read_only_target_is_a_clear_error(dataset: Path, tmp_path: Path, fmt: str, capsys) -> None:
-    folder = tmp_path / "locked"
-    folder.mkdir()
-    folder.chmod(0o555)
+    if os.geteuid() == 0:
+        folder = Path("/proc/smpc2rl-read-only")  # root writes anywhere but in /proc
+    else:
+        folder = tmp_path / "locked"
+        folder.mkdir()
+        folder.chmod(0o555)
     assert main(["export", str(dataset), "--to", fmt, "--out", str(folder / "out")]) == 2
     err = capsys.readouterr().err
     assert "cannot write" in err and "Traceback" not in err
