@@ -20,9 +20,9 @@ import torch
 
 from rl.networks import NORMALIZER_EPSILON, Actor
 from rl.run import load_actor
+from tasks.files import replace_atomic, write_atomic
 from tasks.registry import make_task
 from tasks.robots.base import CONTROL_RATE_HZ
-from workbench.presets import write_atomic
 
 ONNX_OPSET = 17
 
@@ -78,18 +78,20 @@ def export_policy(checkpoint: Path, to: str, out: Path | None = None) -> Path:
     out = out or checkpoint.with_name(f"policy{suffix}")
     example = torch.zeros(1, int(state["actor"]["normalizer.mean"].shape[0]))
     deployed = _Deployed(actor).eval()
-    scratch = out.with_name(out.name + ".partial")
-    if to == "onnx":
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore", DeprecationWarning)  # the TorchScript-based exporter is enough here
-            torch.onnx.export(
-                deployed, (example,), str(scratch), input_names=["actor_obs"], output_names=["action"],
-                dynamic_axes={"actor_obs": {0: "batch"}, "action": {0: "batch"}}, opset_version=ONNX_OPSET,
-                dynamo=False,
-            )  # fmt: skip
-    else:
-        torch.jit.trace(deployed, example).save(str(scratch))
-    scratch.replace(out)
+
+    def write(scratch: Path) -> None:
+        if to == "onnx":
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore", DeprecationWarning)  # the TorchScript-based exporter is enough here
+                torch.onnx.export(
+                    deployed, (example,), str(scratch), input_names=["actor_obs"], output_names=["action"],
+                    dynamic_axes={"actor_obs": {0: "batch"}, "action": {0: "batch"}}, opset_version=ONNX_OPSET,
+                    dynamo=False,
+                )  # fmt: skip
+        else:
+            torch.jit.trace(deployed, example).save(str(scratch))
+
+    replace_atomic(out, write)
     metadata = policy_metadata(checkpoint, state, to, out, actor.normalizer.clip)
     write_atomic(out.with_name(out.name + ".json"), json.dumps(metadata, indent=1) + "\n")
     return out

@@ -14,24 +14,22 @@ from pathlib import Path
 
 import torch
 
-from rl.config import TD3Config, for_task
+from rl.config import TD3Config
+from rl.dataset import load_manifest, load_replay
 from rl.distributed import SINGLE, Group
 from rl.episodes import EpisodeLog, slow_tail
 from rl.networks import Actor
 from rl.td3 import TD3, evaluate
 from tasks.env import Env
+from tasks.files import write_atomic
 from tasks.registry import make_task
 from tasks.sim import Backend
-from workbench.dataset import load_manifest, load_replay
-from workbench.presets import Preset, write_atomic
-
-
-def td3_config(preset: Preset, **overrides: object) -> TD3Config:
-    return for_task(preset.task, **{**preset.training, **{k: v for k, v in overrides.items() if v is not None}})
 
 
 def train(
-    preset: Preset,
+    task_name: str,
+    task_config: dict,
+    config: TD3Config,
     dataset: Path | None,
     out: Path,
     env_steps: int,
@@ -40,23 +38,23 @@ def train(
     max_wall_s: float | None = None,
     group: Group = SINGLE,
     device: str | None = None,
-    **overrides: object,
+    provenance: dict | None = None,
 ) -> dict:
     """Train into `out` (resuming its checkpoint); returns the last update's metrics plus
     `env_steps` and `complete` (False when `max_wall_s` ended the call first). Under
-    torchrun, `group` and `device` are this rank's (`rl.distributed.from_torchrun`)."""
-    config = td3_config(preset, **overrides)
+    torchrun, `group` and `device` are this rank's (`rl.distributed.from_torchrun`).
+    `provenance` (where the settings came from, e.g. the preset's name and hash) is
+    recorded in `run.json` as given."""
     expert = load_replay(dataset) if dataset is not None and config.expert_mixing else None
     teacher = load_manifest(dataset).statistics.summary() if dataset is not None else None
-    task = make_task(preset.task, preset.task_config)
+    task = make_task(task_name, task_config)
     agent = TD3(task, config, out, expert=expert, backend=backend, seed=seed, device=device, group=group)
     checkpoint = out / "checkpoint.pt"
     if checkpoint.exists():
         agent.load(checkpoint)
     out.mkdir(parents=True, exist_ok=True)
     run = {
-        "preset": preset.name,
-        "preset_hash": preset.content_hash,
+        **(provenance or {}),
         "dataset": str(dataset) if dataset else None,
         "teacher": teacher,
         "config": config.model_dump(mode="json"),

@@ -33,6 +33,7 @@ from rl.nstep import NStepWindow, nstep_dataset
 from rl.precision import learner_precision
 from tasks.base import Task
 from tasks.env import Env, StepResult
+from tasks.files import replace_atomic
 from tasks.robots.base import CONTROL_DT
 from tasks.sim import Backend
 
@@ -450,9 +451,7 @@ class TD3:
             "best": self.best,
             "generator": self.generator.get_state(),
         }
-        scratch = path.with_suffix(".pt.partial")
-        torch.save(state, scratch)
-        scratch.replace(path)
+        replace_atomic(path, lambda scratch: torch.save(state, scratch))
 
     def load(self, path: Path) -> None:
         state = torch.load(path, map_location=self.device, weights_only=False)

@@ -19,7 +19,7 @@ from costs.registry import cost_model
 from costs.tire import tilt_to_go
 from tasks.registry import make_task
 from tasks.robots.base import CONTROL_DT
-from workbench.plan_loop import PlanningLoop
+from workbench.planning.loop import PlanningLoop
 from workbench.presets import load_preset
 
 REPORT_EVERY_S = 1.0

@@ -6,9 +6,9 @@ from pathlib import Path
 
 import pytest
 
-from workbench.collect import CollectSettings, collect
+from workbench.collection.collect import CollectSettings, collect
+from workbench.planning.smpc import PlannerConfig
 from workbench.presets import Preset
-from workbench.smpc import PlannerConfig
 
 
 @pytest.fixture(scope="session")

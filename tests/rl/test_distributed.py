@@ -15,10 +15,10 @@ import torch.distributed as dist
 import torch.multiprocessing as mp
 
 from rl.config import TD3Config
+from rl.dataset import load_replay
 from rl.distributed import Group
 from rl.td3 import TD3
 from tasks.registry import make_task
-from workbench.dataset import load_replay
 from workbench.presets import Preset, save_preset
 
 SMALL = {

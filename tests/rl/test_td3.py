@@ -14,12 +14,12 @@ import torch
 from pydantic import ValidationError
 
 from rl.config import TD3Config, for_task
+from rl.dataset import load_replay
 from rl.episodes import EpisodeLog, slow_tail
 from rl.networks import Critic
 from rl.td3 import TD3, evaluate
 from tasks.env import Env
 from tasks.registry import make_task
-from workbench.dataset import load_replay
 from workbench.presets import Preset, save_preset
 
 SMALL = {

@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import json
 
-from workbench.bench_plan import bench_plan
-from workbench.smpc import PlannerConfig
+from workbench.benches.plan import bench_plan
+from workbench.planning.smpc import PlannerConfig
 
 
 def test_tiled_recorded_row(tmp_path):

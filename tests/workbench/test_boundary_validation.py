@@ -18,9 +18,9 @@ from tasks import memory
 from tasks.env import Env
 from tasks.memory import InsufficientMemory
 from tasks.registry import make_task
-from workbench.cli import main
+from workbench.cli.main import main
+from workbench.planning.smpc import SMPC, PlannerConfig
 from workbench.presets import InvalidPreset, load_preset
-from workbench.smpc import SMPC, PlannerConfig
 
 SHIPPED = Path(__file__).resolve().parents[2] / "presets" / "toy_push_cpu.json"
 

@@ -14,11 +14,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from workbench.collect import CollectSettings, collect
-from workbench.dataset import DatasetError, load_manifest, load_replay, read_dataset
-from workbench.export import export_dataset
+from rl.dataset import DatasetError, load_manifest, load_replay, read_dataset
+from workbench.collection.collect import CollectSettings, collect
+from workbench.collection.export import export_dataset
+from workbench.planning.smpc import PlannerConfig
 from workbench.presets import Preset, save_preset
-from workbench.smpc import PlannerConfig
 
 SMALL = PlannerConfig(samples_per_tile=16, horizon_steps=30, control_points=6, execution_steps=10)
 

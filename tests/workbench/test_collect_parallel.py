@@ -10,9 +10,9 @@ import numpy as np
 import pytest
 import torch
 
-from workbench.collect import CollectSettings
-from workbench.collect_parallel import WORKER_EPISODE_STRIDE, collect_parallel, gpu_devices
-from workbench.dataset import load_manifest, read_dataset
+from rl.dataset import load_manifest, read_dataset
+from workbench.collection.collect import CollectSettings
+from workbench.collection.parallel import WORKER_EPISODE_STRIDE, collect_parallel, gpu_devices
 
 PRESET = Path(__file__).resolve().parents[2] / "presets" / "toy_push_cpu.json"
 

@@ -15,15 +15,15 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from rl.dataset import DatasetError, load_manifest, read_dataset
 from tasks.registry import make_task
 from tasks.robots.pusher import PUSHER_HEIGHT
 from tasks.sim.mujoco_backend import MujocoSimulator
-from workbench.cli import main
-from workbench.collect import Collector, CollectSettings, TeacherStalled, collect, open_dataset
-from workbench.dataset import DatasetError, load_manifest, read_dataset
-from workbench.export import ScenePoses, export_dataset
+from workbench.cli.main import main
+from workbench.collection.collect import Collector, CollectSettings, TeacherStalled, collect, open_dataset
+from workbench.collection.export import ScenePoses, export_dataset
+from workbench.planning.smpc import PlannerConfig
 from workbench.presets import Preset, save_preset
-from workbench.smpc import PlannerConfig
 
 SMALL = PlannerConfig(samples_per_tile=16, horizon_steps=30, control_points=6, execution_steps=10)
 SETTINGS = CollectSettings(samples=120, tiles=4, shard_samples=40, progress=False)

@@ -7,10 +7,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from workbench.collect import CollectSettings, collect
-from workbench.export import export_dataset
+from workbench.collection.collect import CollectSettings, collect
+from workbench.collection.export import export_dataset
+from workbench.planning.smpc import PlannerConfig
 from workbench.presets import Preset
-from workbench.smpc import PlannerConfig
 
 minari = pytest.importorskip("minari")
 

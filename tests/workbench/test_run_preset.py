@@ -9,8 +9,8 @@ import json
 import pytest
 
 from tests.toy_run import TOY_PRESET, Finished, run_preset
+from workbench.pipeline.run_preset import _verdicts
 from workbench.presets import load_preset
-from workbench.run_preset import _verdicts
 
 PRESET = TOY_PRESET
 

@@ -11,9 +11,9 @@ from costs.registry import cost_model
 from costs.toy_push import ToyPushCost
 from tasks.env import Env
 from tasks.registry import make_task
-from workbench.plan_loop import PlanningLoop
-from workbench.smpc import SMPC, PlannerConfig
-from workbench.splines import Spline
+from workbench.planning.loop import PlanningLoop
+from workbench.planning.smpc import SMPC, PlannerConfig
+from workbench.planning.splines import Spline
 
 CPU = torch.device("cpu")
 

@@ -9,11 +9,8 @@ from pathlib import Path
 import pytest
 
 from costs.registry import COST_MODELS
-from workbench.cli import main
-from workbench.jobs import Job, JobManager
-from workbench.presets import Preset, load_preset
-from workbench.smpc import PlannerConfig
-from workbench.tune import (
+from workbench.cli.main import main
+from workbench.experiments.tune import (
     TRIALS_FILE,
     Objective,
     SearchRequest,
@@ -27,6 +24,9 @@ from workbench.tune import (
     start_params,
     weight_dimensions,
 )
+from workbench.pipeline.jobs import Job, JobManager
+from workbench.planning.smpc import PlannerConfig
+from workbench.presets import Preset, load_preset
 from workbench.ui.tune_panel import scatter_image, trial_label, trials_view
 
 pytest.importorskip("optuna")

@@ -1,6 +1,6 @@
 """The workbench page (`smpc2rl serve`): live SMPC tuning in a browser, built on viser.
 
-The planner runs in its own thread (`workbench.live`); this module draws its snapshots
+The planner runs in its own thread (`workbench.planning.live`); this module draws its snapshots
 and turns page edits into queued planner edits. GUI state lives on the server, so every
 open tab shows the same sliders, scene and jobs. Panels: planner readouts and buttons,
 cost weights and planner settings (generated from their pydantic models), rollout
@@ -23,10 +23,10 @@ import viser.uplot as uplot
 from pydantic import ValidationError
 
 from tasks.sim import Backend
-from workbench.jobs import JobManager
-from workbench.live import LivePlanner, Snapshot
+from workbench.pipeline.jobs import JobManager
+from workbench.planning.live import LivePlanner, Snapshot
+from workbench.planning.smpc import PlannerConfig
 from workbench.presets import Preset, describe_errors, load_preset
-from workbench.smpc import PlannerConfig
 from workbench.ui.access import guard
 from workbench.ui.controls import add_field_widgets
 from workbench.ui.jobs_panel import JobsPanel

@@ -15,7 +15,7 @@ import numpy as np
 import viser
 import viser.uplot as uplot
 
-from workbench.jobs import Job, JobManager, JobProgress
+from workbench.pipeline.jobs import Job, JobManager, JobProgress
 
 if TYPE_CHECKING:
     from workbench.ui.app import WorkbenchApp

@@ -16,8 +16,8 @@ from typing import TYPE_CHECKING
 import viser
 
 from costs.registry import cost_model
+from workbench.planning.smpc import PlannerConfig
 from workbench.presets import InvalidPreset, Preset, load_preset, save_preset
-from workbench.smpc import PlannerConfig
 
 if TYPE_CHECKING:
     from workbench.ui.app import WorkbenchApp

@@ -22,10 +22,10 @@ import numpy as np
 import viser
 
 from tasks.registry import make_task
-from workbench.jobs import Job, JobManager, _read_json, _read_lines
+from workbench.experiments.tune import TRIALS_FILE, best_trial, scatter_png, trial_points
+from workbench.pipeline.jobs import Job, JobManager, _read_json, _read_lines
+from workbench.planning.smpc import PlannerConfig
 from workbench.presets import Preset
-from workbench.smpc import PlannerConfig
-from workbench.tune import TRIALS_FILE, best_trial, scatter_png, trial_points
 
 REFRESH_S = 1.0
 NONE = "(none yet)"

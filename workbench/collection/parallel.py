@@ -15,8 +15,8 @@ import subprocess
 import sys
 from pathlib import Path
 
-from workbench.collect import CollectSettings
-from workbench.dataset import DatasetError, Manifest, ShardRecord, Statistics, load_manifest, save_manifest
+from rl.dataset import DatasetError, Manifest, ShardRecord, Statistics, load_manifest, save_manifest
+from workbench.collection.collect import CollectSettings
 
 WORKER_SEED_STRIDE = 7_000_003
 WORKER_EPISODE_STRIDE = 1_000_000_000

@@ -23,7 +23,7 @@ import numpy as np
 import torch
 from pydantic import BaseModel, ConfigDict, Field
 
-from workbench.presets import write_atomic
+from tasks.files import write_atomic, write_bytes_atomic
 
 FORMAT_VERSION = 1
 MANIFEST = "manifest.json"
@@ -135,11 +135,7 @@ def write_shard(folder: Path, manifest: Manifest, arrays: dict[str, np.ndarray],
     buffer = io.BytesIO()
     np.savez(buffer, **{key: arrays[key] for key in manifest.fields})
     payload = buffer.getvalue()
-    path = folder / name
-    path.parent.mkdir(parents=True, exist_ok=True)
-    scratch = path.with_suffix(".npz.partial")
-    scratch.write_bytes(payload)
-    scratch.replace(path)
+    write_bytes_atomic(folder / name, payload)
     record = ShardRecord(
         file=name,
         samples=len(next(iter(arrays.values()))),

@@ -31,12 +31,7 @@ import numpy as np
 import torch
 
 from costs.registry import cost_model
-from tasks.base import ContactMode
-from tasks.env import Env
-from tasks.registry import make_task
-from tasks.robots.base import CONTROL_DT
-from tasks.sim import Backend
-from workbench.dataset import (
+from rl.dataset import (
     DatasetError,
     FieldSpec,
     Manifest,
@@ -46,9 +41,15 @@ from workbench.dataset import (
     verify_shards,
     write_shard,
 )
-from workbench.presets import Preset, write_atomic
-from workbench.smpc import SMPC
-from workbench.tiling import share_objects
+from tasks.base import ContactMode
+from tasks.env import Env
+from tasks.files import write_atomic
+from tasks.registry import make_task
+from tasks.robots.base import CONTROL_DT
+from tasks.sim import Backend
+from workbench.planning.smpc import SMPC
+from workbench.planning.tiling import share_objects
+from workbench.presets import Preset
 
 RESUME_SEED_STRIDE = 1_000_003
 

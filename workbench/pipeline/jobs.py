@@ -2,7 +2,7 @@
 
 A job is a folder `runs/<id>/` holding `job.json` (what was asked), `log.txt` (the
 command's output) and, once it ends, `exit.json` (its exit code). The server starts a
-small runner process in its own session (`python -m workbench.jobs <folder>`), which runs
+small runner process in its own session (`python -m workbench.pipeline.jobs <folder>`), which runs
 the `smpc2rl` subcommand and records how it ended; so a job keeps running when the server
 stops, and a restarted server finds it again by scanning `runs/`. Progress is read from
 what the subcommand writes anyway: a dataset's `progress.json`, a run's `metrics.jsonl`,
@@ -20,7 +20,7 @@ import time
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
-from workbench.presets import write_atomic
+from tasks.files import write_atomic
 
 KINDS = ("collect", "train", "export", "tune")
 LOG_TAIL_CHARS = 2000
@@ -75,7 +75,7 @@ class JobManager:
         write_atomic(folder / "job.json", json.dumps(asdict(job), indent=1))
         with open(folder / "log.txt", "wb") as log:
             runner = subprocess.Popen(
-                [sys.executable, "-m", "workbench.jobs", str(folder)],
+                [sys.executable, "-m", "workbench.pipeline.jobs", str(folder)],
                 stdout=log,
                 stderr=subprocess.STDOUT,
                 stdin=subprocess.DEVNULL,

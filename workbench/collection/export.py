@@ -25,10 +25,10 @@ from pathlib import Path
 
 import numpy as np
 
+from rl.dataset import DatasetError, Manifest, read_dataset
 from tasks.base import ContactMode
+from tasks.files import replace_atomic
 from tasks.registry import make_task
-from workbench.dataset import DatasetError, Manifest, read_dataset
-from workbench.presets import replace_atomic
 
 
 def _episodes(arrays: dict[str, np.ndarray]) -> list[np.ndarray]:

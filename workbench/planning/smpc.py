@@ -37,7 +37,7 @@ from tasks.base import ContactMode
 from tasks.env import Env, StepResult
 from tasks.memory import require_memory
 from tasks.strict import StrictModel
-from workbench.splines import Spline
+from workbench.planning.splines import Spline
 
 Optimizer = Literal["ps", "cem", "mppi"]
 

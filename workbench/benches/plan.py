@@ -25,9 +25,9 @@ from costs.registry import cost_model
 from tasks.registry import make_task
 from tasks.robots.base import CONTROL_DT
 from tasks.sim import Backend
-from workbench.bench_sim import append_row, device_name
-from workbench.plan_loop import PlanningLoop
-from workbench.smpc import PlannerConfig
+from workbench.benches.sim import append_row, device_name
+from workbench.planning.loop import PlanningLoop
+from workbench.planning.smpc import PlannerConfig
 
 
 def bench_plan(

@@ -43,10 +43,10 @@ from tasks.env import Env, StepResult
 from tasks.registry import make_task
 from tasks.robots.base import CONTROL_DT
 from tasks.sim import Backend
-from workbench.plan_loop import sample_world_model
+from workbench.planning.loop import sample_world_model
+from workbench.planning.smpc import SMPC, PlannerConfig, Trace
+from workbench.planning.tiling import share_objects
 from workbench.presets import Preset
-from workbench.smpc import SMPC, PlannerConfig, Trace
-from workbench.tiling import share_objects
 
 MODE_NAMES = {mode: mode.name.lower() for mode in ContactMode}
 # How many executed steps the mode-switch warning looks back over.

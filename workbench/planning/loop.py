@@ -24,8 +24,8 @@ from tasks.base import ContactMode, Task
 from tasks.env import Env, StepResult
 from tasks.robots.base import CONTROL_DT
 from tasks.sim import Backend
-from workbench.smpc import SMPC, PlannerConfig
-from workbench.tiling import share_objects
+from workbench.planning.smpc import SMPC, PlannerConfig
+from workbench.planning.tiling import share_objects
 
 
 @dataclass

@@ -12,7 +12,7 @@ from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
 
-from workbench.presets import write_atomic
+from tasks.files import write_atomic
 
 
 def write_report(out: Path, report: dict, metrics: Path) -> None:

@@ -21,10 +21,10 @@ from pathlib import Path
 import torch
 
 from rl.precision import Precision
-from rl.run import td3_config
 from rl.td3 import TD3, synced_clock
 from tasks.registry import make_task
-from workbench.bench_sim import append_row, device_name
+from workbench.benches.sim import append_row, device_name
+from workbench.pipeline.training import td3_config
 from workbench.presets import Preset
 
 WARMUP_UPDATES = 10

@@ -22,15 +22,17 @@ import torch
 from costs.registry import cost_model
 from deploy.export import export_policy
 from deploy.sim2sim import Disturbances, sim2sim
-from rl.run import evaluate_checkpoint, train
+from rl.dataset import load_manifest
+from rl.run import evaluate_checkpoint
+from tasks.files import write_atomic
 from tasks.registry import make_task
 from tasks.sim import Backend
-from workbench.budgets import BUDGETS, Budget
-from workbench.collect import CollectSettings, collect
-from workbench.dataset import load_manifest
-from workbench.plan_loop import PlanningLoop
-from workbench.presets import Preset, write_atomic
-from workbench.report import write_report
+from workbench.collection.collect import CollectSettings, collect
+from workbench.pipeline.budgets import BUDGETS, Budget
+from workbench.pipeline.report import write_report
+from workbench.pipeline.training import train_preset
+from workbench.planning.loop import PlanningLoop
+from workbench.presets import Preset
 
 
 @dataclass(frozen=True)
@@ -164,7 +166,7 @@ def _collect(preset: Preset, budget: Budget, backend: Backend, dataset: Path) ->
 
 
 def _train(preset: Preset, dataset: Path, run: Path, budget: Budget, backend: Backend, wall_s: float | None) -> dict:
-    result = train(preset, dataset, run, budget.train_steps, backend=backend, max_wall_s=wall_s)
+    result = train_preset(preset, dataset, run, budget.train_steps, backend=backend, max_wall_s=wall_s)
     lines = (run / "metrics.jsonl").read_text().splitlines()
     last = json.loads(lines[-1]) if lines else {}
     return {

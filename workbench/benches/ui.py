@@ -20,7 +20,7 @@ from datetime import UTC, datetime
 from pathlib import Path
 
 from tasks.sim import Backend
-from workbench.bench_sim import append_row, device_name
+from workbench.benches.sim import append_row, device_name
 from workbench.presets import load_preset
 from workbench.ui.app import WorkbenchApp
 

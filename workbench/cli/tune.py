@@ -1,4 +1,4 @@
-"""`smpc2rl tune`: its flags and handler (the search itself is `workbench.tune`).
+"""`smpc2rl tune`: its flags and handler (the search itself is `workbench.experiments.tune`).
 
 Kept out of `workbench.cli` so that module only registers it; nothing heavy (optuna,
 the planner) is imported until the command runs.
@@ -31,8 +31,8 @@ TUNE_BUDGETS = {
 
 def add_tune_parser(sub: argparse._SubParsersAction) -> None:
     from tasks.sim import BACKENDS
-    from workbench.cli import _planner_flags, _positive_int, _rollout_substeps_flag, _wall_seconds
-    from workbench.tune import METRICS
+    from workbench.cli.main import _planner_flags, _positive_int, _rollout_substeps_flag, _wall_seconds
+    from workbench.experiments.tune import METRICS
 
     tune = sub.add_parser("tune", help="search the preset's cost weights (Optuna TPE) for success in one contact mode")
     tune.add_argument("--preset", type=Path, required=True, help="the start: its task, weights and planner")
@@ -69,9 +69,9 @@ def add_tune_parser(sub: argparse._SubParsersAction) -> None:
 
 
 def cmd_tune(args: argparse.Namespace) -> int:
-    from workbench.cli import _planner_config
+    from workbench.cli.main import _planner_config
+    from workbench.experiments.tune import SearchRequest, TuneError, run_search
     from workbench.presets import load_preset, save_preset
-    from workbench.tune import SearchRequest, TuneError, run_search
 
     if importlib.util.find_spec("optuna") is None:
         raise TuneError("tune needs optuna: pip install 'smpc2rl[tune]'")

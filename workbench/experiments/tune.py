@@ -38,9 +38,10 @@ from pydantic import BaseModel, ConfigDict, Field
 
 from costs.registry import COST_MODELS, cost_model
 from tasks.base import ContactMode
+from tasks.files import write_atomic
 from tasks.registry import make_task
-from workbench.presets import Preset, save_preset, write_atomic
-from workbench.smpc import PlannerConfig
+from workbench.planning.smpc import PlannerConfig
+from workbench.presets import Preset, save_preset
 
 TRIALS_FILE = "trials.jsonl"
 SEARCH_FILE = "search.json"
@@ -285,7 +286,7 @@ def evaluate(
 ) -> dict[str, Any]:
     """Run `episodes` episodes side by side (one tile each) with these weights; the plant's
     seed fixes every episode's start, object and goal, so candidates face the same batch."""
-    from workbench.plan_loop import PlanningLoop
+    from workbench.planning.loop import PlanningLoop
 
     task = make_task(preset.task, preset.task_config)
     loop = PlanningLoop(

@@ -16,16 +16,17 @@ from pathlib import Path
 import torch
 from pydantic import ValidationError
 
+from rl.dataset import DatasetError
 from tasks import assets
+from tasks.files import write_atomic
 from tasks.registry import TASKS
 from tasks.scenes import SCENES
 from tasks.sim import BACKENDS
-from workbench.budgets import BUDGETS
-from workbench.collect import CollectSettings
-from workbench.dataset import DatasetError
-from workbench.presets import InvalidPreset, describe_errors, load_preset, write_atomic
-from workbench.smpc import PlannerConfig
-from workbench.tune_cli import add_tune_parser
+from workbench.cli.tune import add_tune_parser
+from workbench.collection.collect import CollectSettings
+from workbench.pipeline.budgets import BUDGETS
+from workbench.planning.smpc import PlannerConfig
+from workbench.presets import InvalidPreset, describe_errors, load_preset
 
 
 def _positive_ints(text: str) -> list[int]:
@@ -78,7 +79,7 @@ def cmd_assets(args: argparse.Namespace) -> int:
 
 
 def cmd_demo(args: argparse.Namespace) -> int:
-    from workbench.demo import run_demo
+    from workbench.pipeline.demo import run_demo
 
     run_demo(scene=args.scene, backend=args.backend, seconds=args.seconds)
     return 0
@@ -104,7 +105,7 @@ def _default_serve_preset(task: str | None, backend: str) -> Path:
 
 
 def cmd_bench_ui(args: argparse.Namespace) -> int:
-    from workbench.bench_ui import bench_ui
+    from workbench.benches.ui import bench_ui
 
     preset = args.preset or _default_serve_preset(None, args.backend)
     bench_ui(preset, args.backend, args.seconds, args.port, args.out, browser=not args.no_browser)
@@ -124,7 +125,7 @@ def cmd_sim2sim(args: argparse.Namespace) -> int:
 
 
 def cmd_run_preset(args: argparse.Namespace) -> int:
-    from workbench.run_preset import run_preset
+    from workbench.pipeline.run_preset import run_preset
 
     preset = load_preset(args.preset)
     out = args.out or Path("runs") / f"preset-{preset.name}-{preset.content_hash}"
@@ -141,7 +142,7 @@ def cmd_run_preset(args: argparse.Namespace) -> int:
 
 
 def cmd_bench(args: argparse.Namespace) -> int:
-    from workbench import bench_sim
+    from workbench.benches import sim as bench_sim
 
     bench_sim.run(
         scenes=args.scenes,
@@ -181,8 +182,8 @@ def _planner_config(args: argparse.Namespace, base: PlannerConfig) -> PlannerCon
 def cmd_plan(args: argparse.Namespace) -> int:
     from costs.registry import cost_model
     from tasks.registry import make_task
-    from workbench.bench_sim import device_name
-    from workbench.plan_loop import PlanningLoop
+    from workbench.benches.sim import device_name
+    from workbench.planning.loop import PlanningLoop
 
     if args.preset:
         preset = load_preset(args.preset)
@@ -229,7 +230,7 @@ def _emit(summary: dict, out: str | None) -> None:
 
 
 def cmd_collect(args: argparse.Namespace) -> int:
-    from workbench.collect import collect
+    from workbench.collection.collect import collect
 
     preset = load_preset(args.preset)
     out = args.out or Path("runs") / f"dataset-{preset.name}-{preset.content_hash}"
@@ -244,14 +245,14 @@ def cmd_collect(args: argparse.Namespace) -> int:
     )
     workers, devices = args.workers, args.devices.split(",") if args.devices else None
     if args.gpus is not None:
-        from workbench.collect_parallel import gpu_devices
+        from workbench.collection.parallel import gpu_devices
 
         if args.backend != "warp":
             raise ValueError(f"--gpus {args.gpus} collects on CUDA: it needs --backend warp, not {args.backend}")
         devices = gpu_devices(args.gpus, torch.cuda.device_count())
         workers = len(devices)
     if workers > 1:
-        from workbench.collect_parallel import collect_parallel
+        from workbench.collection.parallel import collect_parallel
 
         manifest = collect_parallel(args.preset, settings, out, workers, devices)
     else:
@@ -261,7 +262,7 @@ def cmd_collect(args: argparse.Namespace) -> int:
 
 
 def cmd_dataset_info(args: argparse.Namespace) -> int:
-    from workbench.dataset import load_manifest, read_dataset
+    from rl.dataset import load_manifest, read_dataset
 
     manifest = load_manifest(args.dataset)
     read_dataset(args.dataset)  # verifies every shard
@@ -279,7 +280,7 @@ def cmd_dataset_info(args: argparse.Namespace) -> int:
 
 
 def cmd_export(args: argparse.Namespace) -> int:
-    from workbench.export import export_dataset
+    from workbench.collection.export import export_dataset
 
     path = export_dataset(args.dataset, args.to, args.out, force=args.force)
     print(f"wrote {path}")
@@ -290,7 +291,7 @@ def cmd_train(args: argparse.Namespace) -> int:
     """Also the entry of every rank under torchrun (`torchrun --nproc-per-node N -m
     workbench.cli train ...`): each rank steps --num-envs environments of its own."""
     from rl.distributed import from_torchrun
-    from rl.run import train
+    from workbench.pipeline.training import train_preset
 
     preset = load_preset(args.preset)
     out = args.out or Path("runs") / f"train-{preset.name}-{preset.content_hash}"
@@ -298,7 +299,7 @@ def cmd_train(args: argparse.Namespace) -> int:
     if args.no_expert:
         overrides["expert_mixing"] = False
     group, device = from_torchrun()
-    metrics = train(
+    metrics = train_preset(
         preset, args.dataset, out, args.steps, args.backend, args.seed, args.max_wall_s, group, device, **overrides
     )
     if group.leader:
@@ -322,7 +323,7 @@ def cmd_export_policy(args: argparse.Namespace) -> int:
 
 
 def cmd_bench_plan(args: argparse.Namespace) -> int:
-    from workbench.bench_plan import bench_plan
+    from workbench.benches.plan import bench_plan
 
     for task in args.tasks:
         config = _planner_config(args, PlannerConfig())
@@ -342,7 +343,7 @@ def cmd_bench_plan(args: argparse.Namespace) -> int:
 
 
 def cmd_bench_learner(args: argparse.Namespace) -> int:
-    from workbench.bench_learner import bench_learner
+    from workbench.benches.learner import bench_learner
 
     preset = load_preset(args.preset)
     bench_learner(preset, args.precisions, args.updates, args.out, args.batch_size, args.device, args.cuda_graph)

@@ -1,0 +1,1 @@
+"""`smpc2rl bench ...`: the measurements whose results live in docs/BENCHMARKS.md."""

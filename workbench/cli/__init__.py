@@ -1,0 +1,1 @@
+"""The `smpc2rl` command line: one module per command group."""
