@@ -18,6 +18,7 @@ from pydantic import ValidationError
 
 from rl.dataset import DatasetError
 from tasks import assets
+from workbench.cli import ablate
 from tasks.files import write_atomic
 from tasks.registry import TASKS
 from tasks.scenes import SCENES
@@ -553,6 +554,7 @@ def build_parser() -> argparse.ArgumentParser:
     export.set_defaults(run=cmd_export)
 
     add_tune_parser(sub)
+    ablate.add_parser(sub)
     return parser
 
 
