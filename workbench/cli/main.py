@@ -18,11 +18,11 @@ from pydantic import ValidationError
 
 from rl.dataset import DatasetError
 from tasks import assets
-from workbench.cli import ablate
 from tasks.files import write_atomic
 from tasks.registry import TASKS
 from tasks.scenes import SCENES
 from tasks.sim import BACKENDS
+from workbench.cli import ablate
 from workbench.cli.tune import add_tune_parser
 from workbench.collection.collect import CollectSettings
 from workbench.pipeline.budgets import BUDGETS
