@@ -32,6 +32,7 @@ from torch import nn
 from tasks.assets import asset_path
 from tasks.geometry import rotate_inverse
 from tasks.robots import g1
+from tasks.robots.base import CONTROL_RATE_HZ
 
 OBSERVATION_SIZE = 100
 ACTION_SIZE = 29
@@ -39,7 +40,6 @@ ACTION_SCALE = 0.25
 ACTION_CLIP = 100.0
 ANGULAR_VELOCITY_SCALE = 0.25
 JOINT_VELOCITY_SCALE = 0.05
-CONTROL_RATE_HZ = 50
 GAIT_PERIOD_S = 1.0
 PHASE_STEP = 2 * math.pi / (CONTROL_RATE_HZ * GAIT_PERIOD_S)
 STANDING_THRESHOLD = 0.01

@@ -13,11 +13,10 @@ import time
 import torch
 
 from tasks.robots import spot
+from tasks.robots.base import CONTROL_RATE_HZ
 from tasks.robots.spot_locomotion import PHYSICS_SUBSTEPS, SpotLocomotion
 from tasks.scenes import build_scene
 from tasks.sim import Backend, Simulator, make_simulator
-
-CONTROL_RATE_HZ = 50
 
 
 def run_demo(scene: str, backend: Backend, seconds: float, speed: float = 0.5) -> None:
