@@ -1,11 +1,18 @@
-"""Background jobs: real `smpc2rl` processes in their own session, found again from disk."""
+"""Background jobs: real `smpc2rl` processes in their own session, found again from disk,
+and the page's starters that launch them (a viser server without a tab)."""
 
 from __future__ import annotations
 
+import json
 import time
+from dataclasses import asdict
 from pathlib import Path
 
-from workbench.pipeline.jobs import JobManager
+import viser
+from tabs import free_port
+
+from workbench.pipeline.jobs import Job, JobManager
+from workbench.ui.jobs_panel import JobsPanel
 
 PRESET = Path(__file__).resolve().parents[2] / "presets" / "toy_push_cpu.json"
 
@@ -46,3 +53,44 @@ def test_a_collect_job_advances_can_be_cancelled_and_is_listed_after_a_restart(t
     assert _wait_for(again, job, {"cancelled"}).state == "cancelled"
     time.sleep(1.0)
     assert not JobManager._alive(job)
+
+
+def test_the_ablation_starter_launches_smpc2rl_ablate_on_the_frozen_preset(tmp_path: Path) -> None:
+    server = viser.ViserServer(host="127.0.0.1", port=free_port(), verbose=False)
+    manager = JobManager(tmp_path)
+    panel = JobsPanel(server.gui, manager, "mujoco", "toy_push", freeze_preset=lambda: PRESET)
+    try:
+        panel.figure.value, panel.seeds.value, panel.budget.value = "phase-out", 3, "cpu"
+        job = panel.ablate()
+        assert job is not None
+        manager.cancel(job)  # the command line is the point, not the grid
+        (listed,) = JobManager(tmp_path).jobs()
+        folder = tmp_path / job.id
+        assert listed.kind == "ablate" and listed.output == str(folder / "ablation")
+        assert listed.args == [
+            "ablate", "phase-out", "--preset", str(PRESET), "--seeds", "3", "--budget", "cpu",
+            "--backend", "mujoco", "--out", str(folder / "ablation"),
+        ]  # fmt: skip
+        panel.figure.value = "../../evil"  # a value the dropdown does not offer
+        assert panel.ablate() is None and "Not started" in panel.message.content
+        assert len(manager.jobs()) == 1
+    finally:
+        server.stop()
+
+
+def test_an_ablation_reads_cells_done_of_the_total_its_progress_file_gives(tmp_path: Path) -> None:
+    manager = JobManager(tmp_path)
+    folder = manager.next_folder("ablate", "toy")
+    job = Job(id=folder.name, kind="ablate", args=["ablate"], output=str(folder / "ablation"), total=0, started=0.0)
+    (folder / "job.json").write_text(json.dumps(asdict(job)))
+    progress = manager.progress(job)
+    assert (progress.done, progress.total, progress.fraction, progress.stage) == (0, 0, 0.0, None)
+    (folder / "ablation").mkdir()
+    report = {"done": 3, "total": 8, "stage": "K = 64, seed 1"}
+    (folder / "ablation" / "progress.json").write_text(json.dumps(report))
+    progress = manager.progress(job)
+    assert (progress.done, progress.total, progress.stage) == (3, 8, "K = 64, seed 1")
+    assert progress.fraction == 3 / 8
+    (folder / "exit.json").write_text(json.dumps({"code": 0}))
+    progress = manager.progress(job)
+    assert (progress.state, progress.done, progress.total, progress.fraction) == ("done", 8, 8, 1.0)

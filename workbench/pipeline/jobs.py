@@ -1,4 +1,4 @@
-"""Background jobs (collect, train, export, tune) that outlive the page and the server.
+"""Background jobs (collect, train, export, tune, ablate) that outlive the page and the server.
 
 A job is a folder `runs/<id>/` holding `job.json` (what was asked), `log.txt` (the
 command's output) and, once it ends, `exit.json` (its exit code). The server starts a
@@ -6,7 +6,7 @@ small runner process in its own session (`python -m workbench.pipeline.jobs <fol
 the `smpc2rl` subcommand and records how it ended; so a job keeps running when the server
 stops, and a restarted server finds it again by scanning `runs/`. Progress is read from
 what the subcommand writes anyway: a dataset's `progress.json`, a run's `metrics.jsonl`,
-a search's `trials.jsonl`.
+a search's `trials.jsonl`, an ablation's `progress.json` (cells of its grid finished).
 """
 
 from __future__ import annotations
@@ -22,7 +22,7 @@ from pathlib import Path
 
 from tasks.files import write_atomic
 
-KINDS = ("collect", "train", "export", "tune")
+KINDS = ("collect", "train", "export", "tune", "ablate")
 LOG_TAIL_CHARS = 2000
 
 
@@ -32,7 +32,9 @@ class Job:
     kind: str
     args: list[str]  # the smpc2rl subcommand and its flags
     output: str  # the folder or file the subcommand writes (its progress is read there)
-    total: int  # samples (collect), env steps (train) or trials (tune) asked for; 1 for export
+    # samples (collect), env steps (train) or trials (tune) asked for; 1 for export; 0 for an
+    # ablation, whose grid the runner sizes (its progress.json says how many cells)
+    total: int
     started: float
     pid: int = 0
 
@@ -47,6 +49,7 @@ class JobProgress:
     success_rate: float | None
     curve: list[tuple[float, float]]  # (units done, success rate)
     log_tail: str
+    stage: str | None = None  # what the job is doing now, where it says (an ablation's current cell)
 
     @property
     def fraction(self) -> float:
@@ -111,7 +114,7 @@ class JobManager:
             state = "cancelled"
         else:
             state = "done" if ending.get("code") == 0 else "failed"
-        done, rate, eta, success, curve = 0, 0.0, None, None, []
+        done, total, rate, eta, success, curve, stage = 0, job.total, 0.0, None, None, [], None
         output = Path(job.output)
         if job.kind == "collect":
             report = _read_json(output / "progress.json") or {}
@@ -134,9 +137,14 @@ class JobManager:
                 spent = sum(r["wall_s"] for r in records)
                 rate = done / spent if spent else 0.0
                 eta = (job.total - done) / rate if rate else None
+        elif job.kind == "ablate":  # a grid of runs: cells finished of the cells the runner planned
+            report = _read_json(output / "progress.json") or {}
+            done, total = report.get("done", 0), report.get("total", job.total)
+            eta, stage = report.get("eta_s"), report.get("stage")
         if state == "done":
-            done = max(done, job.total)
-        return JobProgress(state, int(done), job.total, float(rate), eta, success, curve, _tail(folder / "log.txt"))
+            done = max(done, total)
+        log = _tail(folder / "log.txt")
+        return JobProgress(state, int(done), int(total), float(rate), eta, success, curve, log, stage)
 
     @staticmethod
     def _alive(job: Job) -> bool:

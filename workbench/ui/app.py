@@ -37,8 +37,10 @@ from workbench.ui.tune_panel import TunePanel
 RENDER_HZ = 30
 COST_HISTORY = 120  # replans shown in the rolling cost plot
 MODE_FILTERS = ("all", "arm", "legs", "body", "mixed", "none")
-# Planner settings whose declared ranges are too wide for a slider on a page.
-PLANNER_CAPS = {"samples_per_tile": 4096, "horizon_steps": 200, "control_points": 50, "execution_steps": 100}
+# The page plans one episode in real time, and its planner shares two CPU cores with the
+# page itself: past this many rollouts per replan a CPU replan takes seconds, so K's box
+# stops here, below PlannerConfig's bound (presets and the CLI may go higher).
+PAGE_MAX_SAMPLES_PER_TILE = 4096
 TERM_COLORS = ("#e6194b", "#3cb44b", "#4363d8", "#f58231", "#911eb4", "#46f0f0", "#f032e6", "#bcf60c", "#008080")
 
 
@@ -80,11 +82,10 @@ class WorkbenchApp:
         self.frozen: Path | None = None  # the preset file jobs launch with (set by freeze or load)
         self._build_scene()
         self._build_planner_panel()
-        self.presets = PresetsPanel(self.server.gui, self, presets_dir)
-        self.jobs = JobsPanel(self.server.gui, self, JobManager(runs_dir))
-        self.tune = TunePanel(
-            self.server.gui, JobManager(runs_dir), backend, self.current_preset, self.apply_preset, self.presets.freeze
-        )
+        gui, manager = self.server.gui, JobManager(runs_dir)
+        self.presets = PresetsPanel(gui, presets_dir, self.current_preset, self.apply_preset, self._on_frozen)
+        self.jobs = JobsPanel(gui, manager, backend, preset.task, self.presets.freeze)
+        self.tune = TunePanel(gui, manager, backend, self.current_preset, self.apply_preset, self.presets.freeze)
         self._thread = threading.Thread(target=self._render_loop, name="render", daemon=True)
 
     # --- lifecycle ----------------------------------------------------------------------
@@ -170,7 +171,7 @@ class WorkbenchApp:
                 PlannerConfig,
                 live.config,
                 lambda name, value: self._edit(lambda change: live.set_planner(**change), {name: value}),
-                slider_max=PLANNER_CAPS,
+                caps={"samples_per_tile": PAGE_MAX_SAMPLES_PER_TILE},
             )
         with gui.add_folder("Rollouts"):
             self.show_rollouts = gui.add_checkbox("Show top-k traces", initial_value=True)
@@ -209,6 +210,9 @@ class WorkbenchApp:
             widget.value = preset.full_weights()[name]
         for name, widget in self.planner_widgets.items():
             widget.value = getattr(preset.planner, name)
+
+    def _on_frozen(self, path: Path) -> None:
+        self.frozen = path
 
     def current_preset(self, name: str) -> Preset:
         base = self.live.preset

@@ -31,28 +31,29 @@ def add_field_widgets(
     values: BaseModel,
     on_change: Callable[[str, object], None],
     fields: list[str] | None = None,
-    slider_max: dict[str, float] | None = None,
+    caps: dict[str, float] | None = None,
 ) -> dict[str, Widget]:
     """One widget per field of `model`, set to `values`; edits call `on_change(name, value)`.
 
-    Floats become sliders over their declared bounds; ints become number boxes with those
-    bounds (or sliders where `slider_max` caps an unwieldy range); Literals become dropdowns."""
+    Floats become sliders over their declared bounds, ints number boxes with those bounds,
+    Literals dropdowns; each field's description is its hint. `caps` lowers a field's upper
+    bound where the page offers less than the model allows."""
     widgets: dict[str, Widget] = {}
     for name in fields or list(model.model_fields):
         info = model.model_fields[name]
         value = getattr(values, name)
         hint = info.description or None
         low, high = field_bounds(model, name)
+        if caps and name in caps:  # a cap only ever lowers the model's bound
+            high = caps[name] if high is None else min(high, caps[name])
         if typing.get_origin(info.annotation) is typing.Literal:
             options = typing.get_args(info.annotation)
             widget = gui.add_dropdown(name, options=options, initial_value=value, hint=hint)
         elif info.annotation is int:
-            top = (slider_max or {}).get(name, high)
-            widget = gui.add_number(name, initial_value=value, min=low, max=top, step=1, hint=hint)
+            widget = gui.add_number(name, initial_value=value, min=low, max=high, step=1, hint=hint)
         else:
-            top = (slider_max or {}).get(name, high)
-            step = _step(low or 0.0, top)
-            widget = gui.add_slider(name, min=low or 0.0, max=top, step=step, initial_value=value, hint=hint)
+            step = _step(low or 0.0, high)
+            widget = gui.add_slider(name, min=low or 0.0, max=high, step=step, initial_value=value, hint=hint)
         widget.on_update(_forward(name, widget, on_change))
         widgets[name] = widget
     return widgets

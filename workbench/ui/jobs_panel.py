@@ -1,33 +1,46 @@
-"""The page's job panel: launch collection, training and export, and watch them run.
+"""The page's job panel: launch collection, training, export and ablations, and watch them run.
 
 Every launch first freezes the live settings (the same content gives the same file), so
-a job always cites an immutable preset. Jobs are read back from `runs/` once a second,
+a job always cites an immutable preset; the app passes in that freeze as a callback, so
+the panel knows nothing else of the app. Jobs are read back from `runs/` once a second,
 so jobs started before a server restart, or from another tab, show up as well.
 """
 
 from __future__ import annotations
 
 import time
+from collections.abc import Callable
 from pathlib import Path
-from typing import TYPE_CHECKING
 
 import numpy as np
 import viser
 import viser.uplot as uplot
 
+from workbench.pipeline.budgets import BUDGETS
 from workbench.pipeline.jobs import Job, JobManager, JobProgress
 
-if TYPE_CHECKING:
-    from workbench.ui.app import WorkbenchApp
-
 EXPORT_FORMATS = ("npz", "hdf5", "minari", "rerun")
+# The paper's experiments `smpc2rl ablate` re-measures, one figure each.
+ABLATION_FIGURES = (
+    "training", "q1-speed", "q2-data-size", "q3-data-quality", "q4-multimodality",
+    "expert-fraction", "phase-out", "bounded-critic",
+)  # fmt: skip
 REFRESH_S = 1.0
 
 
 class JobsPanel:
-    def __init__(self, gui: viser.GuiApi, app: WorkbenchApp, manager: JobManager) -> None:
-        self.gui, self.app, self.manager = gui, app, manager
-        toy = app.live.preset.task == "toy_push"
+    def __init__(
+        self,
+        gui: viser.GuiApi,
+        manager: JobManager,
+        backend: str,
+        task: str,
+        freeze_preset: Callable[[], Path | None],
+    ) -> None:
+        """`task`: the page's task (it sizes the default collection); `freeze_preset`: freeze
+        the live settings, returning the preset file (None where they do not validate)."""
+        self.gui, self.manager, self.backend, self.freeze_preset = gui, manager, backend, freeze_preset
+        toy = task == "toy_push"
         self.folder = gui.add_folder("Jobs")
         with self.folder:
             self.samples = gui.add_number("Samples to collect", initial_value=2000 if toy else 20_000, min=1, step=1)
@@ -37,13 +50,20 @@ class JobsPanel:
             gui.add_button("Train").on_click(lambda _: self.train())
             self.format = gui.add_dropdown("Export format", options=EXPORT_FORMATS, initial_value="npz")
             gui.add_button("Export dataset").on_click(lambda _: self.export())
+            with gui.add_folder("Ablation", expand_by_default=False):
+                self.figure = gui.add_dropdown("Figure", options=ABLATION_FIGURES, initial_value="q1-speed")
+                self.seeds = gui.add_number("Seeds", initial_value=1, min=1, step=1, hint="repeats of every cell")
+                self.budget = gui.add_dropdown(
+                    "Budget", options=tuple(BUDGETS), initial_value="small", hint="work per cell, as run-preset's"
+                )
+                gui.add_button("Run ablation").on_click(lambda _: self.ablate())
             self.message = gui.add_markdown("")
         self.panels: dict[str, JobPanel] = {}
         self._refreshed = 0.0
 
     # --- launching ------------------------------------------------------------------------
     def _preset(self) -> Path | None:
-        path = self.app.presets.freeze()
+        path = self.freeze_preset()
         if path is None:
             self.message.content = "**Freeze failed**; see the preset panel."
         return path
@@ -56,7 +76,7 @@ class JobsPanel:
         folder = self.manager.next_folder("collect", preset.stem)
         args = [
             "collect", "--preset", str(preset), "--samples", str(samples), "--tiles", str(tiles),
-            "--backend", self.app.backend, "--shard-samples", str(max(500, samples // 10)),
+            "--backend", self.backend, "--shard-samples", str(max(500, samples // 10)),
             "--out", str(folder / "dataset"),
         ]  # fmt: skip
         return self._launch("collect", folder, args, folder / "dataset", samples)
@@ -73,7 +93,7 @@ class JobsPanel:
         folder = self.manager.next_folder("train", preset.stem)
         args = [
             "train", "--preset", str(preset), "--dataset", str(dataset), "--steps", str(steps),
-            "--backend", self.app.backend, "--out", str(folder / "run"),
+            "--backend", self.backend, "--out", str(folder / "run"),
         ]  # fmt: skip
         return self._launch("train", folder, args, folder / "run", steps)
 
@@ -91,6 +111,26 @@ class JobsPanel:
         target = folder / f"dataset.{'h5' if kind == 'hdf5' else kind}"
         args = ["export", str(dataset), "--to", kind, "--out", str(target)]
         return self._launch("export", folder, args, target, 1)
+
+    def ablate(self) -> Job | None:
+        """`smpc2rl ablate` of the chosen figure on the frozen live settings; the runner sizes
+        the grid, so the job's total comes from its progress file."""
+        figure, budget = self.figure.value, self.budget.value
+        if figure not in ABLATION_FIGURES or budget not in BUDGETS:  # values the dropdowns do not offer
+            self.message.content = (
+                f"**Not started:** the figure must be one of {', '.join(ABLATION_FIGURES)} "
+                f"and the budget one of {', '.join(BUDGETS)}."
+            )
+            return None
+        preset = self._preset()
+        if preset is None:
+            return None
+        folder = self.manager.next_folder("ablate", f"{figure}-{preset.stem}")
+        args = [
+            "ablate", figure, "--preset", str(preset), "--seeds", str(int(self.seeds.value)), "--budget", budget,
+            "--backend", self.backend, "--out", str(folder / "ablation"),
+        ]  # fmt: skip
+        return self._launch("ablate", folder, args, folder / "ablation", 0)
 
     def _launch(self, kind: str, folder: Path, args: list[str], output: Path, total: int) -> Job:
         job = self.manager.launch(kind, folder, args, output, total)
@@ -142,6 +182,8 @@ class JobPanel:
         self.bar.value = 100 * progress.fraction
         self.bar.animated = progress.state == "running"
         parts = [f"**{progress.state}**", f"{progress.done:,}/{progress.total:,}"]
+        if progress.stage and progress.state == "running":
+            parts.append(progress.stage)
         if progress.rate:
             parts.append(f"{progress.rate:,.1f}/s")
         if progress.eta_s is not None and progress.state == "running":

@@ -6,12 +6,14 @@ that does not validate is listed too; loading it shows the validation error in t
 The page reads and writes only files directly in the presets folder: a name the page sends
 that is not one of them (a `..`, an absolute path, a link out of the folder) is refused
 with one message, whether or not a file is there, so the page cannot probe the disk.
+The app passes in the live settings, a way to apply a preset and what to do with a preset
+file once it is frozen or loaded; the panel knows nothing else of the app.
 """
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from pathlib import Path
-from typing import TYPE_CHECKING
 
 import viser
 
@@ -19,18 +21,25 @@ from costs.registry import cost_model
 from workbench.planning.smpc import PlannerConfig
 from workbench.presets import InvalidPreset, Preset, load_preset, save_preset
 
-if TYPE_CHECKING:
-    from workbench.ui.app import WorkbenchApp
-
 NONE = "(choose)"
 
 
 class PresetsPanel:
-    def __init__(self, gui: viser.GuiApi, app: WorkbenchApp, folder: Path) -> None:
-        self.app = app
+    def __init__(
+        self,
+        gui: viser.GuiApi,
+        folder: Path,
+        current_preset: Callable[[str], Preset],
+        apply_preset: Callable[[Preset], None],
+        on_frozen: Callable[[Path], None],
+    ) -> None:
+        """`current_preset(name)`: the live settings; `apply_preset`: load settings into the
+        live planner (raises ValueError for a preset it cannot plan); `on_frozen(path)`: told
+        of the preset file that jobs now launch with, after a freeze or a load."""
         self.folder = folder
+        self.current_preset, self.apply_preset, self.on_frozen = current_preset, apply_preset, on_frozen
         with gui.add_folder("Presets"):
-            self.name = gui.add_text("Name", initial_value=f"{app.live.preset.task}_tuned")
+            self.name = gui.add_text("Name", initial_value=f"{current_preset('live').task}_tuned")
             freeze = gui.add_button("Freeze preset")
             freeze.on_click(lambda _: self.freeze())
             self.choice = gui.add_dropdown("Load", options=self._options(), initial_value=NONE)
@@ -61,13 +70,13 @@ class PresetsPanel:
     def freeze(self) -> Path | None:
         """Write the live settings as a new preset; returns its path (None if rejected)."""
         try:
-            draft = self.app.current_preset(self.name.value.strip() or "preset")
+            draft = self.current_preset(self.name.value.strip() or "preset")
             preset = Preset(**{**draft.model_dump(), "name": f"{draft.name}-{draft.content_hash[:8]}"})
             path = save_preset(preset, self.folder)
         except (InvalidPreset, ValueError) as error:
             self.message.content = f"**Not frozen:** {error}"
             return None
-        self.app.frozen = path
+        self.on_frozen(path)
         self.message.content = f"Frozen: `{path}`"
         self.refresh()
         self.diff.content = self.diff_text()
@@ -82,20 +91,19 @@ class PresetsPanel:
             return
         try:
             preset = load_preset(path)
-            self.app.apply_preset(preset)
+            self.apply_preset(preset)
         except (InvalidPreset, ValueError) as error:
             self.message.content = f"**Cannot load {filename}:** {error}"
             return
-        self.app.frozen = path
+        self.on_frozen(path)
         self.message.content = f"Loaded `{filename}`"
         self.diff.content = self.diff_text(preset)
 
     def diff_text(self, preset: Preset | None = None) -> str:
         """Markdown of what differs from the task's defaults (the live settings if no preset)."""
-        live = self.app.live
-        weights = preset.full_weights() if preset else live.cost.model_dump()
-        planner = (preset.planner if preset else live.config).model_dump()
-        defaults = cost_model(live.preset.task).model_dump()
+        shown = preset or self.current_preset("live")
+        weights, planner = shown.full_weights(), shown.planner.model_dump()
+        defaults = cost_model(shown.task).model_dump()
         rows = [f"| {k} | {defaults[k]:g} | {v:g} |" for k, v in weights.items() if v != defaults[k]]
         base = PlannerConfig().model_dump()
         rows += [f"| {k} | {base[k]} | {v} |" for k, v in planner.items() if v != base[k]]

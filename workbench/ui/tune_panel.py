@@ -96,12 +96,12 @@ class TunePanel:
         backend: str,
         current_preset: Callable[[str], Preset],
         apply_preset: Callable[[Preset], None],
-        freeze: Callable[[], Path | None],
+        freeze_preset: Callable[[], Path | None],
     ) -> None:
         """`current_preset(name)`: the live settings; `apply_preset`: load settings into
-        the live planner; `freeze`: freeze the live settings, returning the file."""
+        the live planner; `freeze_preset`: freeze the live settings, returning the file."""
         self.gui, self.manager, self.backend = gui, manager, backend
-        self.current_preset, self.apply_preset, self.freeze = current_preset, apply_preset, freeze
+        self.current_preset, self.apply_preset, self.freeze_preset = current_preset, apply_preset, freeze_preset
         live = current_preset("live")
         task = make_task(live.task, live.task_config)
         self.time_limit_s = task.config.time_limit_s
@@ -129,7 +129,7 @@ class TunePanel:
 
     # --- launching ----------------------------------------------------------------------
     def launch(self) -> Job | None:
-        preset = self.freeze()
+        preset = self.freeze_preset()
         if preset is None:
             self.message.content = "**Freeze failed**; see the preset panel."
             return None
