@@ -1,4 +1,5 @@
-"""Dense cost of box pushing (Spot and G1): the box to the goal, the hand(s) to the face
+"""The dense cost shared by the box-pushing tasks (`costs/spot_box_push.py`,
+`costs/g1_box_push.py`, which set the stand-off): the box to the goal, the hand(s) to the face
 of the box opposite the goal, the base to a stand-off point behind the box, no body
 shoves. The hand term is what makes the planner push with the arm, the single contact
 mode the paper asks for; where it is not enough (G1 walks the box along with its legs),
@@ -22,6 +23,7 @@ if TYPE_CHECKING:
 
 class BoxPushCost(CostModel):
     standoff_m: ClassVar[float]
+    """How far behind the box centre (m) the base stands to push; nearer is a body shove."""
     box_to_goal: float = Field(default=10.0, ge=0, le=30, description="box centre to goal, planar (m)")
     hand_to_push_point: float = Field(
         default=4.0, ge=0, le=20, description="hand(s) to the box face away from the goal"
@@ -57,13 +59,3 @@ class BoxPushCost(CostModel):
             ],
             dim=1,
         )
-
-
-class SpotBoxPushCost(BoxPushCost):
-    task = "spot_box_push"
-    standoff_m = 0.95
-
-
-class G1BoxPushCost(BoxPushCost):
-    task = "g1_box_push"
-    standoff_m = 0.55

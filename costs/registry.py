@@ -1,17 +1,20 @@
-"""Task name -> its dense cost model (one line per task, written out by hand)."""
+"""Task name -> its dense cost model, found in the `costs` package.
+
+A task's cost model is the module `costs/<task>.py` that assigns `COST_MODEL = <its
+CostModel subclass>` (whose `task` is that name); the registry finds it by reading the
+package on first use (`tasks.catalogue`), so adding a cost model edits no list.
+"""
 
 from __future__ import annotations
 
-from costs.base import CostModel
-from costs.box_push import G1BoxPushCost, SpotBoxPushCost
-from costs.spot_reach import SpotReachCost
-from costs.tire import SpotTireRollCost, SpotTireUprightCost
-from costs.toy_push import ToyPushCost
+from collections.abc import Mapping
 
-COST_MODELS: dict[str, type[CostModel]] = {
-    model.task: model
-    for model in (ToyPushCost, SpotReachCost, SpotBoxPushCost, SpotTireUprightCost, SpotTireRollCost, G1BoxPushCost)
-}
+from costs.base import CostModel
+from tasks.catalogue import Catalogue
+
+COST_MODELS: Mapping[str, type[CostModel]] = Catalogue(
+    "costs", "COST_MODEL", kind=CostModel, name_of=lambda model: model.task, what="cost model"
+)
 
 
 def cost_model(task: str, weights: dict[str, float] | None = None) -> CostModel:

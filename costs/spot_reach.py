@@ -34,3 +34,6 @@ class SpotReachCost(CostModel):
             ],
             dim=1,
         )
+
+
+COST_MODEL = SpotReachCost

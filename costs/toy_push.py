@@ -36,3 +36,6 @@ class ToyPushCost(CostModel):
             ],
             dim=1,
         )
+
+
+COST_MODEL = ToyPushCost

@@ -98,6 +98,11 @@ class Task(ABC):
     """A loco-manipulation problem; subclasses fill in the abstract parts."""
 
     name: ClassVar[str]
+    """The task's name everywhere (presets, CLI, datasets): its module's name, `tasks/<name>.py`."""
+    listing_rank: ClassVar[int] = 100
+    """Where the task comes in listings (CLI choices, errors, test ids): lower first, ties by
+    name. The shipped tasks list the toy first, then Spot's, then G1's; a new task may leave
+    this and follows them."""
     config_type: ClassVar[type[TaskConfig]]
     robot_type: ClassVar[type[Robot]]
     object_body: ClassVar[str | None] = None

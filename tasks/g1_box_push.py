@@ -22,5 +22,9 @@ class G1BoxPushConfig(BoxPushConfig):
 
 class G1BoxPush(BoxPush):
     name = "g1_box_push"
+    listing_rank = 5
     config_type = G1BoxPushConfig
     robot_type = G1Robot
+
+
+TASK = G1BoxPush

@@ -1,22 +1,26 @@
-"""The task registry: a name -> task class table, written out by hand.
+"""The task registry: task name -> task class, found in the `tasks` package.
 
-Adding a task is one file (`tasks/<name>.py`, a `Task` subclass with its config) and
-one line here; see docs/ADDING_A_TASK.md. Nothing registers itself at import time.
+A task is the module `tasks/<name>.py` that assigns `TASK = <its Task subclass>`; the
+registry finds it by reading the package on first use (`tasks.catalogue`), so adding a
+task edits no list (docs/ADDING_A_TASK.md). `TASKS` lists the tasks by `listing_rank`,
+then by name.
 """
 
 from __future__ import annotations
 
-from tasks.base import Task, TaskConfig
-from tasks.g1_box_push import G1BoxPush
-from tasks.spot_box_push import SpotBoxPush
-from tasks.spot_reach import SpotReach
-from tasks.spot_tire_roll import SpotTireRoll
-from tasks.spot_tire_upright import SpotTireUpright
-from tasks.toy_push import ToyPush
+from collections.abc import Mapping
 
-TASKS: dict[str, type[Task]] = {
-    task.name: task for task in (ToyPush, SpotReach, SpotBoxPush, SpotTireUpright, SpotTireRoll, G1BoxPush)
-}
+from tasks.base import Task, TaskConfig
+from tasks.catalogue import Catalogue
+
+TASKS: Mapping[str, type[Task]] = Catalogue(
+    "tasks",
+    "TASK",
+    kind=Task,
+    name_of=lambda task: task.name,
+    what="task",
+    order=lambda task: (task.listing_rank, task.name),
+)
 
 
 def make_task(name: str, config: TaskConfig | dict | None = None) -> Task:

@@ -21,5 +21,9 @@ class SpotBoxPushConfig(BoxPushConfig):
 
 class SpotBoxPush(BoxPush):
     name = "spot_box_push"
+    listing_rank = 2
     config_type = SpotBoxPushConfig
     robot_type = SpotRobot
+
+
+TASK = SpotBoxPush

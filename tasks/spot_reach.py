@@ -36,6 +36,7 @@ class SpotReachConfig(TaskConfig):
 
 class SpotReach(Task):
     name = "spot_reach"
+    listing_rank = 1
     config_type = SpotReachConfig
     robot_type = SpotRobot
     config: SpotReachConfig
@@ -58,3 +59,6 @@ class SpotReach(Task):
     def observe(self, env: Env) -> tuple[torch.Tensor, torch.Tensor]:
         observation = torch.cat([proprioception(env), relative(env, env.goal)], dim=1)
         return observation, observation
+
+
+TASK = SpotReach

@@ -34,6 +34,7 @@ class SpotTireRollConfig(TireConfig):
 
 class SpotTireRoll(TireTask):
     name = "spot_tire_roll"
+    listing_rank = 4
     config_type = SpotTireRollConfig
     robot_type = SpotRobot
     config: SpotTireRollConfig
@@ -60,3 +61,6 @@ class SpotTireRoll(TireTask):
     def success(self, env: Env) -> torch.Tensor:
         distance = (env.sensor("tire_pos")[:, :2] - env.goal[:, :2]).norm(dim=1)
         return (distance < self.config.success_radius_m) & self.upright(env)
+
+
+TASK = SpotTireRoll

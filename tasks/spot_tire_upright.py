@@ -30,6 +30,7 @@ class SpotTireUprightConfig(TireConfig):
 
 class SpotTireUpright(TireTask):
     name = "spot_tire_upright"
+    listing_rank = 3
     config_type = SpotTireUprightConfig
     robot_type = SpotRobot
     config: SpotTireUprightConfig
@@ -50,3 +51,6 @@ class SpotTireUpright(TireTask):
 
     def success(self, env: Env) -> torch.Tensor:
         return self.upright(env)
+
+
+TASK = SpotTireUpright

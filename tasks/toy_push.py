@@ -40,6 +40,7 @@ class ToyPushConfig(TaskConfig):
 
 class ToyPush(Task):
     name = "toy_push"
+    listing_rank = 0
     config_type = ToyPushConfig
     robot_type = PlanarPusher
     config: ToyPushConfig
@@ -91,3 +92,6 @@ class ToyPush(Task):
         actor = torch.cat([puck - pusher, goal - puck, velocity, env.controller.command.float()], dim=1)
         critic = torch.cat([actor, env.sensor("puck_linvel")[:, :2], env.scales], dim=1)
         return actor, critic
+
+
+TASK = ToyPush
