@@ -3,8 +3,52 @@
 from __future__ import annotations
 
 import argparse
+import shlex
+import sys
+from pathlib import Path
+
+from tasks.sim import BACKENDS
+from workbench.experiments.ablation_budgets import ABLATION_BUDGETS
+from workbench.experiments.ablations.figures import FIGURES
 
 
 def add_parser(subparsers: argparse._SubParsersAction) -> None:
     ablate = subparsers.add_parser("ablate", help="re-measure one of the paper's experiments on a preset")
-    ablate.set_defaults(run=lambda args: 2)
+    ablate.add_argument("figure", choices=FIGURES)
+    ablate.add_argument("--preset", type=Path, required=True)
+    ablate.add_argument("--seeds", type=int, default=3, help="training seeds per cell (the paper: 5)")
+    ablate.add_argument("--budget", choices=tuple(ABLATION_BUDGETS), default="small")
+    ablate.add_argument("--backend", choices=BACKENDS, default="mujoco")
+    ablate.add_argument(
+        "--out", type=Path, help="figure folder (default: runs/ablate-<figure>-<preset>-<budget>; reruns resume)"
+    )
+    ablate.add_argument(
+        "--store", type=Path, help="where datasets and training runs live, keyed by settings (default: --out)"
+    )
+    ablate.set_defaults(run=cmd_ablate)
+
+
+def cmd_ablate(args: argparse.Namespace) -> int:
+    from workbench.experiments.ablations import run_figure
+    from workbench.presets import load_preset
+
+    if args.seeds < 1:
+        raise ValueError(f"--seeds {args.seeds}: must be >= 1")
+    preset = load_preset(args.preset)
+    out = args.out or Path("runs") / f"ablate-{args.figure}-{preset.name}-{args.budget}"
+    command = shlex.join(["smpc2rl", "ablate", *sys.argv[2:]]) if sys.argv[1:2] == ["ablate"] else "smpc2rl ablate"
+    verdicts = run_figure(
+        args.figure,
+        preset,
+        ABLATION_BUDGETS[args.budget],
+        args.budget,
+        args.seeds,
+        args.backend,
+        out,
+        args.store,
+        command,
+    )
+    print(f"report: {out / 'report.md'}")
+    for verdict in verdicts:
+        print(f"  {verdict.state}: {verdict.claim} ({verdict.measured})")
+    return 0

@@ -1,0 +1,140 @@
+"""`smpc2rl ablate`: a tiny grid end to end, its report's numbers, resume, shared runs, Q1's episodes."""
+
+from __future__ import annotations
+
+import json
+import re
+import statistics
+from pathlib import Path
+
+import pytest
+
+from workbench.cli.main import build_parser
+from workbench.experiments.ablation_budgets import AblationBudget
+from workbench.experiments.ablations import run_figure
+from workbench.experiments.ablations.figures import FIGURES, build_figure
+from workbench.experiments.ablations.grid import dataset_id, ensure_dataset
+from workbench.experiments.ablations.teacher import evaluation_starts, start_distances
+from workbench.presets import Preset, load_preset
+
+TINY = AblationBudget(
+    samples=120,
+    tiles=4,
+    train_steps=24,
+    eval_interval=8,
+    eval_episodes=4,
+    final_eval_episodes=4,
+    dataset_sizes=(60, 120),
+    samples_per_tile=(4, 8),
+)
+
+
+@pytest.fixture(scope="module")
+def tiny_preset() -> Preset:
+    """toy_push_cpu with a small planner and learner: the grid's plumbing, not its learning."""
+    base = load_preset("presets/toy_push_cpu.json")
+    data = base.model_dump(mode="json")
+    training = {**base.training, "num_envs": 4, "batch_size": 32, "actor_hidden": [16], "critic_hidden": [16]}
+    planner = {**data["planner"], "samples_per_tile": 8, "horizon_steps": 20}
+    return Preset(**{**data, "name": "toy_tiny", "planner": planner, "training": training})
+
+
+@pytest.fixture(scope="module")
+def training_grid(tiny_preset: Preset, tmp_path_factory: pytest.TempPathFactory) -> Path:
+    out = tmp_path_factory.mktemp("ablate") / "training"
+    run_figure("training", tiny_preset, TINY, "tiny", 1, "mujoco", out, command="test")
+    return out
+
+
+def _table(report: str) -> dict[str, list[str]]:
+    rows = {}
+    for line in report.splitlines():
+        cells = [c.strip() for c in line.strip().strip("|").split("|")]
+        if line.startswith("|") and len(cells) == 8 and not set(cells[0]) <= {"-"}:
+            rows[cells[0]] = cells
+    return rows
+
+
+def _mean_std(text: str) -> tuple[float, float]:
+    match = re.fullmatch(r"([0-9.]+) ± ([0-9.]+)", text)
+    assert match, text
+    return float(match[1]), float(match[2])
+
+
+def test_every_figure_has_cells_and_a_cli_entry(tiny_preset: Preset) -> None:
+    for name in FIGURES:
+        assert build_figure(name, tiny_preset, TINY).cells
+    args = build_parser().parse_args(["ablate", "q1-speed", "--preset", "p.json", "--budget", "small"])
+    assert (args.figure, args.seeds, args.budget) == ("q1-speed", 3, "small")
+
+
+def test_multimodality_turns_the_tasks_mode_terms_off(tiny_preset: Preset) -> None:
+    figure = build_figure("q4-multimodality", tiny_preset, TINY)
+    single, multi = figure.cells
+    assert single.weights == {} and multi.weights == {"pusher_behind_puck": 0.0}
+    assert single.samples == multi.samples
+
+
+def test_a_grid_writes_results_png_and_a_report_of_its_own_numbers(training_grid: Path) -> None:
+    results = [json.loads(line) for line in (training_grid / "results.jsonl").read_text().splitlines()]
+    assert [(r["cell"], r["seed"]) for r in results] == [("expert", 0), ("no-expert", 0)]
+    assert (training_grid / "training.png").stat().st_size > 1000
+    assert results[0]["dataset_id"] and results[1]["dataset_id"] is None
+    assert results[1]["settings"]["training"] == {"expert_mixing": False}
+    for result in results:
+        assert [p["env_steps"] for p in result["curve"]] == [8, 16, 24]
+        preset = json.loads((training_grid / "cells" / result["cell"] / "seed-0" / "preset.json").read_text())
+        assert preset["training"]["eval_interval"] == TINY.eval_interval
+    report = (training_grid / "report.md").read_text()
+    rows = _table(report)
+    for result in results:
+        final, spread = _mean_std(rows[result["label"]][5])
+        assert final == pytest.approx(result["final_success"], abs=5e-4) and spread == 0.0
+        area, _ = _mean_std(rows[result["label"]][6])
+        assert area == pytest.approx(statistics.fmean(p["success"] for p in result["curve"]), abs=5e-4)
+    verdicts = re.findall(r"^- \*\*(holds|does not hold|not measured)\*\*: ", report, flags=re.MULTILINE)
+    assert len(verdicts) == 4
+    progress = json.loads((training_grid / "progress.json").read_text())
+    assert (progress["done"], progress["total"], progress["stage"]) == (2, 2, "report")
+
+
+def test_a_rerun_skips_finished_cells_and_trains_nothing(training_grid: Path, tiny_preset: Preset) -> None:
+    markers = sorted(training_grid.glob("cells/*/seed-*/result.json")) + sorted(training_grid.glob("runs/*/*.jsonl"))
+    before = {path: path.stat().st_mtime_ns for path in markers}
+    checkpoints = {path: path.stat().st_mtime_ns for path in training_grid.glob("runs/*/checkpoint.pt")}
+    assert len(before) == 4 and len(checkpoints) == 2
+    run_figure("training", tiny_preset, TINY, "tiny", 1, "mujoco", training_grid, command="test")
+    assert {path: path.stat().st_mtime_ns for path in markers} == before
+    assert {path: path.stat().st_mtime_ns for path in training_grid.glob("runs/*/checkpoint.pt")} == checkpoints
+
+
+def test_a_folder_refuses_another_grids_settings(training_grid: Path, tiny_preset: Preset) -> None:
+    other = AblationBudget(**{**TINY.__dict__, "train_steps": 32})
+    with pytest.raises(ValueError, match="budget_settings"):
+        run_figure("training", tiny_preset, other, "tiny", 1, "mujoco", training_grid)
+
+
+def test_cells_with_the_same_settings_share_their_dataset(tiny_preset: Preset, training_grid: Path) -> None:
+    folder = training_grid / "datasets" / dataset_id(tiny_preset, TINY.samples, TINY.tiles, "mujoco")
+    stamp = (folder / "done.json").stat().st_mtime_ns
+    data, summary = ensure_dataset(tiny_preset, TINY.samples, TINY.tiles, "mujoco", training_grid, print)
+    assert data == folder / "data" and summary["samples"] >= TINY.samples
+    assert (folder / "done.json").stat().st_mtime_ns == stamp
+
+
+def test_q1_times_teacher_and_policy_on_the_same_episodes(tiny_preset: Preset, training_grid: Path) -> None:
+    """The q1 cell is the training figure's expert cell: through a shared store it trains
+    nothing new and runs the teacher from the evaluation's initial states."""
+    out = training_grid.parent / "q1"
+    run_figure("q1-speed", tiny_preset, TINY, "tiny", 1, "mujoco", out, store=training_grid, command="test")
+    (result,) = [json.loads(line) for line in (out / "results.jsonl").read_text().splitlines()]
+    assert result["trained_by_this_cell"] is False
+    assert result["teacher"]["same_initial_states"] is True
+    assert result["teacher"]["episodes"] == TINY.final_eval_episodes
+    starts = start_distances(evaluation_starts(tiny_preset, "mujoco", TINY.final_eval_episodes, 100))
+    recorded = [
+        json.loads(line)["start_distance_m"]
+        for line in (out / "cells/policy-vs-teacher/seed-0/eval_episodes_0.jsonl").read_text().splitlines()
+    ]
+    assert recorded == pytest.approx(starts, abs=1e-6)
+    assert "Policy and teacher were timed on the same episodes. Rule:" in (out / "report.md").read_text()

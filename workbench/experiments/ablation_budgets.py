@@ -1,0 +1,72 @@
+"""How much work each `smpc2rl ablate --budget` does per cell of a grid.
+
+Kept apart from the runner (as `workbench.pipeline.budgets` is for run-preset) so the
+CLI lists the names without importing the stack. A figure's cells are ordinary
+collect / train / eval runs; a budget says how big each one is and how long the
+figures' ladders (dataset sizes, samples per tile) run.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+
+@dataclass(frozen=True)
+class AblationBudget:
+    samples: int  # expert dataset size of every cell that does not ablate it
+    tiles: int  # M: episodes collected side by side
+    train_steps: int  # environment steps per training run (x the preset's num_envs)
+    eval_interval: int  # environment steps between the training curve's evaluations
+    eval_episodes: int  # episodes per point of the training curve
+    final_eval_episodes: int  # `smpc2rl eval` episodes of the trained policy (and, in q1, of the teacher)
+    dataset_sizes: tuple[int, ...]  # q2's ladder, smallest first
+    samples_per_tile: tuple[int, ...]  # q3's ladder of K, smallest first
+
+
+ABLATION_BUDGETS = {
+    # Two CPU cores: all eight figures on toy_push_cpu with 3 seeds in under an hour
+    # (docs/reports/ablations/toy_push_cpu says what each took).
+    "small": AblationBudget(
+        samples=2000,
+        tiles=16,
+        train_steps=500,
+        eval_interval=100,
+        eval_episodes=16,
+        final_eval_episodes=32,
+        dataset_sizes=(250, 750, 2000),
+        samples_per_tile=(8, 16, 64),
+    ),
+    # Two CPU cores, hours: a Spot CPU preset's figure with 2 seeds.
+    "cpu": AblationBudget(
+        samples=20_000,
+        tiles=8,
+        train_steps=20_000,
+        eval_interval=1000,
+        eval_episodes=32,
+        final_eval_episodes=64,
+        dataset_sizes=(2500, 5000, 10_000, 20_000),
+        samples_per_tile=(8, 32, 64, 128),
+    ),
+    # One GPU (warp backend): a Spot task's figure at a tenth of the paper's data.
+    "gpu": AblationBudget(
+        samples=150_000,
+        tiles=64,
+        train_steps=20_000,
+        eval_interval=500,
+        eval_episodes=64,
+        final_eval_episodes=128,
+        dataset_sizes=(25_000, 50_000, 100_000, 150_000),
+        samples_per_tile=(8, 32, 128, 256),
+    ),
+    # The paper's scale: 1M samples a dataset, its K ladder, 5 seeds by --seeds 5.
+    "paper": AblationBudget(
+        samples=1_000_000,
+        tiles=256,
+        train_steps=100_000,
+        eval_interval=500,
+        eval_episodes=64,
+        final_eval_episodes=512,
+        dataset_sizes=(100_000, 250_000, 500_000, 1_000_000),
+        samples_per_tile=(8, 32, 128, 256),
+    ),
+}

@@ -1,0 +1,36 @@
+"""`smpc2rl ablate`: the paper's experiments (its training figure, Q1-Q4 and the appendix
+ablations) re-measured on this code, one resumable grid of ordinary runs per figure.
+
+`figures` says what each figure's cells change, `grid` runs them (collect, train, eval,
+and the teacher for Q1), `verdicts` turns the numbers into the paper's claims, `report`
+writes results.jsonl, the PNG and report.md. `run_figure` does all of it.
+"""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+
+from tasks.sim import Backend
+from workbench.experiments.ablation_budgets import AblationBudget
+from workbench.experiments.ablations.grid import run_grid
+from workbench.experiments.ablations.report import write_report
+from workbench.experiments.ablations.verdicts import Verdict
+from workbench.presets import Preset
+
+
+def run_figure(
+    figure_name: str,
+    preset: Preset,
+    budget: AblationBudget,
+    budget_name: str,
+    seeds: int,
+    backend: Backend,
+    out: Path,
+    store: Path | None = None,
+    command: str = "",
+) -> list[Verdict]:
+    """Run or resume the figure's grid into `out`, then write its results and report."""
+    started = time.perf_counter()
+    figure, results = run_grid(figure_name, preset, budget, budget_name, seeds, backend, out, store)
+    return write_report(out, figure, preset, results, command, time.perf_counter() - started)

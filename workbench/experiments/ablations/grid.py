@@ -1,0 +1,375 @@
+"""Run one figure's grid: every cell and seed as an ordinary collect / train / eval.
+
+Layout under the figure's folder `out`:
+
+- `grid.json`: the figure, preset, budget, seeds and backend the folder was made for;
+- `cells/<cell>/seed-<s>/`: `preset.json` (the cell's preset variant: the base preset
+  with the cell's weight, planner and training overrides), `result.json` (its numbers;
+  written last, so it is the cell's done marker) and, for q1, the evaluation's episodes;
+- `progress.json`: cells done of cells planned, and what runs now (the page reads it);
+- `results.jsonl`, the figure's PNG and `report.md` (`workbench.experiments.ablations.report`).
+
+Datasets and training runs live in a store (`out` itself unless given), keyed by the
+settings that make them: `datasets/<id>/` by task, weights, planner, size, tiles, seed and
+backend; `runs/<id>/` by the cell preset's hash, its dataset, steps, seed and backend. So
+cells (and figures sharing a store) that need the same dataset or the same training run
+share it, and a rerun skips what is finished and resumes the rest: collection resumes
+its dataset folder, training its `checkpoint.pt`.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import sys
+import time
+from collections.abc import Callable
+from dataclasses import asdict
+from pathlib import Path
+
+import torch
+
+from rl.dataset import load_manifest
+from rl.run import evaluate_checkpoint
+from tasks.files import write_atomic
+from tasks.sim import Backend
+from workbench.collection.collect import CollectSettings, TeacherStalled, collect
+from workbench.experiments.ablation_budgets import AblationBudget
+from workbench.experiments.ablations.figures import Cell, Figure, build_figure
+from workbench.experiments.ablations.teacher import EVALUATION_WORLDS, teacher_on_episodes
+from workbench.pipeline.training import train_preset
+from workbench.presets import Preset
+
+DATASET_SEED = 0  # one dataset per setting, shared by every training seed (as in the paper)
+EVAL_SEED = 100  # `smpc2rl eval`'s default; block b of an evaluation uses EVAL_SEED + b
+EVALUATIONS_PER_CHECKPOINT = 2  # a killed training loses at most two curve points
+
+
+def run_grid(
+    figure_name: str,
+    preset: Preset,
+    budget: AblationBudget,
+    budget_name: str,
+    seeds: int,
+    backend: Backend,
+    out: Path,
+    store: Path | None = None,
+    log: Callable[[str], None] | None = None,
+) -> tuple[Figure, list[dict]]:
+    """Run (or resume) every cell of the figure for seeds 0..seeds-1; returns the figure and
+    one result per cell and seed, in grid order."""
+    if seeds < 1:
+        raise ValueError(f"seeds={seeds} must be >= 1")
+    log = log or (lambda line: print(line, file=sys.stderr, flush=True))
+    figure = build_figure(figure_name, preset, budget)
+    store = store or out
+    out.mkdir(parents=True, exist_ok=True)
+    _claim(
+        out / "grid.json",
+        {
+            "figure": figure.name,
+            "preset": preset.name,
+            "preset_hash": preset.content_hash,
+            "budget": budget_name,
+            "budget_settings": asdict(budget),
+            "backend": backend,
+        },
+        seeds,
+    )
+    jobs = [(cell, seed) for cell in figure.cells for seed in range(seeds)]
+    progress = _Progress(out / "progress.json", len(jobs))
+    results = []
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)  # MuJoCo's pool owns the cores, as in the CLI
+    try:
+        for cell, seed in jobs:
+            folder = out / "cells" / cell.name / f"seed-{seed}"
+            done = folder / "result.json"
+            if done.exists():
+                results.append(json.loads(done.read_text()))
+                progress.finished(None)
+                continue
+            started = time.perf_counter()
+            result = _run_cell(figure, cell, seed, preset, budget, backend, folder, store, progress, log)
+            result["cell_wall_s"] = round(time.perf_counter() - started, 1)
+            write_atomic(done, json.dumps(result, indent=1) + "\n")
+            results.append(result)
+            progress.finished(result["cell_wall_s"])
+            log(f"ablate {figure.name}: {cell.name} seed {seed}: final success {result['final_success']}")
+        progress.stage("report")
+    finally:
+        torch.set_num_threads(threads)
+    return figure, results
+
+
+def cell_preset(base: Preset, figure: Figure, cell: Cell, budget: AblationBudget) -> Preset:
+    """The base preset with the cell's overrides and the budget's evaluation cadence."""
+    data = base.model_dump(mode="json")
+    training = {
+        **base.training,
+        "eval_interval": budget.eval_interval,
+        "eval_episodes": budget.eval_episodes,
+        "checkpoint_interval": budget.eval_interval * EVALUATIONS_PER_CHECKPOINT,
+        **cell.training,
+    }
+    name = f"{base.name}.{figure.name}.{cell.name}"[:80]
+    return Preset(
+        **{
+            **data,
+            "name": name,
+            "weights": {**base.weights, **cell.weights},
+            "planner": {**data["planner"], **cell.planner},
+            "training": training,
+            "metadata": {**base.metadata, "ablation": {"figure": figure.name, "cell": cell.name}},
+        }
+    )
+
+
+def _run_cell(
+    figure: Figure,
+    cell: Cell,
+    seed: int,
+    base: Preset,
+    budget: AblationBudget,
+    backend: Backend,
+    folder: Path,
+    store: Path,
+    progress: _Progress,
+    log: Callable[[str], None],
+) -> dict:
+    preset = cell_preset(base, figure, cell, budget)
+    folder.mkdir(parents=True, exist_ok=True)
+    write_atomic(folder / "preset.json", preset.model_dump_json(indent=2) + "\n")
+    result = {
+        "figure": figure.name,
+        "cell": cell.name,
+        "label": cell.label,
+        "value": cell.value,
+        "seed": seed,
+        "backend": backend,
+        "settings": {
+            "samples": cell.samples,
+            "tiles": budget.tiles if cell.samples else None,
+            "weights": cell.weights,
+            "planner": cell.planner,
+            "training": cell.training,
+            "train_steps": budget.train_steps,
+            "num_envs": preset.training.get("num_envs"),
+        },
+        "preset": preset.name,
+        "preset_hash": preset.content_hash,
+        "dataset_id": None,
+        "dataset": None,
+    }
+    dataset = None
+    if cell.samples is not None:
+        progress.stage(f"collect for {cell.name}")
+        dataset, summary = ensure_dataset(preset, cell.samples, budget.tiles, backend, store, log)
+        result["dataset_id"], result["dataset"] = dataset.parent.name, summary
+        if summary.get("stalled"):
+            log(f"ablate {figure.name}: {cell.name}: the teacher stalled; the cell is not trained")
+            return {**result, "trained": False, "curve": [], "final_success": None, **_no_times()}
+    progress.stage(f"train {cell.name} seed {seed}")
+    run, trained_here = ensure_run(preset, dataset, budget.train_steps, seed, backend, store)
+    result.update(run_id=run.name, trained_by_this_cell=trained_here)
+    result["curve"] = training_curve(run / "metrics.jsonl")
+    progress.stage(f"eval {cell.name} seed {seed}")
+    evaluation = evaluate_blocks(run / "checkpoint.pt", budget.final_eval_episodes, backend, folder)
+    result.update(trained=True, **evaluation)
+    if cell.teacher:
+        progress.stage(f"teacher {cell.name} seed {seed}")
+        result["teacher"] = teacher_blocks(preset, budget.final_eval_episodes, backend, seed, evaluation)
+    return result
+
+
+def _no_times() -> dict:
+    return {"completion_time_mean_s": None, "completion_time_std_s": None}
+
+
+def dataset_id(preset: Preset, samples: int, tiles: int, backend: Backend) -> str:
+    settings = {
+        "task": preset.task,
+        "task_config": preset.task_config,
+        "weights": preset.full_weights(),
+        "planner": preset.planner.model_dump(mode="json"),
+        "samples": samples,
+        "tiles": tiles,
+        "seed": DATASET_SEED,
+        "backend": backend,
+    }
+    digest = _digest(settings)
+    return f"{preset.task}-n{samples}-k{preset.planner.samples_per_tile}-{digest}"
+
+
+def ensure_dataset(
+    preset: Preset, samples: int, tiles: int, backend: Backend, store: Path, log: Callable[[str], None]
+) -> tuple[Path, dict]:
+    """The dataset of these settings, collected or resumed; with its teacher summary. A
+    teacher that stalls (`TeacherStalled`) is recorded as the dataset's outcome, so a rerun
+    does not try again."""
+    folder = store / "datasets" / dataset_id(preset, samples, tiles, backend)
+    done = folder / "done.json"
+    if done.exists():
+        return folder / "data", json.loads(done.read_text())
+    folder.mkdir(parents=True, exist_ok=True)
+    # The dataset's preset: what collection records and checks on resume (training
+    # overrides do not change what is collected, so they stay the base's).
+    data_preset = preset.model_copy(update={"name": f"{preset.task}.dataset", "training": {}})
+    write_atomic(folder / "preset.json", data_preset.model_dump_json(indent=2) + "\n")
+    shard = min(20_000, max(500, samples // 4))
+    settings = CollectSettings(
+        samples=samples, tiles=tiles, backend=backend, seed=DATASET_SEED, shard_samples=shard, progress=False
+    )
+    log(f"ablate: collecting {folder.name} ({samples} samples, K={preset.planner.samples_per_tile})")
+    started = time.perf_counter()
+    try:
+        manifest = collect(data_preset, settings, folder / "data")
+        summary = {"samples": manifest.samples, **manifest.statistics.summary()}
+    except TeacherStalled as error:
+        stored = load_manifest(folder / "data") if (folder / "data" / "manifest.json").exists() else None
+        summary = {
+            "samples": stored.samples if stored else 0,
+            **(stored.statistics.summary() if stored else {}),
+            "stalled": str(error),
+        }
+    summary["collect_wall_s"] = round(time.perf_counter() - started, 1)
+    write_atomic(done, json.dumps(summary, indent=1) + "\n")
+    return folder / "data", summary
+
+
+def ensure_run(
+    preset: Preset, dataset: Path | None, steps: int, seed: int, backend: Backend, store: Path
+) -> tuple[Path, bool]:
+    """The training run of these settings, trained or resumed from its checkpoint; and
+    whether this call trained it (False: another cell of the store had)."""
+    key = {
+        "preset_hash": preset.content_hash,
+        "dataset": dataset.parent.name if dataset else None,
+        "steps": steps,
+        "seed": seed,
+        "backend": backend,
+    }
+    run = store / "runs" / f"s{seed}-{_digest(key)}"  # the settings alone: figures sharing a store share runs
+    done = run / "done.json"
+    if done.exists():
+        return run, False
+    run.mkdir(parents=True, exist_ok=True)
+    started = time.perf_counter()
+    outcome = train_preset(preset, dataset, run, steps, backend=backend, seed=seed)
+    write_atomic(done, json.dumps({**key, **outcome, "train_wall_s": round(time.perf_counter() - started, 1)}) + "\n")
+    return run, True
+
+
+def training_curve(metrics: Path) -> list[dict]:
+    """One point per evaluation; a resumed run re-evaluates steps it had logged before its
+    last checkpoint, and the later line wins."""
+    points: dict[int, dict] = {}
+    for line in metrics.read_text().splitlines():
+        record = json.loads(line)
+        points[record["env_steps"]] = {
+            "env_steps": record["env_steps"],
+            "transitions": record["transitions"],
+            "success": record["success_rate"],
+            "expert_fraction": record["expert_fraction"],
+        }
+    return [points[step] for step in sorted(points)]
+
+
+def evaluate_blocks(checkpoint: Path, episodes: int, backend: Backend, folder: Path) -> dict:
+    """`smpc2rl eval` of the trained policy, in blocks of at most 64 episodes (block b on
+    seed EVAL_SEED + b), so the teacher can be run on the same initial states."""
+    times: list[float] = []
+    successes, crashes, starts = 0.0, 0.0, []
+    for block, size in enumerate(_blocks(episodes)):
+        records = folder / f"eval_episodes_{block}.jsonl"
+        result = evaluate_checkpoint(checkpoint, size, backend, EVAL_SEED + block, records)
+        times += result["policy_completion_times_s"]
+        successes += result["policy_success_rate"] * size
+        crashes += result["policy_crash_rate"] * size
+        starts += [json.loads(line)["start_distance_m"] for line in records.read_text().splitlines()]
+    return {
+        "eval_episodes": episodes,
+        "final_success": round(successes / episodes, 4),
+        "crash_rate": round(crashes / episodes, 4),
+        **_time_statistics(times),
+        "completion_times_s": times,
+        "start_distances_m": starts,
+    }
+
+
+def teacher_blocks(preset: Preset, episodes: int, backend: Backend, seed: int, evaluation: dict) -> dict:
+    """The cell's teacher (its preset's planner and weights) on the evaluation's episodes,
+    planner seed = training seed; `same_initial_states` compares the episodes' start
+    distances with those the evaluation recorded."""
+    times: list[float] = []
+    successes, starts = 0.0, []
+    for block, size in enumerate(_blocks(episodes)):
+        result = teacher_on_episodes(preset, backend, size, EVAL_SEED + block, planner_seed=seed)
+        times += result["completion_times_s"]
+        successes += result["success_rate"] * size
+        starts += result["start_distances_m"]
+    same = len(starts) == len(evaluation["start_distances_m"]) and all(
+        abs(a - b) < 1e-5 for a, b in zip(starts, evaluation["start_distances_m"], strict=True)
+    )
+    return {
+        "episodes": episodes,
+        "success_rate": round(successes / episodes, 4),
+        **_time_statistics(times),
+        "completion_times_s": times,
+        "same_initial_states": same,
+    }
+
+
+def _blocks(episodes: int) -> list[int]:
+    full, rest = divmod(episodes, EVALUATION_WORLDS)
+    return [EVALUATION_WORLDS] * full + ([rest] if rest else [])
+
+
+def _time_statistics(times: list[float]) -> dict:
+    if not times:
+        return _no_times()
+    mean = sum(times) / len(times)
+    std = (sum((t - mean) ** 2 for t in times) / len(times)) ** 0.5
+    return {"completion_time_mean_s": round(mean, 4), "completion_time_std_s": round(std, 4)}
+
+
+def _digest(settings: dict) -> str:
+    return hashlib.sha256(json.dumps(settings, sort_keys=True, default=str).encode()).hexdigest()[:10]
+
+
+def _claim(path: Path, key: dict, seeds: int) -> None:
+    """A figure folder serves one grid: rerunning it with other settings would mix cells."""
+    key = json.loads(json.dumps(key))  # tuples as the file holds them
+    if path.exists():
+        saved = json.loads(path.read_text())
+        differs = [name for name, value in key.items() if saved.get(name) != value]
+        if differs:
+            raise ValueError(
+                f"{path.parent} holds the grid of other settings ({', '.join(differs)} differ): "
+                "choose another --out or rerun with the same settings"
+            )
+    write_atomic(path, json.dumps({**key, "seeds": seeds}, indent=1) + "\n")
+
+
+class _Progress:
+    """`progress.json` as the page's job panel reads it: done, total, stage, eta_s."""
+
+    def __init__(self, path: Path, total: int) -> None:
+        self.path, self.total, self.done, self.walls = path, total, 0, []
+        self.current = "starting"
+        self._write()
+
+    def stage(self, text: str) -> None:
+        self.current = text
+        self._write()
+
+    def finished(self, wall_s: float | None) -> None:
+        self.done += 1
+        if wall_s is not None:
+            self.walls.append(wall_s)
+        self._write()
+
+    def _write(self) -> None:
+        eta = sum(self.walls) / len(self.walls) * (self.total - self.done) if self.walls else None
+        report = {"done": self.done, "total": self.total, "stage": self.current, "eta_s": eta}
+        write_atomic(self.path, json.dumps(report))
