@@ -25,6 +25,13 @@ from tasks.registry import TASKS, make_task
 from tasks.strict import StrictModel
 from workbench.planning.smpc import PlannerConfig
 
+# Presets were first hashed with the planner's optimizer flat: its name beside these two
+# settings, always written. The hash keeps that form (the chosen optimizer's settings as
+# `<name>_<setting>`, these values for the others'), so a preset keeps the hash it had
+# before optimizers became nested configs, and with it its datasets, runs and the hashes
+# documents cite. An optimizer added later only adds keys to the presets that choose it.
+FLAT_OPTIMIZER_SETTINGS = {"cem_elite_fraction": 0.1, "mppi_temperature": 0.1}
+
 
 class InvalidPreset(ValueError):
     """A preset file that does not validate; the message names the file and the field."""
@@ -82,11 +89,20 @@ class Preset(StrictModel):
         """Of what the preset does: its provenance (metadata) is left out, so a preset
         keeps its hash when metadata is added and old presets keep theirs."""
         content = self.model_dump(mode="json", exclude={"name", "metadata"})
+        content["planner"] = _flat_optimizer(content["planner"])
         canonical = json.dumps(content, sort_keys=True, separators=(",", ":"))
         return hashlib.sha256(canonical.encode()).hexdigest()[:16]
 
     def full_weights(self) -> dict[str, float]:
         return cost_model(self.task, self.weights).model_dump()
+
+
+def _flat_optimizer(planner: dict[str, Any]) -> dict[str, Any]:
+    """A planner section's dump with its optimizer in the flat form the hash covers."""
+    settings = dict(planner["optimizer"])
+    name = settings.pop("name")
+    flat = {f"{name}_{setting}": value for setting, value in settings.items()}
+    return {**planner, "optimizer": name, **FLAT_OPTIMIZER_SETTINGS, **flat}
 
 
 def _within(field: str, build: Callable[[], object]) -> None:

@@ -10,8 +10,9 @@ will be executed. The state after N_e steps of every rollout is kept, so a calle
 commit the elite's first N_e steps without simulating them again (tiled collection).
 
 PS (predictive sampling, the paper's choice), CEM and MPPI share all of this and differ
-only in `update`. Every rule commits the best *simulated* rollout; CEM and MPPI move
-the warm start to their elite mean / weighted mean.
+only in `update`, each a class of `workbench.planning.optimizers` with its own settings.
+Every rule commits the best *simulated* rollout; CEM and MPPI move the warm start to
+their elite mean / weighted mean.
 
 A rollout that goes non-finite, unstable or overflows its contact buffers gets infinite
 cost, is counted, and is never chosen (unless every rollout of its tile is invalid: then
@@ -27,7 +28,7 @@ from __future__ import annotations
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, replace
-from typing import Literal
+from typing import Any
 
 import torch
 from pydantic import Field, model_validator
@@ -37,10 +38,8 @@ from tasks.base import ContactMode
 from tasks.env import Env, StepResult
 from tasks.memory import require_memory
 from tasks.strict import StrictModel
+from workbench.planning.optimizers import DEFAULT_OPTIMIZER, OPTIMIZERS, OptimizerConfig, make_optimizer, nest_old_form
 from workbench.planning.splines import Spline
-
-Optimizer = Literal["ps", "cem", "mppi"]
-
 
 # Rollout steps one replan may simulate (K x T). The paper's 256 x 50 is 12,800; past this a
 # replan takes tens of seconds on a CPU, which is no longer model-predictive control.
@@ -57,9 +56,16 @@ class PlannerConfig(StrictModel):
     gamma: float = Field(default=0.99, gt=0, le=1, description="discount of future costs")
     sigma_min: float = Field(default=0.5, ge=0, le=2, description="smallest sampling noise (action units)")
     sigma_max: float = Field(default=1.0, ge=0, le=2, description="largest sampling noise (action units)")
-    optimizer: Optimizer = Field(default="ps", description="update rule: ps, cem or mppi")
-    cem_elite_fraction: float = Field(default=0.1, gt=0, le=1, description="CEM: share of samples averaged")
-    mppi_temperature: float = Field(default=0.1, gt=0, le=100, description="MPPI: softmax temperature on cost")
+    optimizer: OptimizerConfig = Field(
+        default=OPTIMIZERS[DEFAULT_OPTIMIZER].Config(),
+        description=f'update rule and its settings: {{"name": one of {", ".join(OPTIMIZERS)}, ...}}',
+    )
+
+    @model_validator(mode="before")
+    @classmethod
+    def _nested_optimizer(cls, data: Any) -> Any:
+        """Accept the optimizer as a plain name and the old flat settings (older presets, the CLI)."""
+        return nest_old_form(data)
 
     @model_validator(mode="after")
     def _consistent(self) -> PlannerConfig:
@@ -133,6 +139,7 @@ class SMPC:
             f"the planner's action buffers (M x K x T = {tiles} x {config.samples_per_tile} x {config.horizon_steps})",
         )
         self.config = config
+        self.optimizer = make_optimizer(config.optimizer)
         self.env = env
         self.cost = cost
         self.tiles = tiles
@@ -266,20 +273,8 @@ class SMPC:
         return result, terms
 
     def update(self, knots: torch.Tensor, costs: torch.Tensor) -> torch.Tensor:
-        """The optimizer's one job: the next mean knots (M, N_c, d) from samples and costs."""
-        rows = torch.arange(self.tiles, device=self.device)
-        if self.config.optimizer == "ps":
-            return knots[rows, torch.argmin(costs, dim=1)]
-        finite = torch.isfinite(costs)
-        if self.config.optimizer == "cem":
-            count = max(1, round(self.config.cem_elite_fraction * self.config.samples_per_tile))
-            best = torch.topk(-torch.where(finite, costs, torch.full_like(costs, 1e30)), count, dim=1).indices
-            return knots[rows[:, None], best].mean(dim=1)
-        shifted = costs - torch.where(finite, costs, torch.full_like(costs, 1e30)).min(dim=1, keepdim=True).values
-        weights = torch.softmax(-shifted / self.config.mppi_temperature, dim=1)
-        weights = torch.where(finite, weights, torch.zeros_like(weights))
-        weights = weights / weights.sum(dim=1, keepdim=True).clamp_min(1e-12)
-        return torch.einsum("mk,mkcd->mcd", weights, knots)
+        """The next mean knots (M, N_c, d) from samples and costs: the optimizer's one job."""
+        return self.optimizer.update(knots, costs)
 
 
 class _Tracer:
