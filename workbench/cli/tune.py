@@ -1,7 +1,6 @@
 """`smpc2rl tune`: its flags and handler (the search itself is `workbench.experiments.tune`).
 
-Kept out of `workbench.cli` so that module only registers it; nothing heavy (optuna,
-the planner) is imported until the command runs.
+Nothing heavy (optuna, the search) is imported until the command runs.
 """
 
 from __future__ import annotations
@@ -11,6 +10,10 @@ import importlib.util
 import json
 from dataclasses import dataclass
 from pathlib import Path
+
+from workbench.cli.fields import add_field_flag
+from workbench.cli.options import Options
+from workbench.cli.planner_flags import add_planner_flags, add_rollout_flags, planner_config
 
 
 @dataclass(frozen=True)
@@ -29,12 +32,12 @@ TUNE_BUDGETS = {
 }
 
 
-def add_tune_parser(sub: argparse._SubParsersAction) -> None:
-    from tasks.sim import BACKENDS
-    from workbench.cli.main import _planner_flags, _positive_int, _rollout_substeps_flag, _wall_seconds
+def add_parser(subparsers: argparse._SubParsersAction) -> None:
     from workbench.experiments.tune import METRICS
 
-    tune = sub.add_parser("tune", help="search the preset's cost weights (Optuna TPE) for success in one contact mode")
+    tune = subparsers.add_parser(
+        "tune", help="search the preset's cost weights (Optuna TPE) for success in one contact mode"
+    )
     tune.add_argument("--preset", type=Path, required=True, help="the start: its task, weights and planner")
     tune.add_argument(
         "--budget",
@@ -42,16 +45,18 @@ def add_tune_parser(sub: argparse._SubParsersAction) -> None:
         default="small",
         help=", ".join(f"{k}: {v.trials} trials x {v.episodes} episodes" for k, v in TUNE_BUDGETS.items()),
     )
-    tune.add_argument("--trials", type=_positive_int, help="search up to this many trials in all (default: budget's)")
-    tune.add_argument("--episodes", type=_positive_int, help="episodes per trial, side by side (default: budget's)")
+    add_field_flag(
+        tune, Options, "trials", default=None, help="search up to this many trials in all (default: budget's)"
+    )
+    add_field_flag(tune, Options, "episodes", default=None, help="episodes per trial, side by side (default: budget's)")
     tune.add_argument(
         "--objective",
         default="success,intended,time",
         help=f"ordered metrics (lexicographic) or metric=weight pairs (weighted sum); metrics: {', '.join(METRICS)}",
     )
-    tune.add_argument("--seed", type=int, default=0, help="the episodes' and the sampler's seed")
+    add_field_flag(tune, Options, "seed", help="the episodes' and the sampler's seed")
     tune.add_argument("--out", type=Path, help="search folder (default runs/tune-<preset>-<hash>; reruns resume)")
-    tune.add_argument("--backend", choices=BACKENDS, default="mujoco")
+    add_field_flag(tune, Options, "backend")
     tune.add_argument(
         "--search-planner", action="store_true", help="also search sigma_min, sigma_max and the horizon T"
     )
@@ -59,17 +64,14 @@ def add_tune_parser(sub: argparse._SubParsersAction) -> None:
         "--no-start", action="store_true", help="do not spend the first trial on the preset's own weights"
     )
     tune.add_argument("--startup-trials", type=int, default=10, help="random trials before TPE models the results")
-    tune.add_argument(
-        "--max-wall-s", type=_wall_seconds, help="start no trial after this many seconds; rerun to continue"
-    )
+    add_field_flag(tune, Options, "max_wall_s", help="start no trial after this many seconds; rerun to continue")
     tune.add_argument("--freeze-into", type=Path, help="also save the best trial's preset in this folder")
-    _planner_flags(tune)
-    _rollout_substeps_flag(tune)
+    add_planner_flags(tune)
+    add_rollout_flags(tune, iterations=False)
     tune.set_defaults(run=cmd_tune)
 
 
 def cmd_tune(args: argparse.Namespace) -> int:
-    from workbench.cli.main import _planner_config
     from workbench.experiments.tune import SearchRequest, TuneError, run_search
     from workbench.presets import load_preset, save_preset
 
@@ -87,7 +89,7 @@ def cmd_tune(args: argparse.Namespace) -> int:
         seed=args.seed,
         objective=args.objective,
         backend=args.backend,
-        planner=_planner_config(args, preset.planner),
+        planner=planner_config(args, preset.planner),
         search_planner=args.search_planner,
         start_from_preset=not args.no_start,
         startup_trials=args.startup_trials,

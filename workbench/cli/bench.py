@@ -1,0 +1,129 @@
+"""`smpc2rl bench sim|plan|learner|ui`: the measurements behind docs/BENCHMARKS.md."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from rl.config import TD3Config
+from tasks.registry import TASKS
+from tasks.scenes import SCENES
+from tasks.sim import BACKENDS
+from workbench.cli.fields import add_field_flag
+from workbench.cli.options import Options
+from workbench.cli.planner_flags import add_planner_flags, add_rollout_flags, planner_config
+from workbench.cli.serve import default_serve_preset
+from workbench.planning.smpc import PlannerConfig
+
+
+def add_parser(subparsers: argparse._SubParsersAction) -> None:
+    bench = subparsers.add_parser("bench", help="benchmarks (results go to docs/BENCHMARKS.md)")
+    bench_sub = bench.add_subparsers(dest="bench", required=True)
+
+    sim = bench_sub.add_parser("sim", help="physics steps/s per backend, scene and world count")
+    sim.add_argument("--scenes", type=lambda s: s.split(","), default=list(SCENES))
+    sim.add_argument("--backends", type=lambda s: s.split(","), default=["mujoco"])
+    add_field_flag(sim, Options, "worlds", many=True, default=[1, 8, 64, 256])
+    add_field_flag(sim, Options, "calls", default=50)
+    add_field_flag(sim, Options, "substeps", default=2)
+    sim.add_argument("--out", help="append JSON lines here")
+    sim.set_defaults(run=cmd_bench_sim, allowed={"scenes": SCENES, "backends": BACKENDS})
+
+    planning = bench_sub.add_parser("plan", help="interactive planning speed vs bare physics")
+    planning.add_argument("--tasks", type=lambda s: s.split(","), default=["spot_box_push"])
+    add_field_flag(planning, Options, "backend")
+    add_field_flag(planning, Options, "replans", default=10)
+    planning.add_argument("--eager", action="store_true", help="no CUDA graph of the control step (baseline)")
+    add_field_flag(planning, Options, "tiles", default=1, metavar="M", help="M: problems at once (collect: 64)")
+    planning.add_argument("--record", action="store_true", help="keep the first N_e steps, as collect does")
+    add_planner_flags(planning)
+    add_rollout_flags(planning)
+    planning.add_argument("--out", help="append JSON lines here")
+    planning.set_defaults(run=cmd_bench_plan, allowed={"tasks": TASKS})
+
+    learning = bench_sub.add_parser("learner", help="TD3 gradient steps/s alone, per learner precision")
+    learning.add_argument("--preset", type=Path, required=True, help="its task and training settings")
+    learning.add_argument(
+        "--precisions", type=_precisions, default=["fp32", "tf32", "bf16"], help="comma-separated, baseline first"
+    )
+    add_field_flag(learning, Options, "updates", default=50)
+    add_field_flag(learning, TD3Config, "batch_size", default=None, help="N_b (default: the preset's)")
+    learning.add_argument("--device", help="default: cuda when there is one")
+    learning.add_argument(
+        "--cuda-graph", action="store_true", help="time each precision again as captured CUDA graphs (CUDA only)"
+    )
+    learning.add_argument("--out", help="append JSON lines here")
+    learning.set_defaults(run=cmd_bench_learner)
+
+    page = bench_sub.add_parser("ui", help="replan rate of the workbench with and without rendering")
+    page.add_argument("--preset", type=Path, help="default: what serve starts with")
+    add_field_flag(page, Options, "backend")
+    add_field_flag(page, Options, "seconds", default=20.0, help="per phase")
+    page.add_argument("--port", type=int, default=8097)
+    page.add_argument("--no-browser", action="store_true", help="no Chromium tab: the server's cost alone")
+    page.add_argument("--out", help="append JSON lines here")
+    page.set_defaults(run=cmd_bench_ui)
+
+
+def _precisions(text: str) -> list[str]:
+    from typing import get_args
+
+    from rl.precision import Precision
+
+    names = text.split(",")
+    allowed = get_args(Precision)
+    for name in names:
+        if name not in allowed:
+            raise argparse.ArgumentTypeError(f"{name!r} is not one of {', '.join(allowed)}")
+    return names
+
+
+def cmd_bench_sim(args: argparse.Namespace) -> int:
+    from workbench.benches import sim as bench_sim
+
+    bench_sim.run(
+        scenes=args.scenes,
+        backends=args.backends,
+        worlds=args.worlds,
+        calls=args.calls,
+        nsubsteps=args.substeps,
+        out=args.out,
+    )
+    return 0
+
+
+def cmd_bench_plan(args: argparse.Namespace) -> int:
+    from workbench.benches.plan import bench_plan
+
+    for task in args.tasks:
+        config = planner_config(args, PlannerConfig())
+        bench_plan(
+            task,
+            args.backend,
+            config,
+            args.replans,
+            args.out,
+            not args.eager,
+            args.rollout_iterations,
+            args.rollout_substeps,
+            args.tiles,
+            args.record,
+        )
+    return 0
+
+
+def cmd_bench_learner(args: argparse.Namespace) -> int:
+    from workbench.benches.learner import bench_learner
+    from workbench.presets import load_preset
+
+    preset = load_preset(args.preset)
+    bench_learner(preset, args.precisions, args.updates, args.out, args.batch_size, args.device, args.cuda_graph)
+    return 0
+
+
+def cmd_bench_ui(args: argparse.Namespace) -> int:
+    from workbench.benches.ui import bench_ui
+
+    preset = args.preset or default_serve_preset(None, args.backend)
+    bench_ui(preset, args.backend, args.seconds, args.port, args.out, browser=not args.no_browser)
+    return 0

@@ -1,0 +1,104 @@
+"""`smpc2rl collect` (tiled expert collection), `dataset-info` and `export` (of a dataset)."""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+from workbench.cli.fields import add_field_flag
+from workbench.cli.options import Options
+from workbench.collection.collect import CollectSettings
+from workbench.presets import load_preset
+
+
+def add_parser(subparsers: argparse._SubParsersAction) -> None:
+    collect = subparsers.add_parser("collect", help="tiled SMPC expert collection into a dataset folder")
+    collect.add_argument("--preset", type=Path, required=True)
+    add_field_flag(collect, Options, "dataset_samples", metavar="N", required=True, deprecated=("--samples",))
+    add_field_flag(collect, Options, "tiles", default=8, metavar="M")
+    add_field_flag(collect, Options, "backend")
+    add_field_flag(collect, Options, "seed")
+    add_field_flag(collect, Options, "shard_samples", default=CollectSettings.shard_samples)
+    add_field_flag(collect, Options, "workers")
+    collect.add_argument("--devices", help="with --workers: one CUDA device per worker, e.g. cuda:0,cuda:1")
+    collect.add_argument("--gpus", help="'all' or N: one worker per GPU (sets --workers and --devices)")
+    collect.add_argument("--first-episode-id", type=int, default=0, help=argparse.SUPPRESS)
+    add_field_flag(
+        collect, Options, "max_episodes_without_success", default=CollectSettings.max_episodes_without_success
+    )
+    collect.add_argument("--out", type=Path, help="dataset folder (resumed if it exists)")
+    collect.set_defaults(run=cmd_collect)
+
+    info = subparsers.add_parser(
+        "dataset-info", help="teacher success, completion times and contact modes of a dataset"
+    )
+    info.add_argument("dataset", type=Path)
+    info.set_defaults(run=cmd_dataset_info)
+
+    export = subparsers.add_parser("export", help="export a dataset to npz, hdf5, minari or a Rerun recording")
+    export.add_argument("dataset", type=Path)
+    export.add_argument("--to", choices=("npz", "hdf5", "minari", "rerun"), required=True)
+    export.add_argument("--out", type=Path, help="output path (default: next to the dataset)")
+    export.add_argument("--force", action="store_true", help="replace an existing export at that path")
+    export.set_defaults(run=cmd_export)
+
+
+def cmd_collect(args: argparse.Namespace) -> int:
+    import torch
+
+    from workbench.collection.collect import collect
+
+    preset = load_preset(args.preset)
+    out = args.out or Path("runs") / f"dataset-{preset.name}-{preset.content_hash}"
+    settings = CollectSettings(
+        samples=args.dataset_samples,
+        tiles=args.tiles,
+        backend=args.backend,
+        seed=args.seed,
+        shard_samples=args.shard_samples,
+        first_episode_id=args.first_episode_id,
+        max_episodes_without_success=args.max_episodes_without_success,
+    )
+    workers, devices = args.workers, args.devices.split(",") if args.devices else None
+    if args.gpus is not None:
+        from workbench.collection.parallel import gpu_devices
+
+        if args.backend != "warp":
+            raise ValueError(f"--gpus {args.gpus} collects on CUDA: it needs --backend warp, not {args.backend}")
+        devices = gpu_devices(args.gpus, torch.cuda.device_count())
+        workers = len(devices)
+    if workers > 1:
+        from workbench.collection.parallel import collect_parallel
+
+        manifest = collect_parallel(args.preset, settings, out, workers, devices)
+    else:
+        manifest = collect(preset, settings, out)
+    print(json.dumps({"dataset": str(out), "samples": manifest.samples, **manifest.statistics.summary()}, indent=1))
+    return 0
+
+
+def cmd_dataset_info(args: argparse.Namespace) -> int:
+    from rl.dataset import load_manifest, read_dataset
+
+    manifest = load_manifest(args.dataset)
+    read_dataset(args.dataset)  # verifies every shard
+    info = {
+        "task": manifest.task,
+        "preset": f"{manifest.preset_name} ({manifest.preset_hash})",
+        "samples": manifest.samples,
+        "episodes": manifest.episodes,
+        "shards": len(manifest.shards),
+        "code_version": manifest.code_version,
+        **manifest.statistics.summary(),
+    }
+    print(json.dumps(info, indent=1))
+    return 0
+
+
+def cmd_export(args: argparse.Namespace) -> int:
+    from workbench.collection.export import export_dataset
+
+    path = export_dataset(args.dataset, args.to, args.out, force=args.force)
+    print(f"wrote {path}")
+    return 0

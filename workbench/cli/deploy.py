@@ -1,0 +1,37 @@
+"""`smpc2rl deploy sim2sim`: an exported policy through the runtime on classic MuJoCo."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from workbench.cli.fields import add_field_flag
+from workbench.cli.options import Options
+from workbench.cli.output import emit
+
+
+def add_parser(subparsers: argparse._SubParsersAction) -> None:
+    deploy = subparsers.add_parser("deploy", help="deployment checks of an exported policy")
+    deploy_sub = deploy.add_subparsers(dest="deploy_command", required=True)
+    check = deploy_sub.add_parser("sim2sim", help="the exported policy through the runtime on classic MuJoCo")
+    check.add_argument("--policy", type=Path, required=True, help="an exported .onnx or .ts.pt (with its .json)")
+    add_field_flag(check, Options, "episodes", default=50)
+    check.add_argument("--position-noise", type=float, default=0.005, help="std on qpos (m, rad)")
+    check.add_argument("--velocity-noise", type=float, default=0.05, help="std on qvel")
+    check.add_argument("--latency", type=int, default=1, help="control cycles of state latency (0-4)")
+    add_field_flag(check, Options, "seed", default=1000)
+    check.add_argument("--min-success", type=float, help="exit 1 below this success rate")
+    check.add_argument("--out", help="write the summary JSON here")
+    check.set_defaults(run=cmd_sim2sim)
+
+
+def cmd_sim2sim(args: argparse.Namespace) -> int:
+    from deploy.sim2sim import Disturbances, sim2sim
+
+    disturbances = Disturbances(args.position_noise, args.velocity_noise, args.latency)
+    summary = sim2sim(args.policy, args.episodes, disturbances, args.seed)
+    emit(summary, args.out)
+    if args.min_success is not None and summary["success_rate"] < args.min_success:
+        print(f"sim2sim: success {summary['success_rate']:.0%} is below --min-success {args.min_success:.0%}")
+        return 1
+    return 0

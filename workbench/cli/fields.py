@@ -1,0 +1,189 @@
+"""Command-line flags generated from pydantic model fields.
+
+A setting's type, default, help text (the field's `description`) and bounds (ge/gt/le/lt)
+are declared once, on its model; the flag follows, and a value out of bounds stops at the
+parser with the flag's name and its allowed range. A flag's old spellings stay as
+deprecated aliases: they parse the same and print a one-line note to stderr.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import sys
+import types
+from collections.abc import Callable, Sequence
+from typing import Any, Literal, Union, get_args, get_origin
+
+import annotated_types
+from pydantic import BaseModel
+from pydantic.fields import FieldInfo
+
+FROM_MODEL: Any = object()  # the default of `add_field_flag`: the field's own
+
+
+class DeprecatedAliases(argparse.Action):
+    """Stores a flag's value whichever spelling gave it; an old spelling also says which
+    one replaces it."""
+
+    def __init__(self, option_strings: list[str], dest: str, deprecated: Sequence[str] = (), **kwargs: Any) -> None:
+        super().__init__(option_strings, dest, **kwargs)
+        self.deprecated = frozenset(deprecated)
+
+    def __call__(
+        self,
+        parser: argparse.ArgumentParser,
+        namespace: argparse.Namespace,
+        values: Any,
+        option_string: str | None = None,
+    ) -> None:
+        if option_string in self.deprecated:
+            print(f"smpc2rl: {option_string} is deprecated; use {self.option_strings[0]}", file=sys.stderr)
+        setattr(namespace, self.dest, values)
+
+
+def add_field_flag(
+    parser: argparse.ArgumentParser | argparse._ArgumentGroup,
+    model: type[BaseModel],
+    name: str,
+    *,
+    flag: str | None = None,
+    deprecated: Sequence[str] = (),
+    default: Any = FROM_MODEL,
+    help: str | None = None,
+    shown_default: str | None = None,
+    metavar: str | None = None,
+    required: bool = False,
+    many: bool = False,
+    dest: str | None = None,
+) -> argparse.Action:
+    """Add `--<name with dashes>` for `model.<name>`. `default=None` makes it an override
+    (None: keep what the preset or command already has); `many` takes a comma-separated
+    list, every value within the field's bounds; `deprecated` lists old spellings;
+    `shown_default` is what the help says the default is, where it is not `default`."""
+    field = model.model_fields[name]
+    if default is FROM_MODEL:
+        default = None if field.is_required() else field.default
+    text = "; ".join(part for part in (help or field.description, _interval(field)) if part)
+    if shown_default is None and default is not None and not required:
+        shown_default = ",".join(map(str, default)) if many else str(default)
+    if shown_default is not None:
+        text = f"{text} (default: {shown_default})"
+    if deprecated:
+        text = f"{text}; {'/'.join(deprecated)}: the old spelling, deprecated"
+    kind = _scalar(field.annotation)
+    options: dict[str, Any] = {}
+    if get_origin(kind) is Literal:
+        options["choices"] = get_args(kind)
+        convert = str
+    else:
+        convert = _comma_list(kind, field) if many else _bounded(kind, field)
+    return parser.add_argument(
+        flag or "--" + name.replace("_", "-"),
+        *deprecated,
+        action=DeprecatedAliases,
+        deprecated=deprecated,
+        dest=dest or name,
+        type=convert,
+        default=default,
+        required=required,
+        help=text.replace("%", "%%"),
+        metavar=metavar,
+        **options,
+    )
+
+
+def allowed_range(field: FieldInfo) -> str:
+    """The field's bounds as a sentence: `must be >= 1`, `must lie in (0, 3600] seconds`."""
+    interval = _interval(field)
+    if not interval:
+        return ""
+    return f"must lie in {interval}" if interval[0] in "[(" else f"must be {interval}"
+
+
+def _interval(field: FieldInfo) -> str:
+    """`[1, 65536]`, `(0, 3600] seconds`, `>= 1`; empty for an unbounded field."""
+    low = high = None
+    for bound in field.metadata:
+        if isinstance(bound, annotated_types.Ge):
+            low = ("[", ">=", bound.ge)
+        elif isinstance(bound, annotated_types.Gt):
+            low = ("(", ">", bound.gt)
+        elif isinstance(bound, annotated_types.Le):
+            high = ("]", "<=", bound.le)
+        elif isinstance(bound, annotated_types.Lt):
+            high = (")", "<", bound.lt)
+    if low and high:
+        text = f"{low[0]}{low[2]}, {high[2]}{high[0]}"
+    elif low or high:
+        _, sign, value = low or high
+        text = f"{sign} {value}"
+    else:
+        return ""
+    extra = field.json_schema_extra if isinstance(field.json_schema_extra, dict) else {}
+    return f"{text} {extra['unit']}" if "unit" in extra else text
+
+
+def _within(value: float, field: FieldInfo) -> bool:
+    """NaN fails every comparison, so it is never within bounds."""
+    checks = {
+        annotated_types.Ge: lambda b: value >= b.ge,
+        annotated_types.Gt: lambda b: value > b.gt,
+        annotated_types.Le: lambda b: value <= b.le,
+        annotated_types.Lt: lambda b: value < b.lt,
+    }
+    return all(checks[type(b)](b) for b in field.metadata if type(b) in checks)
+
+
+def _bounded(kind: type, field: FieldInfo) -> Callable[[str], Any]:
+    bounds = allowed_range(field)
+
+    def convert(text: str) -> Any:
+        value = _parse(text, kind)
+        if kind is float and not math.isfinite(value):
+            raise argparse.ArgumentTypeError(f"{text}: must be a finite number")
+        if not _within(value, field):
+            raise argparse.ArgumentTypeError(f"{text}: {bounds}")
+        return value
+
+    return convert
+
+
+def _comma_list(kind: type, field: FieldInfo) -> Callable[[str], list]:
+    bounds = allowed_range(field)
+
+    def convert(text: str) -> list:
+        try:
+            values = [kind(part) for part in text.split(",") if part]
+        except ValueError:
+            values = []
+        if not values:
+            raise argparse.ArgumentTypeError(f"{text!r} is not a comma-separated list of {_NOUNS[kind][1]}")
+        if not all(_within(value, field) for value in values):
+            raise argparse.ArgumentTypeError(f"{text!r}: every value {bounds}")
+        return values
+
+    return convert
+
+
+_NOUNS = {int: ("an integer", "integers"), float: ("a number", "numbers"), str: ("text", "names")}
+
+
+def _parse(text: str, kind: type) -> Any:
+    if kind not in _NOUNS:
+        raise TypeError(f"no command-line flag for a field of type {kind}")
+    try:
+        return kind(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not {_NOUNS[kind][0]}") from None
+
+
+def _scalar(annotation: Any) -> Any:
+    """`int | None` -> int; a list field's item type for `many` flags."""
+    if get_origin(annotation) in (Union, types.UnionType):
+        members = [a for a in get_args(annotation) if a is not type(None)]
+        if len(members) == 1:
+            return _scalar(members[0])
+    if get_origin(annotation) in (list, tuple):
+        return _scalar(get_args(annotation)[0])
+    return annotation

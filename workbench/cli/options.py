@@ -1,0 +1,46 @@
+"""What the command-line settings that no settings model holds mean, and their bounds.
+
+Planner, training and collection settings come from their own models (PlannerConfig,
+TD3Config, ...); the rest of what commands take (how many dataset samples, episodes, tiles,
+how long to run) is declared here once, so every command that takes one spells, bounds and
+explains it the same way. Nothing builds an `Options`: its fields are the declarations.
+"""
+
+from __future__ import annotations
+
+from pydantic import BaseModel, Field
+
+from tasks.sim import Backend
+
+SECONDS = {"unit": "seconds"}
+
+
+class Options(BaseModel):
+    backend: Backend = Field(default="mujoco", description="simulator: mujoco (CPU threads) or warp (CUDA)")
+    seed: int = Field(default=0, description="random seed")
+    tiles: int = Field(ge=1, description="M: episodes planned side by side")
+    dataset_samples: int = Field(ge=1, description="expert samples to collect: stop once this many are stored")
+    episodes: int = Field(ge=1, description="episodes to run")
+    max_wall_s: float = Field(gt=0, le=7 * 86400, description="stop after this many seconds", json_schema_extra=SECONDS)
+    seconds: float = Field(gt=0, le=3600, description="how long to run", json_schema_extra=SECONDS)
+    rollout_substeps: int = Field(
+        ge=1,
+        description="physics steps per control step in the sample worlds only (timestep 0.02 s / N; "
+        "default the robot's)",
+    )
+    rollout_iterations: int = Field(ge=1, description="cap the solver's iterations in the sample worlds only")
+    shard_samples: int = Field(ge=1, description="samples per dataset shard")
+    workers: int = Field(default=1, ge=1, description="processes (one per GPU), one dataset")
+    max_episodes_without_success: int = Field(
+        ge=1, description="stop when the teacher finishes this many episodes in a row without a success"
+    )
+    steps: int = Field(ge=1, description="train up to this many environment steps")
+    train_steps: int = Field(
+        ge=1, description="environment steps to train instead of the budget's; more than a finished run trains it on"
+    )
+    trials: int = Field(ge=1, description="search up to this many trials in all")
+    replans: int = Field(ge=1, description="timed replans")
+    updates: int = Field(ge=1, description="timed updates per precision")
+    calls: int = Field(ge=1, description="timed step() calls")
+    substeps: int = Field(ge=1, description="physics steps per call")
+    worlds: int = Field(ge=1, description="world counts, comma-separated")

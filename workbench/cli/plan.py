@@ -1,0 +1,74 @@
+"""`smpc2rl plan`: closed-loop SMPC episodes on a plant, summarised as JSON."""
+
+from __future__ import annotations
+
+import argparse
+from datetime import UTC, datetime
+from pathlib import Path
+
+from tasks.registry import TASKS
+from workbench.cli.fields import add_field_flag
+from workbench.cli.options import Options
+from workbench.cli.output import emit
+from workbench.cli.planner_flags import add_planner_flags, add_rollout_flags, planner_config
+from workbench.planning.smpc import PlannerConfig
+from workbench.presets import InvalidPreset, load_preset
+
+
+def add_parser(subparsers: argparse._SubParsersAction) -> None:
+    plan = subparsers.add_parser("plan", help="closed-loop SMPC episodes on a plant; success rate and timing")
+    plan.add_argument("--task", choices=list(TASKS))
+    plan.add_argument("--preset", type=Path, help="a preset JSON (task, weights, planner settings)")
+    add_field_flag(plan, Options, "backend")
+    add_field_flag(plan, Options, "episodes", default=10)
+    add_field_flag(plan, Options, "tiles", default=1, metavar="M", deprecated=("--parallel",))
+    add_field_flag(plan, Options, "seed")
+    plan.add_argument("--out", help="write the summary JSON here")
+    add_field_flag(
+        plan, Options, "max_wall_s", help="stop after this many seconds; running episodes count as unfinished"
+    )
+    add_planner_flags(plan)
+    add_rollout_flags(plan)
+    plan.set_defaults(run=cmd_plan)
+
+
+def cmd_plan(args: argparse.Namespace) -> int:
+    from costs.registry import cost_model
+    from tasks.registry import make_task
+    from workbench.benches.sim import device_name
+    from workbench.planning.loop import PlanningLoop
+
+    if args.preset:
+        preset = load_preset(args.preset)
+        task_name, task_config, weights, base = preset.task, preset.task_config, preset.weights, preset.planner
+        if args.task and args.task != task_name:
+            raise InvalidPreset(f"--task {args.task} contradicts the preset's task {task_name}")
+    elif args.task:
+        task_name, task_config, weights, base = args.task, {}, {}, PlannerConfig()
+    else:
+        raise InvalidPreset("give --task or --preset")
+    config = planner_config(args, base)
+    loop = PlanningLoop(
+        make_task(task_name, task_config),
+        cost_model(task_name, weights),
+        config,
+        args.backend,
+        args.tiles,
+        args.seed,
+        rollout_solver_iterations=args.rollout_iterations,
+        rollout_substeps=args.rollout_substeps,
+    )
+    stats = loop.run(args.episodes, max_wall_s=args.max_wall_s)
+    summary = {
+        "task": task_name,
+        "backend": args.backend,
+        "device": device_name(args.backend, loop.plant.device),
+        "date": datetime.now(UTC).strftime("%Y-%m-%d"),
+        "parallel": args.tiles,
+        "samples_per_tile": config.samples_per_tile,
+        "rollout_solver_iterations": loop.rollouts.model.opt.iterations,
+        "rollout_substeps": loop.rollouts.physics_substeps,
+        **stats.summary(),
+    }
+    emit(summary, args.out)
+    return 0

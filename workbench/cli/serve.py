@@ -1,0 +1,62 @@
+"""`smpc2rl serve` (the workbench page) and `smpc2rl demo` (a headless walk)."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from tasks.registry import TASKS
+from tasks.scenes import SCENES
+from workbench.cli.fields import add_field_flag
+from workbench.cli.options import Options
+from workbench.cli.planner_flags import add_rollout_flags
+
+
+def add_parser(subparsers: argparse._SubParsersAction) -> None:
+    serving = subparsers.add_parser("serve", help="the workbench web page: live SMPC tuning, presets, jobs")
+    serving.add_argument("--task", choices=list(TASKS), help="default: spot_box_push")
+    serving.add_argument("--preset", type=Path, help="start from this preset (its task)")
+    add_field_flag(serving, Options, "backend")
+    serving.add_argument("--host", default="127.0.0.1")
+    serving.add_argument("--port", type=int, default=8080)
+    add_field_flag(serving, Options, "seconds", help="stop after this long (smoke runs)")
+    serving.add_argument(
+        "--adaptive-samples",
+        action=argparse.BooleanOptionalAction,
+        default=None,
+        help="lower K while a replan is slower than real time (default: on for mujoco, off for warp)",
+    )
+    add_rollout_flags(serving, iterations=False)
+    serving.set_defaults(run=cmd_serve)
+
+    demo = subparsers.add_parser("demo", help="headless run: Spot walks ahead in a scene; prints what it did")
+    demo.add_argument("--scene", choices=list(SCENES), default="spot_box")
+    add_field_flag(demo, Options, "backend")
+    add_field_flag(demo, Options, "seconds", default=8.0)
+    demo.set_defaults(run=cmd_demo)
+
+
+def cmd_serve(args: argparse.Namespace) -> int:
+    from workbench.ui.app import serve
+
+    preset = args.preset or default_serve_preset(args.task, args.backend)
+    serve(preset, args.backend, args.host, args.port, args.seconds, args.rollout_substeps, args.adaptive_samples)
+    return 0
+
+
+def default_serve_preset(task: str | None, backend: str) -> Path:
+    """The task's CPU preset on the CPU backend where there is one (K small enough to plan
+    at real time on a laptop), else its default (the paper's K=256)."""
+    from workbench.presets import shipped_presets_folder
+
+    shipped = shipped_presets_folder()
+    task = task or "spot_box_push"
+    cpu = shipped / f"{task}_cpu.json"
+    return cpu if backend == "mujoco" and cpu.exists() else shipped / f"{task}_default.json"
+
+
+def cmd_demo(args: argparse.Namespace) -> int:
+    from workbench.pipeline.demo import run_demo
+
+    run_demo(scene=args.scene, backend=args.backend, seconds=args.seconds)
+    return 0

@@ -1,0 +1,80 @@
+"""`smpc2rl train` (TD3 with the expert data), `eval` (a checkpoint) and `export-policy`."""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+from rl.config import TD3Config
+from workbench.cli.fields import add_field_flag
+from workbench.cli.options import Options
+from workbench.presets import load_preset
+
+
+def add_parser(subparsers: argparse._SubParsersAction) -> None:
+    training = subparsers.add_parser("train", help="sparse-reward TD3 with the SMPC dataset mixed in (resumable)")
+    training.add_argument("--preset", type=Path, required=True)
+    training.add_argument("--dataset", type=Path, help="expert dataset folder (omit or --no-expert: none)")
+    add_field_flag(training, Options, "steps", required=True)
+    training.add_argument("--out", type=Path, help="run folder (resumed if it has a checkpoint)")
+    add_field_flag(training, Options, "backend")
+    add_field_flag(training, Options, "seed")
+    add_field_flag(
+        training, TD3Config, "num_envs", default=None, help="environments per learner (default: the preset's)"
+    )
+    add_field_flag(training, TD3Config, "batch_size", default=None, help="N_b (default: the preset's)")
+    training.add_argument("--no-expert", action="store_true", help="ablation: no expert mixing")
+    add_field_flag(training, Options, "max_wall_s", help="stop (checkpointed) after this many seconds; rerun to resume")
+    training.set_defaults(run=cmd_train)
+
+    evaluation = subparsers.add_parser("eval", help="evaluate a checkpoint without exploration noise")
+    evaluation.add_argument("--checkpoint", type=Path, required=True)
+    add_field_flag(evaluation, Options, "episodes", default=100)
+    add_field_flag(evaluation, Options, "backend")
+    add_field_flag(evaluation, Options, "seed", default=100)
+    evaluation.add_argument(
+        "--episodes-out", type=Path, help="write one JSON line per episode here (closest approach, stalls, contacts)"
+    )
+    evaluation.set_defaults(run=cmd_eval)
+
+    policy = subparsers.add_parser("export-policy", help="the trained actor as ONNX or TorchScript, with metadata")
+    policy.add_argument("checkpoint", type=Path)
+    policy.add_argument("--to", choices=("onnx", "torchscript"), required=True)
+    policy.add_argument("--out", type=Path)
+    policy.set_defaults(run=cmd_export_policy)
+
+
+def cmd_train(args: argparse.Namespace) -> int:
+    """Also the entry of every rank under torchrun (`torchrun --nproc-per-node N -m
+    workbench.cli train ...`): each rank steps --num-envs environments of its own."""
+    from rl.distributed import from_torchrun
+    from workbench.pipeline.training import train_preset
+
+    preset = load_preset(args.preset)
+    out = args.out or Path("runs") / f"train-{preset.name}-{preset.content_hash}"
+    overrides = {"num_envs": args.num_envs, "batch_size": args.batch_size}
+    if args.no_expert:
+        overrides["expert_mixing"] = False
+    group, device = from_torchrun()
+    metrics = train_preset(
+        preset, args.dataset, out, args.steps, args.backend, args.seed, args.max_wall_s, group, device, **overrides
+    )
+    if group.leader:
+        print(json.dumps({"run": str(out), "learners": group.world_size, **metrics}, indent=1))
+    return 0
+
+
+def cmd_eval(args: argparse.Namespace) -> int:
+    from rl.run import evaluate_checkpoint
+
+    result = evaluate_checkpoint(args.checkpoint, args.episodes, args.backend, args.seed, args.episodes_out)
+    print(json.dumps(result, indent=1))
+    return 0
+
+
+def cmd_export_policy(args: argparse.Namespace) -> int:
+    from deploy.export import export_policy
+
+    print(f"wrote {export_policy(args.checkpoint, args.to, args.out)} (+ .json metadata)")
+    return 0
