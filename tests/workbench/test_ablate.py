@@ -131,6 +131,8 @@ def test_q1_times_teacher_and_policy_on_the_same_episodes(tiny_preset: Preset, t
     assert result["trained_by_this_cell"] is False
     assert result["teacher"]["same_initial_states"] is True
     assert result["teacher"]["episodes"] == TINY.final_eval_episodes
+    paired = result["teacher"]["paired"]
+    assert 0 <= paired["episodes_both_solved"] <= TINY.final_eval_episodes
     starts = start_distances(evaluation_starts(tiny_preset, "mujoco", TINY.final_eval_episodes, 100))
     recorded = [
         json.loads(line)["start_distance_m"]

@@ -279,44 +279,60 @@ def evaluate_blocks(checkpoint: Path, episodes: int, backend: Backend, folder: P
     """`smpc2rl eval` of the trained policy, in blocks of at most 64 episodes (block b on
     seed EVAL_SEED + b), so the teacher can be run on the same initial states."""
     times: list[float] = []
-    successes, crashes, starts = 0.0, 0.0, []
+    successes, crashes, episodes_out = 0.0, 0.0, []
     for block, size in enumerate(_blocks(episodes)):
         records = folder / f"eval_episodes_{block}.jsonl"
         result = evaluate_checkpoint(checkpoint, size, backend, EVAL_SEED + block, records)
         times += result["policy_completion_times_s"]
         successes += result["policy_success_rate"] * size
         crashes += result["policy_crash_rate"] * size
-        starts += [json.loads(line)["start_distance_m"] for line in records.read_text().splitlines()]
+        episodes_out += [json.loads(line) for line in records.read_text().splitlines()]
     return {
         "eval_episodes": episodes,
         "final_success": round(successes / episodes, 4),
         "crash_rate": round(crashes / episodes, 4),
         **_time_statistics(times),
         "completion_times_s": times,
-        "start_distances_m": starts,
+        "start_distances_m": [record["start_distance_m"] for record in episodes_out],
+        "episode_success": [record["success"] for record in episodes_out],
+        "episode_time_s": [record["time_s"] for record in episodes_out],
     }
 
 
 def teacher_blocks(preset: Preset, episodes: int, backend: Backend, seed: int, evaluation: dict) -> dict:
     """The cell's teacher (its preset's planner and weights) on the evaluation's episodes,
     planner seed = training seed; `same_initial_states` compares the episodes' start
-    distances with those the evaluation recorded."""
+    distances with those the evaluation recorded, and `paired` times both on the episodes
+    both solved (each side's own successes alone would favour the side that fails the
+    hard episodes)."""
     times: list[float] = []
-    successes, starts = 0.0, []
+    successes, starts, solved, taken = 0.0, [], [], []
     for block, size in enumerate(_blocks(episodes)):
         result = teacher_on_episodes(preset, backend, size, EVAL_SEED + block, planner_seed=seed)
         times += result["completion_times_s"]
         successes += result["success_rate"] * size
         starts += result["start_distances_m"]
+        solved += result["episode_success"]
+        taken += result["episode_time_s"]
     same = len(starts) == len(evaluation["start_distances_m"]) and all(
         abs(a - b) < 1e-5 for a, b in zip(starts, evaluation["start_distances_m"], strict=True)
     )
+    both = [i for i, won in enumerate(solved) if won and evaluation["episode_success"][i]]
+    policy = _time_statistics([evaluation["episode_time_s"][i] for i in both])
+    teacher = _time_statistics([taken[i] for i in both])
     return {
         "episodes": episodes,
         "success_rate": round(successes / episodes, 4),
         **_time_statistics(times),
         "completion_times_s": times,
         "same_initial_states": same,
+        "paired": {
+            "episodes_both_solved": len(both),
+            "policy_time_mean_s": policy["completion_time_mean_s"],
+            "policy_time_std_s": policy["completion_time_std_s"],
+            "teacher_time_mean_s": teacher["completion_time_mean_s"],
+            "teacher_time_std_s": teacher["completion_time_std_s"],
+        },
     }
 
 

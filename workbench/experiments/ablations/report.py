@@ -30,7 +30,7 @@ from workbench.experiments.ablations.verdicts import CellSummary, Verdict, fmt, 
 from workbench.presets import Preset
 
 # Bulky per-episode lists stay in the cells' result.json files.
-_LEFT_OUT = ("start_distances_m",)
+_LEFT_OUT = ("start_distances_m", "episode_success", "episode_time_s")
 
 
 def summarize(figure: Figure, results: list[dict]) -> dict[str, CellSummary]:
@@ -56,6 +56,7 @@ def summarize(figure: Figure, results: list[dict]) -> dict[str, CellSummary]:
             teacher_success=[_teacher(r)["success_rate"] for r in runs],
             dataset_mode_shares=(runs[0]["dataset"] or {}).get("contact_mode_shares", {}) if runs else {},
             same_initial_states=[r["teacher"]["same_initial_states"] for r in runs if "teacher" in r],
+            paired=[r["teacher"]["paired"] for r in runs if "teacher" in r],
         )
     return summaries
 
@@ -143,7 +144,7 @@ def _markdown(
         f"{first.get('eval_episodes', 'n/a')} evaluation episodes per seed, mean ± std over seeds. "
         "Completion times (successful episodes only): mean over seeds of each seed's mean ± each seed's std. "
         "Teacher: the SMPC expert on the policy's own evaluation episodes where the figure runs it (Q1), else "
-        "the dataset's collection record.",
+        "the dataset's collection record. Q1's verdicts compare the two on the episodes both solved.",
         "",
         "## Verdicts",
         "",
@@ -229,15 +230,18 @@ def _plot(path: Path, figure: Figure, preset: Preset, cells: dict[str, CellSumma
 
 
 def _speed_bars(axis: plt.Axes, cell: CellSummary) -> None:
-    """The paper's Q1 bars: completion time of the teacher (blue) and the policy (pink)."""
-    names, means, stds = ("SMPC teacher", "policy"), [], []
-    for mean, std in ((cell.teacher_time_mean, cell.teacher_time_std), (cell.time_mean, cell.time_std)):
-        means.append(CellSummary.mean(mean) or 0.0)
-        stds.append(CellSummary.mean(std) or 0.0)
+    """The paper's Q1 bars: completion time of the teacher (blue) and the policy (pink), on
+    the episodes both solved, with each seed's mean as a dot."""
+    names, means, stds, dots = ("SMPC teacher", "policy"), [], [], []
+    for side in ("teacher", "policy"):
+        per_seed = [p[f"{side}_time_mean_s"] for p in cell.paired]
+        means.append(CellSummary.mean(per_seed) or 0.0)
+        stds.append(CellSummary.mean([p[f"{side}_time_std_s"] for p in cell.paired]) or 0.0)
+        dots.append([v or 0.0 for v in per_seed])
     axis.bar(names, means, yerr=stds, color=("tab:blue", "tab:pink"), capsize=6, alpha=0.8)
-    for x, per_seed in enumerate((cell.teacher_time_mean, cell.time_mean)):
-        axis.scatter([x] * len(per_seed), [v or 0.0 for v in per_seed], color="black", s=12, zorder=3)
-    axis.set_ylabel("completion time (s), mean ± std")
+    for x, per_seed in enumerate(dots):
+        axis.scatter([x] * len(per_seed), per_seed, color="black", s=12, zorder=3)
+    axis.set_ylabel("completion time (s), episodes both solved")
     axis.grid(axis="y", alpha=0.3)
 
 

@@ -6,7 +6,8 @@ batch. Building that same Env and resetting it once gives those initial states; 
 teacher's plant is set to them (physics, goal, object randomisation) before the
 planning loop of `smpc2rl plan` runs, so both sides start each episode from the same
 state. The start distances are returned so a caller can check them against the
-evaluation's own episode records.
+evaluation's own episode records, and each episode's outcome in world order, so the two
+sides can be compared on the episodes both solved.
 """
 
 from __future__ import annotations
@@ -14,10 +15,11 @@ from __future__ import annotations
 import torch
 
 from costs.registry import cost_model
-from tasks.env import Env
+from tasks.env import Env, StepResult
 from tasks.registry import make_task
+from tasks.robots.base import CONTROL_DT
 from tasks.sim import Backend
-from workbench.planning.loop import PlanningLoop
+from workbench.planning.loop import PlanningLoop, PlanStats
 from workbench.planning.tiling import share_objects
 from workbench.presets import Preset
 
@@ -41,10 +43,24 @@ def start_distances(env: Env) -> list[float]:
     return (env.sensor(sensor)[:, :2] - env.goal[:, :2]).norm(dim=1).tolist()
 
 
+class _EpisodeOutcomes(PlanningLoop):
+    """The planning loop, keeping each plant world's outcome: with `parallel == episodes`
+    nothing restarts, so world i is episode i."""
+
+    def __init__(self, *args: object, **kwargs: object) -> None:
+        super().__init__(*args, **kwargs)
+        self.outcomes: dict[int, tuple[bool, float]] = {}
+
+    def _record(self, stats: PlanStats, world: int, result: StepResult, diverged: bool) -> None:
+        super()._record(stats, world, result, diverged)
+        success = not diverged and bool(result.success[world])
+        self.outcomes[world] = (success, float(self.plant.steps[world]) * CONTROL_DT)
+
+
 def teacher_on_episodes(preset: Preset, backend: Backend, episodes: int, seed: int, planner_seed: int) -> dict:
     """Plan `episodes` episodes side by side from the evaluation's initial states."""
     starts = evaluation_starts(preset, backend, episodes, seed)
-    loop = PlanningLoop(
+    loop = _EpisodeOutcomes(
         make_task(preset.task, preset.task_config),
         cost_model(preset.task, preset.weights),
         preset.planner,
@@ -61,4 +77,11 @@ def teacher_on_episodes(preset: Preset, backend: Backend, episodes: int, seed: i
     share_objects(loop.plant, loop.rollouts, worlds, preset.planner.samples_per_tile)
     planted = start_distances(loop.plant)
     stats = loop.run(episodes, progress=False)
-    return {**stats.summary(), "completion_times_s": stats.completion_times_s, "start_distances_m": planted}
+    outcomes = [loop.outcomes.get(world, (False, None)) for world in range(episodes)]
+    return {
+        **stats.summary(),
+        "completion_times_s": stats.completion_times_s,
+        "start_distances_m": planted,
+        "episode_success": [success for success, _ in outcomes],
+        "episode_time_s": [time_s for _, time_s in outcomes],
+    }

@@ -45,6 +45,7 @@ class CellSummary:
     teacher_success: list[float | None]  # q1: on the evaluation episodes; else the dataset's
     dataset_mode_shares: dict[str, float]
     same_initial_states: list[bool]
+    paired: list[dict]  # q1: policy and teacher times on the episodes both solved, per seed
 
     @staticmethod
     def mean(values: list[float | None]) -> float | None:
@@ -114,28 +115,37 @@ def _training(cells: dict[str, CellSummary]) -> list[Verdict]:
 
 def _speed(cells: dict[str, CellSummary]) -> list[Verdict]:
     cell = cells["policy-vs-teacher"]
-    pairs = list(zip(cell.time_mean, cell.teacher_time_mean, strict=True))
-    spreads = list(zip(cell.time_std, cell.teacher_time_std, strict=True))
-    policy, teacher = CellSummary.mean(cell.time_mean), CellSummary.mean(cell.teacher_time_mean)
-    policy_std, teacher_std = CellSummary.mean(cell.time_std), CellSummary.mean(cell.teacher_time_std)
+    policy_means = [p["policy_time_mean_s"] for p in cell.paired]
+    teacher_means = [p["teacher_time_mean_s"] for p in cell.paired]
+    policy_stds = [p["policy_time_std_s"] for p in cell.paired]
+    teacher_stds = [p["teacher_time_std_s"] for p in cell.paired]
+    both = [p["episodes_both_solved"] for p in cell.paired]
+    policy, teacher = CellSummary.mean(policy_means), CellSummary.mean(teacher_means)
+    policy_std, teacher_std = CellSummary.mean(policy_stds), CellSummary.mean(teacher_stds)
     reduction = None if not _both(policy_std, teacher_std) or not teacher_std else 1 - policy_std / teacher_std
     faster = None if not _both(policy, teacher) else 1 - policy / teacher
+    pairs = list(zip(policy_means, teacher_means, strict=True))
     per_seed = ", ".join(f"{fmt(p)} vs {fmt(t)}" for p, t in pairs)
     same = all(cell.same_initial_states) if cell.same_initial_states else None
+    solved = f"on the {', '.join(map(str, both))} episodes both solved per seed"
     return [
         _judge(
             "The trained policy finishes the task faster than its SMPC teacher",
-            "policy mean completion time < teacher mean completion time, on the same episodes, in every seed",
-            f"policy {fmt(policy)} s vs teacher {fmt(teacher)} s ({fmt(None if faster is None else 100 * faster, 1)}%"
-            f" faster); per seed (policy vs teacher): {per_seed}",
-            lambda: None if any(p is None or t is None for p, t in pairs) else all(p < t for p, t in pairs),
+            "policy mean completion time < teacher mean completion time on the episodes both solved, in every seed",
+            f"policy {fmt(policy)} s vs teacher {fmt(teacher)} s "
+            f"({fmt(None if faster is None else 100 * faster, 1)}% faster) {solved}; "
+            f"per seed (policy vs teacher): {per_seed}",
+            lambda: (
+                None if not pairs or any(p is None or t is None for p, t in pairs) else all(p < t for p, t in pairs)
+            ),
         ),
         _judge(
             "The policy is more consistent: 11-45% less spread of task duration",
-            "policy completion-time std < teacher std (mean over seeds); the reduction is reported against 11-45%",
+            "policy completion-time std < teacher std on the episodes both solved (mean over seeds); "
+            "the reduction is reported against the paper's 11-45%",
             f"std policy {fmt(policy_std)} s vs teacher {fmt(teacher_std)} s: "
-            f"{fmt(None if reduction is None else 100 * reduction, 1)}% less spread"
-            f"; per seed: {', '.join(f'{fmt(p)} vs {fmt(t)}' for p, t in spreads)}",
+            f"{fmt(None if reduction is None else 100 * reduction, 1)}% less spread; per seed: "
+            + ", ".join(f"{fmt(p)} vs {fmt(t)}" for p, t in zip(policy_stds, teacher_stds, strict=True)),
             lambda: None if reduction is None else reduction > 0,
         ),
         _judge(
