@@ -2,10 +2,17 @@
 
 from __future__ import annotations
 
+import argparse
 import json
 import subprocess
 import sys
 from pathlib import Path
+
+import pytest
+
+from workbench.cli.main import build_parser, main
+from workbench.cli.planner_flags import planner_config
+from workbench.planning.smpc import PlannerConfig
 
 
 def smpc2rl(*args: str) -> subprocess.CompletedProcess[str]:
@@ -80,3 +87,79 @@ def test_missing_asset_pack_is_a_clear_error_not_a_traceback(tmp_path: Path) -> 
     assert "judo-rai==0.1.0 is not in the cache" in result.stderr
     assert "smpc2rl assets fetch" in result.stderr
     assert "Traceback" not in result.stderr
+
+
+def _subcommands(parser: argparse.ArgumentParser, prefix: tuple[str, ...] = ()) -> list[tuple[str, ...]]:
+    """Every command line that ends in a leaf command: ("plan",), ("bench", "sim"), ..."""
+    found = []
+    for action in parser._actions:
+        if isinstance(action, argparse._SubParsersAction):
+            for name, child in action.choices.items():
+                found += _subcommands(child, (*prefix, name)) or [(*prefix, name)]
+    return found
+
+
+def test_every_command_prints_its_help(capsys: pytest.CaptureFixture[str]) -> None:
+    commands = _subcommands(build_parser())
+    assert ("plan",) in commands and ("bench", "plan") in commands and ("deploy", "sim2sim") in commands
+    for command in commands:
+        with pytest.raises(SystemExit) as done:
+            main([*command, "--help"])
+        assert done.value.code == 0, command
+        assert f"usage: smpc2rl {' '.join(command)}" in capsys.readouterr().out
+
+
+def test_a_bound_from_a_model_field_stops_the_flag_naming_it_and_its_range(
+    capsys: pytest.CaptureFixture[str],
+) -> None:
+    bounds = PlannerConfig.model_fields["samples_per_tile"].metadata
+    assert [b.ge for b in bounds if hasattr(b, "ge")] == [1] and [b.le for b in bounds if hasattr(b, "le")] == [65536]
+    for command in (["plan", "--task", "toy_push"], ["bench", "plan"], ["tune", "--preset", "toy_push_cpu"]):
+        with pytest.raises(SystemExit) as done:
+            main([*command, "--samples-per-tile", "0"])
+        assert done.value.code == 2
+        assert "argument --samples-per-tile/--samples: 0: must lie in [1, 65536]" in capsys.readouterr().err
+    with pytest.raises(SystemExit):
+        main(["train", "--preset", "toy_push_cpu", "--steps", "1", "--batch-size", "1"])  # TD3Config: ge=2
+    assert "argument --batch-size: 1: must lie in [2, 1048576]" in capsys.readouterr().err
+    with pytest.raises(SystemExit):
+        main(["plan", "--task", "toy_push", "--cem-elite-fraction", "nan"])
+    assert "argument --cem-elite-fraction: nan: must be a finite number" in capsys.readouterr().err
+
+
+def test_old_flag_spellings_still_parse_the_same_and_say_they_are_deprecated(
+    capsys: pytest.CaptureFixture[str],
+) -> None:
+    parse = build_parser().parse_args
+    old = parse(["collect", "--preset", "P", "--samples", "300", "--tiles", "4"])
+    assert (old.dataset_samples, old.tiles) == (300, 4)
+    assert capsys.readouterr().err == "smpc2rl: --samples is deprecated; use --dataset-samples\n"
+    new = parse(["collect", "--preset", "P", "--dataset-samples", "300", "--tiles", "4"])
+    assert vars(new) == vars(old) and capsys.readouterr().err == ""
+    plan = parse(
+        ["plan", "--task", "toy_push", "--samples", "16", "--parallel", "2", "--horizon", "20", "--execute", "5"]
+    )
+    assert (plan.samples_per_tile, plan.tiles, plan.horizon_steps, plan.execution_steps) == (16, 2, 20, 5)
+    err = capsys.readouterr().err.splitlines()
+    assert err == [
+        "smpc2rl: --samples is deprecated; use --samples-per-tile",
+        "smpc2rl: --parallel is deprecated; use --tiles",
+        "smpc2rl: --horizon is deprecated; use --horizon-steps",
+        "smpc2rl: --execute is deprecated; use --execution-steps",
+    ]
+    assert parse(["run-preset", "P", "--samples", "7000"]).dataset_samples == 7000
+    assert parse(["bench", "plan", "--samples", "8"]).samples_per_tile == 8
+    assert parse(["tune", "--preset", "P", "--samples", "8"]).samples_per_tile == 8
+
+
+def test_optimizer_flags_set_the_named_rules_settings_over_the_presets() -> None:
+    parse = build_parser().parse_args
+    base = PlannerConfig(optimizer={"name": "cem", "elite_fraction": 0.3})
+    config = planner_config(parse(["plan", "--samples-per-tile", "16"]), base)
+    assert config.samples_per_tile == 16 and config.optimizer == base.optimizer  # the preset's rule and settings
+    config = planner_config(parse(["plan", "--cem-elite-fraction", "0.2"]), base)
+    assert config.optimizer.elite_fraction == 0.2
+    config = planner_config(parse(["plan", "--optimizer", "mppi", "--mppi-temperature", "2"]), base)
+    assert config.optimizer.name == "mppi" and config.optimizer.temperature == 2
+    with pytest.raises(ValueError, match="--mppi-temperature is a setting of the mppi optimizer, not of cem"):
+        planner_config(parse(["plan", "--mppi-temperature", "2"]), base)

@@ -8,6 +8,7 @@ from pathlib import Path
 
 from workbench.cli.fields import add_field_flag
 from workbench.cli.options import Options
+from workbench.cli.planner_flags import add_rollout_flags
 from workbench.collection.collect import CollectSettings
 from workbench.presets import load_preset
 
@@ -27,6 +28,7 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
     add_field_flag(
         collect, Options, "max_episodes_without_success", default=CollectSettings.max_episodes_without_success
     )
+    add_rollout_flags(collect)
     collect.add_argument("--out", type=Path, help="dataset folder (resumed if it exists)")
     collect.set_defaults(run=cmd_collect)
 
@@ -59,6 +61,8 @@ def cmd_collect(args: argparse.Namespace) -> int:
         shard_samples=args.shard_samples,
         first_episode_id=args.first_episode_id,
         max_episodes_without_success=args.max_episodes_without_success,
+        rollout_substeps=args.rollout_substeps,
+        rollout_solver_iterations=args.rollout_iterations,
     )
     workers, devices = args.workers, args.devices.split(",") if args.devices else None
     if args.gpus is not None:
