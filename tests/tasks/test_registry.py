@@ -71,7 +71,7 @@ def test_a_task_module_dropped_into_a_package_is_found_without_importing_the_oth
 
 
 def test_an_unknown_name_is_a_key_error_that_lists_the_known_ones() -> None:
-    with pytest.raises(KeyError, match=r"no task 'cartpole'; known: toy_push, spot_reach, .*g1_box_push"):
+    with pytest.raises(KeyError, match=r"no task 'cartpole'; known: toy_push, .*g1_box_push \(the modules of tasks/"):
         TASKS["cartpole"]
     with pytest.raises(KeyError, match="no cost model 'cartpole'; known: g1_box_push"):
         COST_MODELS["cartpole"]
