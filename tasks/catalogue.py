@@ -55,7 +55,7 @@ def _assigns(module: ast.Module, attribute: str) -> bool:
 
 
 class Catalogue(Mapping[str, Entry]):
-    """`name -> the class a module of `package` assigns to `attribute``, found on first use.
+    """Name -> the class that the module of that name in `package` assigns to `attribute`.
 
     `kind` is the base class every entry must subclass, `name_of` reads the name an entry
     declares (it must be its module's name), `what` names an entry in errors ("task"),
