@@ -43,8 +43,15 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
 
     learning = bench_sub.add_parser("learner", help="TD3 gradient steps/s alone, per learner precision")
     learning.add_argument("--preset", type=Path, required=True, help="its task and training settings")
-    learning.add_argument(
-        "--precisions", type=_precisions, default=["fp32", "tf32", "bf16"], help="comma-separated, baseline first"
+    add_field_flag(
+        learning,
+        TD3Config,
+        "precision",
+        flag="--precisions",
+        dest="precisions",
+        many=True,
+        default=["fp32", "tf32", "bf16"],
+        help="learner precisions to time, comma-separated, baseline first",
     )
     add_field_flag(learning, Options, "updates", default=50)
     add_field_flag(learning, TD3Config, "batch_size", default=None, help="N_b (default: the preset's)")
@@ -63,19 +70,6 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
     page.add_argument("--no-browser", action="store_true", help="no Chromium tab: the server's cost alone")
     page.add_argument("--out", help="append JSON lines here")
     page.set_defaults(run=cmd_bench_ui)
-
-
-def _precisions(text: str) -> list[str]:
-    from typing import get_args
-
-    from rl.precision import Precision
-
-    names = text.split(",")
-    allowed = get_args(Precision)
-    for name in names:
-        if name not in allowed:
-            raise argparse.ArgumentTypeError(f"{name!r} is not one of {', '.join(allowed)}")
-    return names
 
 
 def cmd_bench_sim(args: argparse.Namespace) -> int:

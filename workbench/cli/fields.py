@@ -64,18 +64,24 @@ def add_field_flag(
     field = model.model_fields[name]
     if default is FROM_MODEL:
         default = None if field.is_required() else field.default
-    text = "; ".join(part for part in (help or field.description, _interval(field)) if part)
+    kind = _scalar(field.annotation)
+    names = get_args(kind) if get_origin(kind) is Literal else ()
+    if not names and kind not in _NOUNS:
+        raise TypeError(f"{model.__name__}.{name}: no command-line flag for a field of type {kind}")
+    allowed = f"of {', '.join(names)}" if names and many else _interval(field)
+    text = "; ".join(part for part in (help or field.description, allowed) if part)
     if shown_default is None and default is not None and not required:
         shown_default = ",".join(map(str, default)) if many else str(default)
     if shown_default is not None:
         text = f"{text} (default: {shown_default})"
     if deprecated:
         text = f"{text}; {'/'.join(deprecated)}: the old spelling, deprecated"
-    kind = _scalar(field.annotation)
     options: dict[str, Any] = {}
-    if get_origin(kind) is Literal:
-        options["choices"] = get_args(kind)
-        convert = str
+    if names and not many:
+        options["choices"] = names
+        convert: Callable[[str], Any] = str
+    elif names:
+        convert = _name_list(names)
     else:
         convert = _comma_list(kind, field) if many else _bounded(kind, field)
     return parser.add_argument(
@@ -93,7 +99,7 @@ def add_field_flag(
     )
 
 
-def allowed_range(field: FieldInfo) -> str:
+def _allowed_range(field: FieldInfo) -> str:
     """The field's bounds as a sentence: `must be >= 1`, `must lie in (0, 3600] seconds`."""
     interval = _interval(field)
     if not interval:
@@ -136,7 +142,7 @@ def _within(value: float, field: FieldInfo) -> bool:
 
 
 def _bounded(kind: type, field: FieldInfo) -> Callable[[str], Any]:
-    bounds = allowed_range(field)
+    bounds = _allowed_range(field)
 
     def convert(text: str) -> Any:
         value = _parse(text, kind)
@@ -150,7 +156,7 @@ def _bounded(kind: type, field: FieldInfo) -> Callable[[str], Any]:
 
 
 def _comma_list(kind: type, field: FieldInfo) -> Callable[[str], list]:
-    bounds = allowed_range(field)
+    bounds = _allowed_range(field)
 
     def convert(text: str) -> list:
         try:
@@ -166,12 +172,21 @@ def _comma_list(kind: type, field: FieldInfo) -> Callable[[str], list]:
     return convert
 
 
+def _name_list(allowed: tuple[str, ...]) -> Callable[[str], list[str]]:
+    def convert(text: str) -> list[str]:
+        names = text.split(",")
+        for name in names:
+            if name not in allowed:
+                raise argparse.ArgumentTypeError(f"{name!r} is not one of {', '.join(allowed)}")
+        return names
+
+    return convert
+
+
 _NOUNS = {int: ("an integer", "integers"), float: ("a number", "numbers"), str: ("text", "names")}
 
 
 def _parse(text: str, kind: type) -> Any:
-    if kind not in _NOUNS:
-        raise TypeError(f"no command-line flag for a field of type {kind}")
     try:
         return kind(text)
     except ValueError:
@@ -179,11 +194,9 @@ def _parse(text: str, kind: type) -> Any:
 
 
 def _scalar(annotation: Any) -> Any:
-    """`int | None` -> int; a list field's item type for `many` flags."""
+    """`int | None` -> int: an optional setting's flag takes the setting's type."""
     if get_origin(annotation) in (Union, types.UnionType):
         members = [a for a in get_args(annotation) if a is not type(None)]
         if len(members) == 1:
-            return _scalar(members[0])
-    if get_origin(annotation) in (list, tuple):
-        return _scalar(get_args(annotation)[0])
+            return members[0]
     return annotation
