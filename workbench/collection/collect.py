@@ -15,6 +15,11 @@ went unstable ends its episode as invalid (counted, never stored), and a teacher
 finishes `max_episodes_without_success` episodes in a row without a success stops the
 run with `TeacherStalled`: more of the same would never reach the target.
 
+With rollout options (`rollout_substeps`, `rollout_solver_iterations`, as for
+`smpc2rl plan`) the sample worlds use coarser physics, and since the committed steps are
+the elite rollout's own, so do the stored transitions; the manifest records the options
+and a resume refuses other ones.
+
 Everything is batched over tiles; the only per-step Python is the loop over the
 horizon inside the planner.
 """
@@ -47,11 +52,9 @@ from tasks.files import write_atomic
 from tasks.registry import make_task
 from tasks.robots.base import CONTROL_DT
 from tasks.sim import Backend
-from workbench.planning.smpc import SMPC
-from workbench.planning.tiling import share_objects
+from workbench.planning.assembly import RolloutOptions, assemble
+from workbench.planning.seeds import SEED_STRIDE
 from workbench.presets import Preset
-
-RESUME_SEED_STRIDE = 1_000_003
 
 
 class TeacherStalled(ValueError):
@@ -69,6 +72,12 @@ class CollectSettings:
     first_episode_id: int = 0  # workers of one parallel collection use disjoint ranges
     # A teacher that succeeds 1 time in 20 fails 100 in a row with probability 0.6%.
     max_episodes_without_success: int = 100
+    rollout_substeps: int | None = None  # physics steps per control step in the sample worlds
+    rollout_solver_iterations: int | None = None  # the sample worlds' solver iteration cap
+
+    @property
+    def rollout(self) -> RolloutOptions:
+        return RolloutOptions(substeps=self.rollout_substeps, solver_iterations=self.rollout_solver_iterations)
 
 
 def _schema(env: Env) -> dict[str, FieldSpec]:
@@ -98,12 +107,14 @@ class Collector:
         self.settings = settings
         self.out = out
         task = make_task(preset.task, preset.task_config)
-        k, m = preset.planner.samples_per_tile, settings.tiles
+        m = settings.tiles
         self.manifest = manifest
-        seed = settings.seed + RESUME_SEED_STRIDE * len(self.manifest.shards)  # a resumed run draws new episodes
-        self.starts = Env(task, settings.backend, nworld=m, seed=seed)
-        self.rollouts = Env(task, settings.backend, nworld=m * k, seed=seed + 1, model=self.starts.model)
-        self.smpc = SMPC(preset.planner, self.rollouts, cost_model(preset.task, preset.weights), tiles=m, seed=seed)
+        seed = settings.seed + SEED_STRIDE * len(self.manifest.shards)  # a resumed run draws new episodes
+        cost = cost_model(preset.task, preset.weights)
+        self.assembly = assemble(
+            task, cost, preset.planner, tiles=m, backend=settings.backend, seed=seed, rollout=settings.rollout
+        )
+        self.starts, self.rollouts, self.smpc = self.assembly.plant, self.assembly.rollouts, self.assembly.smpc
         if not self.manifest.fields:
             self.manifest.fields = _schema(self.starts)
             object_body = task.object_body
@@ -111,7 +122,6 @@ class Collector:
                 joint = self.starts.model.body(object_body).jntadr[0]
                 self.manifest.object_qpos_address = int(self.starts.model.jnt_qposadr[joint])
         self.tiles = torch.arange(m, device=self.starts.device)
-        share_objects(self.starts, self.rollouts, self.tiles, k)
         self.tile_state = self.starts.get_state()
         self.actor, self.critic = self.starts.observe()
         self.episode = self._new_episode_ids(m)
@@ -211,7 +221,7 @@ class Collector:
             self.episode[restart] = self._new_episode_ids(restart.numel())
             self.episode_steps[restart] = 0
             self.smpc.reset_warm_start(restart)
-            share_objects(self.starts, self.rollouts, restart, self.smpc.config.samples_per_tile)
+            self.assembly.share_objects(restart)
 
     def _staged_success_samples(self) -> int:
         if not self.staged or not self.succeeded:
@@ -273,7 +283,7 @@ def open_dataset(preset: Preset, settings: CollectSettings, out: Path) -> Manife
             task=preset.task,
             preset_name=preset.name,
             preset_hash=preset.content_hash,
-            planner=preset.planner.model_dump(),
+            planner={**preset.planner.model_dump(), **settings.rollout.record()},
             seed=settings.seed,
             code_version=code_version(),
             control_dt_s=CONTROL_DT,
@@ -291,6 +301,13 @@ def open_dataset(preset: Preset, settings: CollectSettings, out: Path) -> Manife
         raise DatasetError(
             f"{out} was collected with --seed {manifest.seed}, not {settings.seed}: resume it with "
             f"--seed {manifest.seed} or choose another --out"
+        )
+    recorded = {name: manifest.planner.get(name) for name in ("rollout_substeps", "rollout_solver_iterations")}
+    asked = {name: settings.rollout.record().get(name) for name in recorded}
+    if recorded != asked:
+        raise DatasetError(
+            f"{out} was collected with rollout options {recorded}, not {asked}: resume it with those "
+            f"or choose another --out"
         )
     verify_shards(out, manifest)
     return manifest

@@ -17,8 +17,8 @@ from pathlib import Path
 
 from rl.dataset import DatasetError, Manifest, ShardRecord, Statistics, load_manifest, save_manifest
 from workbench.collection.collect import CollectSettings
+from workbench.planning.seeds import WORKER_SEED_STRIDE
 
-WORKER_SEED_STRIDE = 7_000_003
 WORKER_EPISODE_STRIDE = 1_000_000_000
 
 
@@ -56,6 +56,7 @@ def collect_parallel(
             "--shard-samples", str(settings.shard_samples), "--out", str(part),
             "--max-episodes-without-success", str(settings.max_episodes_without_success),
         ]  # fmt: skip
+        command += _rollout_flags(settings)
         environment = dict(os.environ)
         if devices is not None:
             environment["CUDA_VISIBLE_DEVICES"] = devices[index].removeprefix("cuda:")
@@ -71,6 +72,15 @@ def collect_parallel(
         names = ", ".join(str(parts[i] / "worker.log") for i in failed)
         raise DatasetError(f"collection workers {failed} failed; see {names}; rerun the command to resume")
     return merge_workers(out, parts)
+
+
+def _rollout_flags(settings: CollectSettings) -> list[str]:
+    """The collect command's flags for the rollout options that are set (none by default)."""
+    flags = {
+        "--rollout-substeps": settings.rollout_substeps,
+        "--rollout-iterations": settings.rollout_solver_iterations,
+    }
+    return [part for flag, value in flags.items() if value is not None for part in (flag, str(value))]
 
 
 def merge_workers(out: Path, parts: list[Path]) -> Manifest:

@@ -40,6 +40,7 @@ from costs.registry import COST_MODELS, cost_model
 from tasks.base import ContactMode
 from tasks.files import write_atomic
 from tasks.registry import make_task
+from workbench.planning.seeds import SEED_STRIDE
 from workbench.planning.smpc import PlannerConfig
 from workbench.presets import Preset, save_preset
 
@@ -367,6 +368,8 @@ def _check_same_search(folder: Path, settings: SearchSettings) -> None:
         write_atomic(path, settings.model_dump_json(indent=1) + "\n")
         return
     stored = json.loads(path.read_text())
+    if isinstance(stored.get("planner"), dict):  # in today's form (a search stored with a flat optimizer)
+        stored["planner"] = json.loads(PlannerConfig(**stored["planner"]).model_dump_json())
     fresh = json.loads(settings.model_dump_json())
     stored.pop("sampler", None), fresh.pop("sampler", None)  # an optuna upgrade keeps the folder usable
     differing = [key for key in fresh if stored.get(key) != fresh[key]]
@@ -381,7 +384,7 @@ def _sampler(settings: SearchSettings, number: int):
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", optuna.exceptions.ExperimentalWarning)
         return optuna.samplers.TPESampler(
-            seed=(settings.seed * 1_000_003 + number) % 2**32,
+            seed=(settings.seed * SEED_STRIDE + number) % 2**32,
             multivariate=True,
             n_startup_trials=settings.startup_trials,
         )

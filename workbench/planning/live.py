@@ -43,7 +43,8 @@ from tasks.env import Env, StepResult
 from tasks.registry import make_task
 from tasks.robots.base import CONTROL_DT
 from tasks.sim import Backend
-from workbench.planning.loop import sample_world_model
+from workbench.planning.assembly import RolloutOptions, assemble, sample_worlds
+from workbench.planning.seeds import PREDICTOR_SEED_OFFSET
 from workbench.planning.smpc import SMPC, PlannerConfig, Trace
 from workbench.planning.tiling import share_objects
 from workbench.presets import Preset
@@ -110,29 +111,36 @@ class LivePlanner:
         realtime: bool = True,
         rollout_substeps: int | None = None,
         adaptive_samples: bool | None = None,
+        rollout_solver_iterations: int | None = None,
+        device: str | None = None,
     ) -> None:
-        """`rollout_substeps`: coarser sample worlds, as PlanningLoop's (a faster page, a
-        planning model that differs from the plant). `adaptive_samples`: adapt K to keep
-        the loop near real time (default: on for the CPU backend)."""
+        """`rollout_substeps`, `rollout_solver_iterations`: coarser sample worlds, as
+        PlanningLoop's (a faster page, a planning model that differs from the plant; see
+        `RolloutOptions`). `adaptive_samples`: adapt K to keep the loop near real time
+        (default: on for the CPU backend)."""
         self.preset = preset
         self.task = make_task(preset.task, preset.task_config)
         self.cost = cost_model(preset.task, preset.weights)
         self.backend = backend
+        self.device = device
         self.realtime = realtime
         self.ghost_count = ghost_count
-        self.plant = Env(self.task, backend, nworld=1, seed=seed)
-        self.predictor = Env(self.task, backend, nworld=1, seed=seed + 2, model=self.plant.model)
-        share_objects(self.plant, self.predictor, torch.arange(1), 1)  # the episode's true object
+        self.rollout = RolloutOptions(substeps=rollout_substeps, solver_iterations=rollout_solver_iterations)
         self.rollout_substeps = rollout_substeps
-        self._rollout_model = sample_world_model(self.plant.model, substeps=rollout_substeps)
         self._seed = seed
         self.adaptive_samples = backend == "mujoco" if adaptive_samples is None else adaptive_samples
         self.config = preset.planner  # the user's settings; the planner's own are smpc.config
-        self.rollouts: Env | None = None
+        # Uncaptured: the executor steps the plant from its own thread.
+        assembly = assemble(
+            self.task, self.cost, self.config, backend=backend, seed=seed, rollout=self.rollout, device=device
+        )
+        self.plant, self.rollouts = assembly.plant, assembly.rollouts
+        self.predictor = Env(
+            self.task, backend, nworld=1, seed=seed + PREDICTOR_SEED_OFFSET, device=device, model=self.plant.model
+        )
+        share_objects(self.plant, self.predictor, torch.arange(1), 1)  # the episode's true object
         self.smpc: SMPC | None = None
-        self._replans_at_k = 0
-        self._plan_s_at_k = 0.0  # smoothed replan time at the current K
-        self._build(self.config)
+        self._install(assembly.smpc)
         self._episode_start = self.plant.get_state()
         self.episode = 0
         self._pending: deque[Callable[[], None]] = deque()
@@ -168,22 +176,22 @@ class LivePlanner:
             with self._plant_lock:
                 self._view = self._next_view = None
         samples = config.samples_per_tile
-        if self.rollouts is None or self.rollouts.nworld != samples:
-            self.rollouts = Env(
-                self.task,
-                self.backend,
-                nworld=samples,
-                seed=self._seed + 1,
-                model=self._rollout_model,
-                physics_substeps=self.rollout_substeps,
+        if self.rollouts.nworld != samples:
+            self.rollouts = sample_worlds(
+                self.task, self.plant, 1, samples, self.backend, self._seed, self.rollout, self.device
             )
             share_objects(self.plant, self.rollouts, torch.arange(1), samples)
-        smpc = SMPC(config, self.rollouts, self.cost, tiles=1, seed=self._seed)
+        self._install(SMPC(config, self.rollouts, self.cost, tiles=1, seed=self._seed))
+
+    def _install(self, smpc: SMPC) -> None:
+        """Plan with `smpc` from the next replan on, continuing the previous warm start."""
         smpc.warm_start_shift = 0  # plan_now shifts by the steps that really passed
+        previous = self.smpc
         if previous is not None and previous.warm_start.shape == smpc.warm_start.shape:
             smpc.warm_start.copy_(previous.warm_start)
         self.smpc = smpc
-        self._replans_at_k, self._plan_s_at_k = 0, 0.0
+        self._replans_at_k = 0
+        self._plan_s_at_k = 0.0  # smoothed replan time at the current K
 
     def _adapt_samples(self, plan_s: float) -> None:
         """Adaptive K: move K towards what plans in real time, within [floor, user's K]."""

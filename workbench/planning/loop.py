@@ -10,22 +10,20 @@ is counted as diverged and not as a success.
 
 from __future__ import annotations
 
-import copy
 import statistics
 import sys
 import time
 from dataclasses import dataclass, field
 
-import mujoco
 import torch
 
 from costs.base import CostModel
 from tasks.base import ContactMode, Task
-from tasks.env import Env, StepResult
+from tasks.env import StepResult
 from tasks.robots.base import CONTROL_DT
 from tasks.sim import Backend
-from workbench.planning.smpc import SMPC, PlannerConfig
-from workbench.planning.tiling import share_objects
+from workbench.planning.assembly import RolloutOptions, assemble
+from workbench.planning.smpc import PlannerConfig
 
 
 @dataclass
@@ -81,21 +79,6 @@ class PlanStats:
         }
 
 
-def sample_world_model(
-    plant: mujoco.MjModel, solver_iterations: int | None = None, substeps: int | None = None
-) -> mujoco.MjModel:
-    """The plant's model, or a copy with the rollout options of PlanningLoop applied (an
-    Env of it takes `physics_substeps=substeps`)."""
-    if solver_iterations is None and substeps is None:
-        return plant
-    model = copy.deepcopy(plant)
-    if solver_iterations is not None:
-        model.opt.iterations = solver_iterations
-    if substeps is not None:
-        model.opt.timestep = CONTROL_DT / substeps
-    return model
-
-
 class PlanningLoop:
     """A plant and a tiled planner over it, P episodes in parallel."""
 
@@ -111,33 +94,33 @@ class PlanningLoop:
         capture: bool = True,
         rollout_solver_iterations: int | None = None,
         rollout_substeps: int | None = None,
+        device: str | None = None,
     ) -> None:
-        """Both rollout options change the sample worlds only (the plant keeps the scene's
-        own physics), at the price of a planning model that differs from the plant.
-        `rollout_solver_iterations` caps the constraint solver's iterations: on the GPU the
-        K worlds iterate until the slowest converges, so the cap bounds a replan's cost.
-        `rollout_substeps` takes fewer, longer physics steps per control step (1 x 0.02 s
-        instead of Spot's 2 x 0.01 s): the planner is physics-bound, so this is the lever
-        on its speed (a CPU probe: Spot walks the same to within 3 cm over 5 s)."""
+        """The rollout options change the sample worlds only (see `RolloutOptions`); with
+        `capture` the planner's control step and the plant's step replay as CUDA graphs."""
         self.task = task
-        self.plant = Env(task, backend, nworld=parallel, seed=seed, nthread=nthread)
-        worlds = parallel * config.samples_per_tile
-        model = sample_world_model(self.plant.model, rollout_solver_iterations, rollout_substeps)
-        self.rollouts = Env(
-            task, backend, nworld=worlds, seed=seed + 1, nthread=nthread, model=model, physics_substeps=rollout_substeps
+        rollout = RolloutOptions(substeps=rollout_substeps, solver_iterations=rollout_solver_iterations)
+        self.assembly = assemble(
+            task,
+            cost,
+            config,
+            tiles=parallel,
+            backend=backend,
+            seed=seed,
+            rollout=rollout,
+            device=device,
+            nthread=nthread,
+            capture=capture,
+            capture_plant_step=capture,
         )
-        self.smpc = SMPC(config, self.rollouts, cost, tiles=parallel, seed=seed, capture=capture)
+        self.plant, self.rollouts, self.smpc = self.assembly.plant, self.assembly.rollouts, self.assembly.smpc
+        self.plant_step = self.assembly.plant_step
         self.parallel = parallel
-        # Eagerly a plant step is a few hundred small kernels (~5 ms on an H100), a quarter
-        # of a coarse planning cycle; replayed as a graph it is one launch. Recording resets
-        # every plant world, so it comes before the objects are shared with the planner.
-        self.plant_step = self.plant.captured_step() if capture else self.plant.step
-        share_objects(self.plant, self.rollouts, torch.arange(parallel), config.samples_per_tile)
 
     def restart(self, worlds: torch.Tensor) -> None:
         self.plant.reset(worlds)
         self.smpc.reset_warm_start(worlds)
-        share_objects(self.plant, self.rollouts, worlds, self.smpc.config.samples_per_tile)
+        self.assembly.share_objects(worlds)
 
     def run(self, episodes: int, progress: bool = True, max_wall_s: float | None = None) -> PlanStats:
         """Run `episodes` episodes; `simulated_s` is plant time (all worlds advance together).
