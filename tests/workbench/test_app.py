@@ -1,4 +1,5 @@
-"""The workbench server without a browser: it rests while no tab is open and wakes for one.
+"""The workbench server without a browser: it rests while no tab is open and wakes for one,
+and its planner widgets follow the planner's settings models.
 
 A plain websocket client stands in for a tab (tests/workbench/tabs.py).
 """
@@ -11,8 +12,11 @@ from pathlib import Path
 from polling import PAGE_TIMEOUT_S, until
 from tabs import free_port, open_tab, websocket_url
 
-from workbench.presets import load_preset
-from workbench.ui.app import WorkbenchApp
+from workbench.planning.optimizers import OPTIMIZERS
+from workbench.planning.smpc import PlannerConfig
+from workbench.presets import Preset, load_preset
+from workbench.ui.app import PAGE_MAX_SAMPLES_PER_TILE, WorkbenchApp
+from workbench.ui.controls import field_bounds
 
 PRESET = Path(__file__).resolve().parents[2] / "presets" / "toy_push_cpu.json"
 
@@ -35,3 +39,27 @@ def test_the_planner_rests_without_a_tab_and_plans_while_one_is_open(tmp_path: P
             time.sleep(0.05)
     finally:
         app.stop()
+
+
+def test_planner_widgets_follow_the_model_and_the_optimizer_sends_its_nested_settings(tmp_path: Path) -> None:
+    app = WorkbenchApp(load_preset(PRESET), port=free_port(), presets_dir=tmp_path, runs_dir=tmp_path / "runs")
+    try:  # the planner thread is not started: edits land in the live settings at once
+        for name, widget in app.planner_widgets.items():
+            low, high = field_bounds(PlannerConfig, name)
+            assert widget.min == (low or 0.0)
+            assert widget.max == (PAGE_MAX_SAMPLES_PER_TILE if name == "samples_per_tile" else high)
+        controls = app.optimizer_controls
+        assert tuple(controls.choice.options) == tuple(OPTIMIZERS)
+        controls.choice.value = "cem"
+        assert app.live.config.optimizer.name == "cem"
+        assert controls.folders["cem"].visible and not controls.folders["mppi"].visible
+        controls.settings["cem"]["elite_fraction"].value = 0.25
+        assert app.live.config.optimizer.model_dump() == {"name": "cem", "elite_fraction": 0.25}
+        preset = app.current_preset("mppi")
+        planner = {**preset.planner.model_dump(), "optimizer": {"name": "mppi", "temperature": 0.5}}
+        app.apply_preset(Preset(**{**preset.model_dump(), "planner": planner}))
+        assert controls.choice.value == "mppi" and controls.settings["mppi"]["temperature"].value == 0.5
+        assert app.live.config.optimizer.model_dump() == {"name": "mppi", "temperature": 0.5}
+    finally:
+        app.tune.stop()
+        app.server.stop()

@@ -30,6 +30,7 @@ from workbench.presets import Preset, describe_errors, load_preset
 from workbench.ui.access import guard
 from workbench.ui.controls import add_field_widgets
 from workbench.ui.jobs_panel import JobsPanel
+from workbench.ui.optimizer_controls import OptimizerControls
 from workbench.ui.presets_panel import PresetsPanel
 from workbench.ui.scene import ModelDrawing
 from workbench.ui.tune_panel import TunePanel
@@ -165,13 +166,21 @@ class WorkbenchApp:
             self.weight_widgets = add_field_widgets(
                 gui, type(live.cost), live.cost, lambda name, value: self._edit(live.set_weights, {name: value})
             )
+
+        def set_planner(change: dict) -> None:
+            live.set_planner(**change)
+
         with gui.add_folder("Planner settings", expand_by_default=False):
             self.planner_widgets = add_field_widgets(
                 gui,
                 PlannerConfig,
                 live.config,
-                lambda name, value: self._edit(lambda change: live.set_planner(**change), {name: value}),
+                lambda name, value: self._edit(set_planner, {name: value}),
+                fields=[name for name in PlannerConfig.model_fields if name != "optimizer"],
                 caps={"samples_per_tile": PAGE_MAX_SAMPLES_PER_TILE},
+            )
+            self.optimizer_controls = OptimizerControls(
+                gui, live.config.optimizer, lambda optimizer: self._edit(set_planner, {"optimizer": optimizer})
             )
         with gui.add_folder("Rollouts"):
             self.show_rollouts = gui.add_checkbox("Show top-k traces", initial_value=True)
@@ -210,6 +219,7 @@ class WorkbenchApp:
             widget.value = preset.full_weights()[name]
         for name, widget in self.planner_widgets.items():
             widget.value = getattr(preset.planner, name)
+        self.optimizer_controls.show(preset.planner.optimizer)
 
     def _on_frozen(self, path: Path) -> None:
         self.frozen = path

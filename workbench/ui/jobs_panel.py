@@ -16,15 +16,11 @@ import numpy as np
 import viser
 import viser.uplot as uplot
 
-from workbench.pipeline.budgets import BUDGETS
+from workbench.experiments.ablation_budgets import ABLATION_BUDGETS
+from workbench.experiments.ablations.figures import FIGURES
 from workbench.pipeline.jobs import Job, JobManager, JobProgress
 
 EXPORT_FORMATS = ("npz", "hdf5", "minari", "rerun")
-# The paper's experiments `smpc2rl ablate` re-measures, one figure each.
-ABLATION_FIGURES = (
-    "training", "q1-speed", "q2-data-size", "q3-data-quality", "q4-multimodality",
-    "expert-fraction", "phase-out", "bounded-critic",
-)  # fmt: skip
 REFRESH_S = 1.0
 
 
@@ -51,10 +47,12 @@ class JobsPanel:
             self.format = gui.add_dropdown("Export format", options=EXPORT_FORMATS, initial_value="npz")
             gui.add_button("Export dataset").on_click(lambda _: self.export())
             with gui.add_folder("Ablation", expand_by_default=False):
-                self.figure = gui.add_dropdown("Figure", options=ABLATION_FIGURES, initial_value="q1-speed")
-                self.seeds = gui.add_number("Seeds", initial_value=1, min=1, step=1, hint="repeats of every cell")
+                self.figure = gui.add_dropdown("Figure", options=FIGURES, initial_value=FIGURES[0])
+                self.seeds = gui.add_number(
+                    "Seeds", initial_value=3, min=1, step=1, hint="training seeds per cell (the paper: 5)"
+                )
                 self.budget = gui.add_dropdown(
-                    "Budget", options=tuple(BUDGETS), initial_value="small", hint="work per cell, as run-preset's"
+                    "Budget", options=tuple(ABLATION_BUDGETS), initial_value="small", hint="work per cell of the grid"
                 )
                 gui.add_button("Run ablation").on_click(lambda _: self.ablate())
             self.message = gui.add_markdown("")
@@ -116,10 +114,10 @@ class JobsPanel:
         """`smpc2rl ablate` of the chosen figure on the frozen live settings; the runner sizes
         the grid, so the job's total comes from its progress file."""
         figure, budget = self.figure.value, self.budget.value
-        if figure not in ABLATION_FIGURES or budget not in BUDGETS:  # values the dropdowns do not offer
+        if figure not in FIGURES or budget not in ABLATION_BUDGETS:  # values the dropdowns do not offer
             self.message.content = (
-                f"**Not started:** the figure must be one of {', '.join(ABLATION_FIGURES)} "
-                f"and the budget one of {', '.join(BUDGETS)}."
+                f"**Not started:** the figure must be one of {', '.join(FIGURES)} "
+                f"and the budget one of {', '.join(ABLATION_BUDGETS)}."
             )
             return None
         preset = self._preset()
