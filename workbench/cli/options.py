@@ -1,9 +1,10 @@
 """What the command-line settings that no settings model holds mean, and their bounds.
 
-Planner, training and collection settings come from their own models (PlannerConfig,
-TD3Config, ...); the rest of what commands take (how many dataset samples, episodes, tiles,
-how long to run) is declared here once, so every command that takes one spells, bounds and
-explains it the same way. Nothing builds an `Options`: its fields are the declarations.
+Planner and training flags come from their own models (PlannerConfig, an optimizer's
+Config, TD3Config); the rest of what commands take (how many dataset samples, episodes,
+tiles, how long to run, the sample worlds' physics; CollectSettings is a dataclass without
+bounds) is declared here once, so every command that takes one spells, bounds and explains
+it the same way. Nothing builds an `Options`: its fields are the declarations.
 """
 
 from __future__ import annotations

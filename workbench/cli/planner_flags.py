@@ -1,5 +1,5 @@
 """The planner's flags, shared by every command that plans (plan, bench plan, tune), and
-the sample worlds' physics flags (plan, bench plan, tune, serve).
+the sample worlds' physics flags (plan, bench plan, tune, serve, collect).
 
 Each planner flag overrides one `PlannerConfig` field of the preset's (or the defaults');
 `--optimizer` picks an update rule and `--<rule>-<setting>` (`--cem-elite-fraction`) sets
