@@ -102,11 +102,22 @@ class PresetsPanel:
     def diff_text(self, preset: Preset | None = None) -> str:
         """Markdown of what differs from the task's defaults (the live settings if no preset)."""
         shown = preset or self.current_preset("live")
-        weights, planner = shown.full_weights(), shown.planner.model_dump()
+        weights, planner = shown.full_weights(), _dotted(shown.planner.model_dump())
         defaults = cost_model(shown.task).model_dump()
         rows = [f"| {k} | {defaults[k]:g} | {v:g} |" for k, v in weights.items() if v != defaults[k]]
-        base = PlannerConfig().model_dump()
-        rows += [f"| {k} | {base[k]} | {v} |" for k, v in planner.items() if v != base[k]]
+        base = _dotted(PlannerConfig().model_dump())
+        rows += [f"| {k} | {base.get(k, '—')} | {v} |" for k, v in planner.items() if v != base.get(k)]
         if not rows:
             return "Same as the task's defaults."
         return "Differs from the defaults:\n\n| setting | default | here |\n|---|---|---|\n" + "\n".join(rows)
+
+
+def _dotted(settings: dict, prefix: str = "") -> dict[str, object]:
+    """Nested settings (the optimizer's config) as one row each: `optimizer.elite_fraction`."""
+    rows: dict[str, object] = {}
+    for key, value in settings.items():
+        if isinstance(value, dict):
+            rows.update(_dotted(value, f"{prefix}{key}."))
+        else:
+            rows[f"{prefix}{key}"] = value
+    return rows
