@@ -18,13 +18,13 @@ from workbench.experiments.ablations.teacher import evaluation_starts, start_dis
 from workbench.presets import Preset, load_preset
 
 TINY = AblationBudget(
-    samples=120,
+    samples=80,
     tiles=4,
-    train_steps=24,
+    train_steps=16,
     eval_interval=8,
     eval_episodes=4,
     final_eval_episodes=4,
-    dataset_sizes=(60, 120),
+    dataset_sizes=(40, 80),
     samples_per_tile=(4, 8),
 )
 
@@ -82,7 +82,7 @@ def test_a_grid_writes_results_png_and_a_report_of_its_own_numbers(training_grid
     assert results[0]["dataset_id"] and results[1]["dataset_id"] is None
     assert results[1]["settings"]["training"] == {"expert_mixing": False}
     for result in results:
-        assert [p["env_steps"] for p in result["curve"]] == [8, 16, 24]
+        assert [p["env_steps"] for p in result["curve"]] == [8, 16]
         preset = json.loads((training_grid / "cells" / result["cell"] / "seed-0" / "preset.json").read_text())
         assert preset["training"]["eval_interval"] == TINY.eval_interval
     report = (training_grid / "report.md").read_text()

@@ -14,7 +14,7 @@ from workbench.experiments.ablations.figures import FIGURES
 
 def add_parser(subparsers: argparse._SubParsersAction) -> None:
     ablate = subparsers.add_parser("ablate", help="re-measure one of the paper's experiments on a preset")
-    ablate.add_argument("figure", choices=FIGURES)
+    ablate.add_argument("figure", choices=FIGURES, help="which of the paper's figures to re-measure")
     ablate.add_argument("--preset", type=Path, required=True)
     ablate.add_argument("--seeds", type=int, default=3, help="training seeds per cell (the paper: 5)")
     ablate.add_argument("--budget", choices=tuple(ABLATION_BUDGETS), default="small")

@@ -29,8 +29,8 @@ ABLATION_BUDGETS = {
     "small": AblationBudget(
         samples=2000,
         tiles=16,
-        train_steps=300,
-        eval_interval=50,
+        train_steps=500,
+        eval_interval=100,
         eval_episodes=16,
         final_eval_episodes=32,
         dataset_sizes=(250, 750, 2000),

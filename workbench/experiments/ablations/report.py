@@ -94,11 +94,12 @@ def write_report(
     mode = TASKS[preset.task].intended_mode
     found = verdicts(figure.name, cells, mode.name.lower() if mode is not None else None)
     _plot(out / f"{figure.name}.png", figure, preset, cells, results)
-    write_atomic(out / "report.md", _markdown(figure, preset, cells, results, found, command, wall_s))
+    write_atomic(out / "report.md", _markdown(out, figure, preset, cells, results, found, command, wall_s))
     return found
 
 
 def _markdown(
+    out: Path,
     figure: Figure,
     preset: Preset,
     cells: dict[str, CellSummary],
@@ -110,18 +111,22 @@ def _markdown(
     first = results[0]
     seeds = max(c.seeds for c in cells.values())
     cell_walls = sum(r.get("cell_wall_s", 0.0) for r in results)
+    budget = json.loads((out / "grid.json").read_text())["budget_settings"]
     lines = [
         f"# {figure.title}",
         "",
         f"Preset `{preset.name}` ({preset.content_hash}), task `{preset.task}`, {seeds} seed(s), "
         f"backend {first['backend']}, {first['settings']['train_steps']} environment steps per run "
-        f"(x{first['settings']['num_envs']} environments).",
+        f"(x{first['settings']['num_envs']} environments), evaluated every {budget['eval_interval']} steps "
+        f"over {budget['eval_episodes']} episodes; expert datasets collected with {budget['tiles']} "
+        "tiles, seed 0, shared by every training seed.",
         "",
         f"Command: `{command}`",
         "",
-        f"Wall time: {wall_s:.0f} s for the call that finished the grid; the cells' own times add up to "
-        f"{cell_walls:.0f} s (a cell whose dataset or run another cell of the store had made takes only its "
-        "evaluation).",
+        f"Wall time: the cells took {cell_walls:.0f} s in all (each cell's own time: its dataset's collection "
+        "where it made it, its training where it trained it, and its evaluation; a cell whose dataset or run "
+        f"another cell of the store had made takes only its evaluation); the call that wrote this report: "
+        f"{wall_s:.0f} s.",
         "",
         f"| {figure.setting} | seeds | dataset | teacher success | teacher time (s) | final success | "
         "mean success over training | completion time (s) |",
