@@ -4,7 +4,9 @@ The planner runs in its own thread (`workbench.planning.live`); this module draw
 and turns page edits into queued planner edits. GUI state lives on the server, so every
 open tab shows the same sliders, scene and jobs. Panels: planner readouts and buttons,
 cost weights and planner settings (generated from their pydantic models), rollout
-drawing, contact modes, presets, and background jobs.
+drawing, contact modes, presets, background jobs (collect, train, export, ablate) and
+the weight search. The presets, jobs and tune panels are handed plain callbacks built
+here (the live settings, apply a preset, freeze), never the app itself.
 """
 
 from __future__ import annotations
