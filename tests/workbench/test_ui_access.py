@@ -20,7 +20,7 @@ from polling import PAGE_TIMEOUT_S
 from tabs import free_port, open_tab, websocket_url
 from websockets.exceptions import ConnectionClosed, InvalidStatus
 
-from workbench.presets import load_preset
+from workbench.presets import load_preset, shipped_presets_folder
 from workbench.ui.access import AccessPolicy, guard
 from workbench.ui.app import WorkbenchApp, serve
 
@@ -97,6 +97,21 @@ def test_a_preset_outside_the_presets_folder_is_refused_without_saying_whether_i
         assert app.frozen is None
     assert len(messages) == 1 and "Not loaded" in messages.pop()
     assert "link.json" not in app.presets._options()
+
+
+def test_the_load_list_offers_the_shipped_presets_and_a_users_file_of_the_same_name_wins(app: WorkbenchApp) -> None:
+    shipped = sorted(path.name for path in shipped_presets_folder().glob("*.json"))
+    assert set(shipped) <= set(app.presets._options())  # the same list from any working directory
+    app.presets.load("toy_push_default.json")
+    assert app.frozen == shipped_presets_folder().resolve() / "toy_push_default.json"
+    own = app.presets.folder / "toy_push_default.json"
+    own.write_text(PRESET.read_text())
+    try:
+        app.presets.load("toy_push_default.json")
+        assert app.frozen == own.resolve()
+    finally:
+        own.unlink()
+        app.frozen = None
 
 
 def test_an_export_format_the_dropdown_does_not_offer_is_refused(app: WorkbenchApp) -> None:

@@ -28,7 +28,7 @@ from tasks.sim import Backend
 from workbench.pipeline.jobs import JobManager
 from workbench.planning.live import LivePlanner, Snapshot
 from workbench.planning.smpc import PlannerConfig
-from workbench.presets import Preset, describe_errors, load_preset
+from workbench.presets import Preset, describe_errors, load_preset, shipped_presets_folder
 from workbench.ui.access import guard
 from workbench.ui.controls import add_field_widgets
 from workbench.ui.jobs_panel import JobsPanel
@@ -86,7 +86,9 @@ class WorkbenchApp:
         self._build_scene()
         self._build_planner_panel()
         gui, manager = self.server.gui, JobManager(runs_dir)
-        self.presets = PresetsPanel(gui, presets_dir, self.current_preset, self.apply_preset, self._on_frozen)
+        self.presets = PresetsPanel(
+            gui, presets_dir, shipped_presets_folder(), self.current_preset, self.apply_preset, self._on_frozen
+        )
         self.jobs = JobsPanel(gui, manager, backend, preset.task, self.presets.freeze)
         self.tune = TunePanel(gui, manager, backend, self.current_preset, self.apply_preset, self.presets.freeze)
         self._thread = threading.Thread(target=self._render_loop, name="render", daemon=True)

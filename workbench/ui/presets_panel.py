@@ -3,8 +3,10 @@
 Freezing names the file after its content hash (`<name>-<hash8>.json`), so a frozen
 preset is never overwritten and every dataset or run made from it can cite it. A file
 that does not validate is listed too; loading it shows the validation error in the page.
-The page reads and writes only files directly in the presets folder: a name the page sends
-that is not one of them (a `..`, an absolute path, a link out of the folder) is refused
+The page writes only into the user's presets folder (where freezes go) and lists the
+presets there and the shipped ones (installed with the package, so the list is the same from
+any working directory; a user's file of the same name wins). A name the page sends that is
+not a file directly in one of the two folders (a `..`, an absolute path, a link out of the folder) is refused
 with one message, whether or not a file is there, so the page cannot probe the disk.
 The app passes in the live settings, a way to apply a preset and what to do with a preset
 file once it is frozen or loaded; the panel knows nothing else of the app.
@@ -29,14 +31,17 @@ class PresetsPanel:
         self,
         gui: viser.GuiApi,
         folder: Path,
+        shipped: Path | None,
         current_preset: Callable[[str], Preset],
         apply_preset: Callable[[Preset], None],
         on_frozen: Callable[[Path], None],
     ) -> None:
         """`current_preset(name)`: the live settings; `apply_preset`: load settings into the
         live planner (raises ValueError for a preset it cannot plan); `on_frozen(path)`: told
-        of the preset file that jobs now launch with, after a freeze or a load."""
+        of the preset file that jobs now launch with, after a freeze or a load. `folder` is
+        where freezes are written; `shipped`, read-only, is listed after it."""
         self.folder = folder
+        self.folders = (folder,) if shipped is None else (folder, shipped)
         self.current_preset, self.apply_preset, self.on_frozen = current_preset, apply_preset, on_frozen
         with gui.add_folder("Presets"):
             self.name = gui.add_text("Name", initial_value=f"{current_preset('live').task}_tuned")
@@ -50,19 +55,24 @@ class PresetsPanel:
             self.diff = gui.add_markdown(self.diff_text())
 
     def _options(self) -> tuple[str, ...]:
-        return (NONE, *sorted(path.name for path in self.folder.glob("*.json") if self.preset_file(path.name)))
+        names = {path.name for folder in self.folders for path in folder.glob("*.json")}
+        return (NONE, *sorted(name for name in names if self.preset_file(name)))
 
     def preset_file(self, filename: str) -> Path | None:
-        """The file a page-sent name stands for: a `*.json` directly in the presets folder
-        once links are resolved, or None for anything else (existing or not)."""
+        """The file a page-sent name stands for: a `*.json` directly in the user's folder or,
+        failing that, the shipped one, once links are resolved; None for anything else
+        (existing or not)."""
         if not isinstance(filename, str) or not filename.endswith(".json") or Path(filename).name != filename:
             return None
-        try:
-            folder = self.folder.resolve()
-            path = (folder / filename).resolve()
-        except (OSError, ValueError):  # a NUL byte, a link loop
-            return None
-        return path if path.parent == folder else None
+        for folder in self.folders:
+            try:
+                folder = folder.resolve()
+                path = (folder / filename).resolve()
+            except (OSError, ValueError):  # a NUL byte, a link loop
+                return None
+            if path.parent == folder and path.is_file():
+                return path
+        return None
 
     def refresh(self) -> None:
         self.choice.options = self._options()
@@ -87,7 +97,8 @@ class PresetsPanel:
             return
         path = self.preset_file(filename)
         if path is None:
-            self.message.content = f"**Not loaded:** the page loads only the presets listed from `{self.folder}`."
+            listed = " and ".join(f"`{folder}`" for folder in self.folders)
+            self.message.content = f"**Not loaded:** the page loads only the presets listed from {listed}."
             return
         try:
             preset = load_preset(path)
