@@ -12,7 +12,7 @@ import torch
 
 from rl.dataset import load_manifest, read_dataset
 from workbench.collection.collect import CollectSettings
-from workbench.collection.parallel import WORKER_EPISODE_STRIDE, collect_parallel, gpu_devices
+from workbench.collection.parallel import WORKER_EPISODE_STRIDE, _rollout_flags, collect_parallel, gpu_devices
 
 PRESET = Path(__file__).resolve().parents[2] / "presets" / "toy_push_cpu.json"
 
@@ -57,3 +57,9 @@ def test_collect_with_gpus_on_a_machine_without_them_names_the_problem(tmp_path:
         pytest.skip("this machine has CUDA devices")
     assert result.returncode != 0 and "no CUDA device is visible" in result.stderr
     assert not (tmp_path / "ds").exists()
+
+
+def test_workers_get_the_rollout_options_and_no_flags_when_none_are_set() -> None:
+    assert _rollout_flags(CollectSettings(samples=10, tiles=1)) == []
+    coarse = CollectSettings(samples=10, tiles=1, rollout_substeps=1, rollout_solver_iterations=4)
+    assert _rollout_flags(coarse) == ["--rollout-substeps", "1", "--rollout-iterations", "4"]

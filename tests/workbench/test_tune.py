@@ -95,6 +95,17 @@ def test_a_folder_holding_another_search_is_refused(tmp_path: Path) -> None:
         run_search(_request(tmp_path, 2, seed=6), log=lambda _: None)
 
 
+def test_a_search_stored_with_the_old_flat_optimizer_resumes(tmp_path: Path) -> None:
+    run_search(_request(tmp_path, 1), log=lambda _: None)
+    path = tmp_path / "search.json"
+    stored = json.loads(path.read_text())
+    del stored["planner"]["optimizer"]
+    stored["planner"].update({"optimizer": "ps", "cem_elite_fraction": 0.1, "mppi_temperature": 0.1})
+    path.write_text(json.dumps(stored))
+    run_search(_request(tmp_path, 2), log=lambda _: None)
+    assert [r["number"] for r in read_trials(tmp_path / TRIALS_FILE)] == [0, 1]
+
+
 def test_a_torn_last_line_is_dropped_on_resume(tmp_path: Path) -> None:
     path = tmp_path / TRIALS_FILE
     append_line(path, {"number": 0})
