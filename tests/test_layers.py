@@ -41,3 +41,27 @@ def test_a_package_imports_only_the_packages_below_it(package: str) -> None:
 def test_the_presets_package_imports_no_layer() -> None:
     for path in (ROOT / DATA).rglob("*.py"):
         assert not _imported_packages(path) & set(LAYERS), path
+
+
+# workbench's own parts, lowest first; `presets` is workbench/presets.py, the preset schema.
+WORKBENCH_LAYERS = ("planning", "presets", "collection", "pipeline", "experiments", "ui", "benches", "cli")
+
+
+def _workbench_part(path: Path) -> str:
+    relative = path.relative_to(ROOT / "workbench")
+    return relative.parts[0] if len(relative.parts) > 1 else relative.stem
+
+
+@pytest.mark.parametrize("part", WORKBENCH_LAYERS)
+def test_a_part_of_the_workbench_imports_only_the_parts_below_it(part: str) -> None:
+    allowed = set(WORKBENCH_LAYERS[: WORKBENCH_LAYERS.index(part) + 1])
+    folder = ROOT / "workbench"
+    files = sorted(folder.joinpath(part).rglob("*.py")) if (folder / part).is_dir() else [folder / f"{part}.py"]
+    upward = set()
+    for path in files:
+        for node in ast.walk(ast.parse(path.read_text(), filename=str(path))):
+            if isinstance(node, ast.ImportFrom) and node.level == 0 and (node.module or "").startswith("workbench."):
+                target = node.module.split(".")[1]
+                if target in WORKBENCH_LAYERS and target not in allowed:
+                    upward.add(f"{path.relative_to(ROOT)} imports workbench.{target}")
+    assert not upward, sorted(upward)

@@ -15,7 +15,7 @@ from tasks.registry import make_task
 from tasks.robots.base import CONTROL_DT
 from workbench.collection.collect import Collector, CollectSettings, collect, open_dataset
 from workbench.planning.assembly import RolloutOptions, assemble
-from workbench.planning.live import LivePlanner
+from workbench.ui.live import LivePlanner
 from workbench.planning.loop import PlanningLoop
 from workbench.planning.smpc import PlannerConfig
 from workbench.presets import Preset

@@ -57,6 +57,12 @@ def minari_id(manifest: Manifest) -> str:
     return f"smpc2rl/{manifest.task.replace('_', '-')}/{manifest.preset_name.replace('_', '-')}-v0"
 
 
+def _optimizer_name(planner: dict) -> str:
+    """The update rule a manifest records: a name in older datasets, a nested config now."""
+    optimizer = planner.get("optimizer", "ps")
+    return optimizer["name"] if isinstance(optimizer, dict) else str(optimizer)
+
+
 def export_minari(manifest: Manifest, arrays: dict[str, np.ndarray], out: Path) -> None:
     """Writes the Minari folder tree under `out` (its MINARI_DATASETS_PATH)."""
     import gymnasium as gym
@@ -98,7 +104,7 @@ def export_minari(manifest: Manifest, arrays: dict[str, np.ndarray], out: Path) 
         env=env_spec(manifest.task, "actor_critic"),
         observation_space=observation_space,
         action_space=action_space,
-        algorithm_name=f"SMPC ({manifest.planner['optimizer']}), preset {manifest.preset_hash}",
+        algorithm_name=f"SMPC ({_optimizer_name(manifest.planner)}), preset {manifest.preset_hash}",
         author="smpc2rl",
         description=f"SMPC expert demonstrations for {manifest.task} (sparse reward), code {manifest.code_version}",
     )

@@ -1,6 +1,6 @@
 """The workbench page (`smpc2rl serve`): live SMPC tuning in a browser, built on viser.
 
-The planner runs in its own thread (`workbench.planning.live`); this module draws its snapshots
+The planner runs in its own thread (`workbench.ui.live`); this module draws its snapshots
 and turns page edits into queued planner edits. GUI state lives on the server, so every
 open tab shows the same sliders, scene and jobs. Panels: planner readouts and buttons,
 cost weights and planner settings (generated from their pydantic models), rollout
@@ -26,7 +26,7 @@ from pydantic import ValidationError
 
 from tasks.sim import Backend
 from workbench.pipeline.jobs import JobManager
-from workbench.planning.live import LivePlanner, Snapshot
+from workbench.ui.live import LivePlanner, Snapshot
 from workbench.planning.smpc import PlannerConfig
 from workbench.presets import Preset, describe_errors, load_preset, shipped_presets_folder
 from workbench.ui.access import guard
