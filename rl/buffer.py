@@ -1,14 +1,18 @@
 """Replay storage as preallocated tensors on the learner's device.
 
 `ReplayBuffer` is the online ring buffer; `ExpertBuffer` holds the SMPC dataset,
-sampled uniformly. Both yield the same batch layout, so mixing is a concatenation.
-Terminated and truncated are kept apart: only termination stops the bootstrap.
+sampled uniformly. Both yield the same batch layout, so mixing is a concatenation:
+`MixedReplay` draws an update's batch from the two. Terminated and truncated are kept
+apart: only termination stops the bootstrap.
 """
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 import torch
 
+from rl.config import TD3Config
 from rl.nstep import OUTPUT as FIELDS
 from tasks.memory import require_memory
 
@@ -71,3 +75,31 @@ class ExpertBuffer(ReplayBuffer):
         sizes = {name: (replay[name].shape[1] if replay[name].dim() > 1 else 0) for name in names}
         super().__init__(len(replay["reward"]), sizes, device)
         self.add({name: replay[name].float() for name in names})
+
+
+class MixedReplay:
+    """An update's batch of `batch_size` transitions: from the online buffer alone, or,
+    while expert mixing is on, a share `expert_fraction` of it from the expert buffer.
+    The trainer fills both buffers and decides when mixing ends; the agent samples."""
+
+    def __init__(self, online: ReplayBuffer, expert: ExpertBuffer | None, config: TD3Config) -> None:
+        self.online = online
+        self.expert = expert
+        self.batch_size = config.batch_size
+        self.expert_fraction = config.expert_fraction
+        self.return_floor = config.expert_return_floor
+
+    def sample(self, mixing: bool, generator: torch.Generator | None = None) -> dict[str, torch.Tensor]:
+        return self._draw(mixing, lambda source, n: source.sample(n, generator))
+
+    def sample_in_graph(self, mixing: bool) -> dict[str, torch.Tensor]:
+        """Drawn as a captured graph must draw (see `ReplayBuffer.sample_in_graph`)."""
+        return self._draw(mixing, lambda source, n: source.sample_in_graph(n))
+
+    def _draw(self, mixing: bool, draw: Callable[[ReplayBuffer, int], dict[str, torch.Tensor]]) -> dict:
+        expert_size = round(self.batch_size * self.expert_fraction) if mixing else 0
+        sources = [(self.online, self.batch_size - expert_size), (self.expert, expert_size)]
+        parts = [draw(source, n) for source, n in sources if n > 0]
+        if self.return_floor and self.batch_size - expert_size > 0:  # online returns are not known
+            parts[0]["return_to_go"] = torch.full_like(parts[0]["reward"], -torch.inf)
+        return parts[0] if len(parts) == 1 else {key: torch.cat([part[key] for part in parts]) for key in parts[0]}

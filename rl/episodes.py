@@ -45,7 +45,7 @@ class EpisodeRecord:
 
 
 class EpisodeLog:
-    """Fed by `rl.td3.evaluate` batch by batch; statistics stay on the device until a
+    """Fed by `rl.evaluation.evaluate` batch by batch; statistics stay on the device until a
     batch ends, as evaluate's own outcomes do."""
 
     def __init__(self) -> None:

@@ -19,11 +19,11 @@ from typing import TYPE_CHECKING
 import torch
 
 if TYPE_CHECKING:
-    from rl.td3 import TD3
+    from rl.agent import TD3Agent
 
 
 class CapturedUpdates:
-    def __init__(self, agent: TD3) -> None:
+    def __init__(self, agent: TD3Agent) -> None:
         self.agent = agent
         self.graphs: dict[tuple[bool, bool], tuple[torch.cuda.CUDAGraph, dict[str, torch.Tensor]]] = {}
 

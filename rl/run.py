@@ -18,8 +18,9 @@ from rl.config import TD3Config
 from rl.dataset import load_manifest, load_replay
 from rl.distributed import SINGLE, Group
 from rl.episodes import EpisodeLog, slow_tail
+from rl.evaluation import evaluate
 from rl.networks import Actor
-from rl.td3 import TD3, evaluate
+from rl.trainer import Trainer
 from tasks.env import Env
 from tasks.files import write_atomic
 from tasks.registry import make_task
@@ -48,10 +49,10 @@ def train(
     expert = load_replay(dataset) if dataset is not None and config.expert_mixing else None
     teacher = load_manifest(dataset).statistics.summary() if dataset is not None else None
     task = make_task(task_name, task_config)
-    agent = TD3(task, config, out, expert=expert, backend=backend, seed=seed, device=device, group=group)
+    trainer = Trainer(task, config, out, expert=expert, backend=backend, seed=seed, device=device, group=group)
     checkpoint = out / "checkpoint.pt"
     if checkpoint.exists():
-        agent.load(checkpoint)
+        trainer.load(checkpoint)
     out.mkdir(parents=True, exist_ok=True)
     run = {
         **(provenance or {}),
@@ -61,8 +62,8 @@ def train(
     }
     if group.leader:
         write_atomic(out / "run.json", json.dumps({**run, "learners": group.world_size}, indent=1) + "\n")
-    metrics = agent.train(env_steps, max_wall_s=max_wall_s)
-    return {**metrics, "env_steps": agent.env_steps, "complete": not agent.stopped_early}
+    metrics = trainer.train(env_steps, max_wall_s=max_wall_s)
+    return {**metrics, "env_steps": trainer.env_steps, "complete": not trainer.stopped_early}
 
 
 def load_actor(checkpoint: Path, device: str = "cpu") -> tuple[Actor, dict]:

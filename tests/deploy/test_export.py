@@ -13,7 +13,7 @@ import torch
 from deploy.export import export_policy
 from rl.config import TD3Config
 from rl.run import load_actor
-from rl.td3 import TD3
+from rl.trainer import Trainer
 from tasks.registry import make_task
 
 TINY = {"num_envs": 4, "batch_size": 32, "buffer_size": 1000, "actor_hidden": (64, 64), "critic_hidden": (32,),
@@ -23,8 +23,8 @@ TINY = {"num_envs": 4, "batch_size": 32, "buffer_size": 1000, "actor_hidden": (6
 @pytest.fixture(scope="module")
 def checkpoint(tmp_path_factory: pytest.TempPathFactory) -> Path:
     out = tmp_path_factory.mktemp("run")
-    agent = TD3(make_task("toy_push"), TD3Config(**TINY), out, device="cpu")
-    agent.train(10, progress=False)  # trained a little, so the normaliser is not the identity
+    trainer = Trainer(make_task("toy_push"), TD3Config(**TINY), out, device="cpu")
+    trainer.train(10, progress=False)  # trained a little, so the normaliser is not the identity
     return out / "checkpoint.pt"
 
 

@@ -17,7 +17,7 @@ from deploy.export import export_policy
 from deploy.runtime import Runtime, SimulatedRobot, StateSample
 from rl.config import TD3Config
 from rl.networks import Actor
-from rl.td3 import TD3
+from rl.trainer import Trainer
 from tasks.env import Env
 from tasks.registry import make_task
 
@@ -101,11 +101,11 @@ TINY = {"num_envs": 4, "batch_size": 32, "buffer_size": 1000, "actor_hidden": (6
 @pytest.fixture(scope="module")
 def exported(tmp_path_factory: pytest.TempPathFactory) -> Path:
     out = tmp_path_factory.mktemp("run")
-    agent = TD3(make_task("toy_push"), TD3Config(**TINY), out, device="cpu")
-    agent.train(10, progress=False)
+    trainer = Trainer(make_task("toy_push"), TD3Config(**TINY), out, device="cpu")
+    trainer.train(10, progress=False)
     with torch.no_grad():  # a last layer that saturates tanh, where float32 rounding shows
-        agent.actor.net[-1].weight.mul_(200.0)
-    agent.save(out / "checkpoint.pt")
+        trainer.agent.actor.net[-1].weight.mul_(200.0)
+    trainer.save(out / "checkpoint.pt")
     return export_policy(out / "checkpoint.pt", "onnx")
 
 

@@ -17,7 +17,7 @@ import torch.multiprocessing as mp
 from rl.config import TD3Config
 from rl.dataset import load_replay
 from rl.distributed import Group
-from rl.td3 import TD3
+from rl.trainer import Trainer
 from tasks.registry import make_task
 from workbench.presets import Preset, save_preset
 
@@ -38,15 +38,18 @@ def _learner(rank: int, world_size: int, port: int, expert: Path, out: Path) -> 
     dist.init_process_group("gloo", init_method=f"tcp://127.0.0.1:{port}", rank=rank, world_size=world_size)
     torch.set_num_threads(1)
     group = Group(rank=rank, world_size=world_size)
-    agent = TD3(make_task("toy_push"), TD3Config(**SMALL), out, expert=load_replay(expert), device="cpu", group=group)
-    first_observation = agent.actor_obs.clone()
-    agent.train(10, progress=False)
+    trainer = Trainer(
+        make_task("toy_push"), TD3Config(**SMALL), out, expert=load_replay(expert), device="cpu", group=group
+    )
+    first_observation = trainer.actor_obs.clone()
+    trainer.train(10, progress=False)
+    agent = trainer.agent
     state = {
         "actor": torch.cat([p.flatten() for p in agent.actor.parameters()]),
         "critic": torch.cat([p.flatten() for p in agent.critic.parameters()]),
         "normalizer": torch.cat([agent.actor.normalizer.mean, agent.critic.normalizer.var]),
         "observation": first_observation.flatten(),
-        "buffer": agent.buffer.data["actor_obs"][: agent.buffer.size].flatten(),
+        "buffer": trainer.buffer.data["actor_obs"][: trainer.buffer.size].flatten(),
     }
     torch.save(state, out.parent / f"rank{rank}.pt")
     dist.destroy_process_group()

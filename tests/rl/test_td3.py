@@ -13,11 +13,13 @@ import pytest
 import torch
 from pydantic import ValidationError
 
+from rl.agent import TD3Agent
 from rl.config import TD3Config, for_task
 from rl.dataset import load_replay
 from rl.episodes import EpisodeLog, slow_tail
+from rl.evaluation import evaluate
 from rl.networks import Critic
-from rl.td3 import TD3, evaluate
+from rl.trainer import Trainer
 from tasks.env import Env
 from tasks.registry import make_task
 from workbench.presets import Preset, save_preset
@@ -28,10 +30,10 @@ SMALL = {
 }  # fmt: skip
 
 
-def _agent(tmp_path: Path, expert: Path | None, **overrides: object) -> TD3:
+def _trainer(tmp_path: Path, expert: Path | None, **overrides: object) -> Trainer:
     config = TD3Config(**{**SMALL, **overrides})
     data = load_replay(expert) if expert is not None else None
-    return TD3(make_task("toy_push"), config, tmp_path / "run", expert=data, device="cpu")
+    return Trainer(make_task("toy_push"), config, tmp_path / "run", expert=data, device="cpu")
 
 
 def test_defaults_are_the_papers_table_two_with_the_g1_override() -> None:
@@ -66,7 +68,7 @@ def test_bounded_critic_stays_inside_the_return_bounds_for_any_input() -> None:
 
 
 def test_termination_stops_the_bootstrap_and_truncation_does_not(tmp_path: Path) -> None:
-    agent = _agent(tmp_path, None, smoothing_noise=0.0)  # deterministic targets
+    agent = _trainer(tmp_path, None, smoothing_noise=0.0).agent  # deterministic targets
     n = 4
     actor_size = agent.actor.normalizer.mean.shape[0]
     critic_size = agent.critic.normalizer.mean.shape[0]
@@ -84,49 +86,49 @@ def test_termination_stops_the_bootstrap_and_truncation_does_not(tmp_path: Path)
 
 
 def test_expert_mixing_fills_half_the_batch_until_phase_out(tmp_path: Path, expert: Path) -> None:
-    agent = _agent(tmp_path, expert, batch_size=100)
+    trainer = _trainer(tmp_path, expert, batch_size=100)
     for _ in range(3):
-        agent.explore()
-    agent.expert.data["reward"][:] = 7.0  # a sentinel no online transition can carry
-    batch = agent.batch(agent.mixing)
+        trainer.explore()
+    trainer.expert.data["reward"][:] = 7.0  # a sentinel no online transition can carry
+    batch = trainer.replay.sample(trainer.mixing, trainer.agent.generator)
     assert int((batch["reward"] == 7.0).sum()) == 50
-    agent.config = agent.config.model_copy(update={"phase_out_threshold": 0.0})
-    agent._evaluate_and_log(0.0, 0, 0)  # success >= 0 passes the threshold
-    assert not agent.mixing
-    assert int((agent.batch(agent.mixing)["reward"] == 7.0).sum()) == 0
-    ablated = _agent(tmp_path / "b", expert, expert_mixing=False)
+    trainer.config = trainer.config.model_copy(update={"phase_out_threshold": 0.0})
+    trainer._evaluate_and_log(0.0, 0, 0)  # success >= 0 passes the threshold
+    assert not trainer.mixing
+    assert int((trainer.replay.sample(trainer.mixing, trainer.agent.generator)["reward"] == 7.0).sum()) == 0
+    ablated = _trainer(tmp_path / "b", expert, expert_mixing=False)
     assert ablated.expert is None and not ablated.mixing
 
 
 def test_asymmetric_critic_sees_exact_observations_actor_noisy_ones(tmp_path: Path) -> None:
-    asymmetric = _agent(tmp_path, None)
-    symmetric = _agent(tmp_path / "s", None, asymmetric=False)
+    asymmetric = _trainer(tmp_path, None).agent
+    symmetric = _trainer(tmp_path / "s", None, asymmetric=False).agent
     actor_size = asymmetric.actor.normalizer.mean.shape[0]
     assert asymmetric.critic.normalizer.mean.shape[0] > actor_size  # critic obs carry more
     assert symmetric.critic.normalizer.mean.shape[0] == actor_size
 
 
 def test_only_the_sparse_reward_reaches_the_buffer(tmp_path: Path) -> None:
-    agent = _agent(tmp_path, None, exploration_noise_min=1.0, exploration_noise_max=1.0)
+    trainer = _trainer(tmp_path, None, exploration_noise_min=1.0, exploration_noise_max=1.0)
     for _ in range(60):
-        agent.explore()
-    rewards = {round(r, 3) for r in agent.buffer.data["reward"][: agent.buffer.size].unique().tolist()}
+        trainer.explore()
+    rewards = {round(r, 3) for r in trainer.buffer.data["reward"][: trainer.buffer.size].unique().tolist()}
     assert rewards <= {0.0, -1.0, -200.0}  # -2 / (1 - gamma) on a crash
 
 
 def test_gamma_must_match_the_task(tmp_path: Path) -> None:
     with pytest.raises(ValueError, match=r"td3\.gamma=0\.97 must equal the task's gamma=0\.99"):
-        _agent(tmp_path, None, gamma=0.97)
+        _trainer(tmp_path, None, gamma=0.97)
 
 
 def test_checkpoint_resumes_where_training_stopped(tmp_path: Path, expert: Path) -> None:
-    agent = _agent(tmp_path, expert)
-    agent.train(20, progress=False)
-    first = agent.actor.net[0].weight.clone()
-    resumed = _agent(tmp_path, expert)
+    trainer = _trainer(tmp_path, expert)
+    trainer.train(20, progress=False)
+    first = trainer.agent.actor.net[0].weight.clone()
+    resumed = _trainer(tmp_path, expert)
     resumed.load(tmp_path / "run" / "checkpoint.pt")
-    assert resumed.env_steps == 20 and resumed.buffer.size == agent.buffer.size
-    torch.testing.assert_close(resumed.actor.net[0].weight, first)
+    assert resumed.env_steps == 20 and resumed.buffer.size == trainer.buffer.size
+    torch.testing.assert_close(resumed.agent.actor.net[0].weight, first)
     resumed.train(30, progress=False)
     lines = (tmp_path / "run" / "metrics.jsonl").read_text().splitlines()
     assert [json.loads(line)["env_steps"] for line in lines] == [10, 20, 30]
@@ -137,13 +139,13 @@ def test_checkpoint_resumes_where_training_stopped(tmp_path: Path, expert: Path)
 
 
 def test_best_pt_keeps_the_highest_success_then_the_fastest_policy_across_a_resume(tmp_path: Path) -> None:
-    agent = _agent(tmp_path, None)
+    trainer = _trainer(tmp_path, None)
     best = tmp_path / "run" / "best.pt"
     best.parent.mkdir()
 
     def offer(step: int, success: float, time_s: float | None) -> int:
-        agent.env_steps = step
-        agent._keep_if_best({"success_rate": success, "completion_time_mean_s": time_s})
+        trainer.env_steps = step
+        trainer._keep_if_best({"success_rate": success, "completion_time_mean_s": time_s})
         return torch.load(best, weights_only=False)["env_steps"]
 
     assert offer(10, 0.0, None) == 10
@@ -151,10 +153,10 @@ def test_best_pt_keeps_the_highest_success_then_the_fastest_policy_across_a_resu
     assert offer(30, 0.5, 4.5) == 20  # as successful, slower: kept out
     assert offer(40, 0.5, 3.0) == 40
     assert offer(50, 0.25, 1.0) == 40  # faster but less successful: kept out
-    agent.save(tmp_path / "run" / "checkpoint.pt")
-    resumed = _agent(tmp_path, None)
+    trainer.save(tmp_path / "run" / "checkpoint.pt")
+    resumed = _trainer(tmp_path, None)
     resumed.load(tmp_path / "run" / "checkpoint.pt")
-    agent = resumed
+    trainer = resumed
     assert offer(60, 0.5, 3.5) == 40 and offer(70, 1.0, 5.0) == 70
     assert torch.load(best, weights_only=False)["buffer"] is None
 
@@ -162,19 +164,19 @@ def test_best_pt_keeps_the_highest_success_then_the_fastest_policy_across_a_resu
 def test_a_wall_clock_limit_stops_training_checkpointed_and_a_resume_refills_the_buffer(
     tmp_path: Path, expert: Path
 ) -> None:
-    agent = _agent(tmp_path, expert, checkpoint_buffer=False, checkpoint_interval=1000)
-    agent.train(10_000, progress=False, max_wall_s=0.5)
-    assert agent.stopped_early and 0 < agent.env_steps < 10_000
+    trainer = _trainer(tmp_path, expert, checkpoint_buffer=False, checkpoint_interval=1000)
+    trainer.train(10_000, progress=False, max_wall_s=0.5)
+    assert trainer.stopped_early and 0 < trainer.env_steps < 10_000
     saved = torch.load(tmp_path / "run" / "checkpoint.pt", weights_only=False)
-    assert saved["buffer"] is None and saved["env_steps"] == agent.env_steps
-    resumed = _agent(tmp_path, expert, checkpoint_buffer=False, checkpoint_interval=1000)
+    assert saved["buffer"] is None and saved["env_steps"] == trainer.env_steps
+    resumed = _trainer(tmp_path, expert, checkpoint_buffer=False, checkpoint_interval=1000)
     resumed.load(tmp_path / "run" / "checkpoint.pt")
-    assert resumed.buffer.size == 0 and resumed.env_steps == agent.env_steps
-    updates = resumed.updates
-    resumed.train(agent.env_steps + 5, progress=False)
-    assert not resumed.stopped_early and resumed.env_steps == agent.env_steps + 5
+    assert resumed.buffer.size == 0 and resumed.env_steps == trainer.env_steps
+    updates = resumed.agent.updates
+    resumed.train(trainer.env_steps + 5, progress=False)
+    assert not resumed.stopped_early and resumed.env_steps == trainer.env_steps + 5
     # Learning waits until the empty buffer holds learning_starts steps again: 2 of the 5.
-    assert resumed.updates - updates == 4
+    assert resumed.agent.updates - updates == 4
     assert resumed.buffer.size == 5 * SMALL["num_envs"]
 
 
@@ -243,7 +245,7 @@ def test_n_step_returns_stop_at_episode_ends() -> None:
 
 
 def test_target_networks_move_tau_of_the_way_and_copy_the_normalisers(tmp_path: Path) -> None:
-    agent = _agent(tmp_path, None, tau=0.25)
+    agent = _trainer(tmp_path, None, tau=0.25).agent
     with torch.no_grad():
         for parameter in [*agent.actor.parameters(), *agent.critic.parameters()]:
             parameter.add_(1.0)
@@ -264,10 +266,11 @@ def test_learner_precision_keeps_updates_finite_and_inside_the_bound(tmp_path: P
     runs = {}
     for name in ("fp32", precision):
         torch.manual_seed(0)
-        agent = _agent(tmp_path / name, None, precision=name, batch_size=256)
+        trainer = _trainer(tmp_path / name, None, precision=name, batch_size=256)
         for _ in range(20):
-            agent.explore()
-        metrics = [agent.update() for _ in range(10)][-1]
+            trainer.explore()
+        agent = trainer.agent
+        metrics = [agent.update(trainer.mixing) for _ in range(10)][-1]
         assert all(torch.isfinite(value).all() for value in metrics.values())
         assert float(metrics["q_min"]) >= -2.0 - 1e-6 and float(metrics["q_max"]) <= 0.0
         runs[name] = [p.detach().clone() for p in agent.critic.parameters()]
@@ -280,10 +283,10 @@ def test_learner_precision_keeps_updates_finite_and_inside_the_bound(tmp_path: P
         TD3Config(precision="fp16")
 
 
-def _ending_transitions(agent: TD3, n: int, reward: float) -> dict[str, torch.Tensor]:
+def _ending_transitions(agent: TD3Agent, n: int, reward: float) -> dict[str, torch.Tensor]:
     """n random transitions that all end their episode with `reward`: no bootstrap, so the
     critic's target is exactly reward x reward_scale."""
-    data = agent.buffer.data
+    data = agent.replay.online.data
     batch = {name: torch.randn((n, *tensor.shape[1:]), device=tensor.device) for name, tensor in data.items()}
     batch["action"] = batch["action"].clamp(-1.0, 1.0)
     batch["reward"] = torch.full((n,), reward, device=agent.device)
@@ -302,18 +305,19 @@ def test_updates_learn_from_what_the_buffer_holds_now(tmp_path: Path, device: st
     must move from -0.01 to about their mean, then to -1 once all of them pay -100. The
     eager CPU run is the same test's control."""
     config = TD3Config(**{**SMALL, "batch_size": 256, "critic_lr": 1e-3, "cuda_graph": graph})
-    agent = TD3(make_task("toy_push"), config, tmp_path / "run", device=device)
+    trainer = Trainer(make_task("toy_push"), config, tmp_path / "run", device=device)
+    agent = trainer.agent
     assert (agent.captured is not None) == graph
 
     def q_after(updates: int) -> float:
-        values = [float(agent.update()["q_mean"]) for _ in range(updates)]
+        values = [float(agent.update(trainer.mixing)["q_mean"]) for _ in range(updates)]
         return sum(values[-50:]) / 50
 
-    agent.buffer.add(_ending_transitions(agent, 512, -1.0))
+    trainer.buffer.add(_ending_transitions(agent, 512, -1.0))
     assert q_after(400) == pytest.approx(-0.01, abs=0.01)
-    agent.buffer.add(_ending_transitions(agent, 512, -100.0))
+    trainer.buffer.add(_ending_transitions(agent, 512, -100.0))
     assert -0.7 < q_after(600) < -0.3
-    agent.buffer.data["reward"].fill_(-100.0)
+    trainer.buffer.data["reward"].fill_(-100.0)
     assert q_after(600) < -0.85
     if graph:
         assert len(agent.captured.graphs) == 2  # (no mixing) x (critic only, with actor)
@@ -337,8 +341,8 @@ def test_evaluation_and_exploration_count_crashes(tmp_path: Path) -> None:
     env = Env(make_task("toy_push", small_arena), nworld=4, seed=0)
     result = evaluate(env, _Straight(-1.0), episodes=6)
     assert result.crash_rate == 1.0 and result.success_rate == 0.0
-    agent = TD3(make_task("toy_push", small_arena), TD3Config(**SMALL), tmp_path / "run", device="cpu")
-    agent.train(200, progress=False)
+    trainer = Trainer(make_task("toy_push", small_arena), TD3Config(**SMALL), tmp_path / "run", device="cpu")
+    trainer.train(200, progress=False)
     rows = [json.loads(line) for line in (tmp_path / "run" / "metrics.jsonl").read_text().splitlines()]
     assert sum(row["explore_episodes"] for row in rows) > 0
     for row in rows:
@@ -378,7 +382,7 @@ def test_clipped_double_q_bootstraps_from_the_twin_minimum_and_off_from_their_me
     targets = {}
     for clipped in (True, False):
         torch.manual_seed(3)  # the same networks, so the twin targets differ only by the switch
-        agent = _agent(tmp_path / str(clipped), None, smoothing_noise=0.0, clipped_double_q=clipped)
+        agent = _trainer(tmp_path / str(clipped), None, smoothing_noise=0.0, clipped_double_q=clipped).agent
         actor_size = agent.actor.normalizer.mean.shape[0]
         critic_size = agent.critic.normalizer.mean.shape[0]
         batch = {
@@ -398,16 +402,17 @@ def test_clipped_double_q_bootstraps_from_the_twin_minimum_and_off_from_their_me
 
 
 def test_expert_return_floor_holds_expert_targets_at_their_realised_return(tmp_path: Path, expert: Path) -> None:
-    agent = _agent(tmp_path, expert, batch_size=100, expert_return_floor=True)
+    trainer = _trainer(tmp_path, expert, batch_size=100, expert_return_floor=True)
+    agent = trainer.agent
     for _ in range(3):
-        agent.explore()
-    floor = agent.expert.data["return_to_go"][: agent.expert.size]
+        trainer.explore()
+    floor = trainer.expert.data["return_to_go"][: trainer.expert.size]
     assert bool(torch.isfinite(floor).all()) and float(floor.max()) <= 0.0  # every toy episode succeeded
     with torch.no_grad():  # a critic that values everything at the crash bound
         for layer in (agent.critic_target.q1[-1], agent.critic_target.q2[-1]):
             layer.weight.zero_()
             layer.bias.fill_(-50.0)
-    batch = agent.batch(agent.mixing)
+    batch = trainer.replay.sample(trainer.mixing, agent.generator)
     target = agent.td_target(batch)
     expert_rows = torch.isfinite(batch["return_to_go"])
     assert int(expert_rows.sum()) == 50  # half the batch is expert data, the online half has no floor
@@ -417,19 +422,20 @@ def test_expert_return_floor_holds_expert_targets_at_their_realised_return(tmp_p
     assert bool((target[expert_rows] > -1.0).all())  # the teacher's actions are valued as it realised them
     online_bootstraps = batch["terminated"][~expert_rows] == 0
     assert bool((target[~expert_rows][online_bootstraps] < -1.9).all())  # no floor: the critic's -2 passes
-    plain = _agent(tmp_path / "plain", expert, batch_size=100)
+    plain = _trainer(tmp_path / "plain", expert, batch_size=100)
     plain.explore()
-    assert "return_to_go" not in plain.batch(plain.mixing)  # off by default: the paper's target
+    plain_batch = plain.replay.sample(plain.mixing, plain.agent.generator)
+    assert "return_to_go" not in plain_batch  # off by default: the paper's target
 
 
 def test_random_episode_start_spreads_the_time_limits_over_steps(tmp_path: Path) -> None:
-    agent = _agent(tmp_path, None, random_episode_start=True, num_envs=64)
-    max_steps = agent.env.task.config.max_steps
-    elapsed = agent.env.steps.clone()
+    trainer = _trainer(tmp_path, None, random_episode_start=True, num_envs=64)
+    max_steps = trainer.env.task.config.max_steps
+    elapsed = trainer.env.steps.clone()
     assert int(elapsed.min()) >= 0 and int(elapsed.max()) < max_steps
     assert len(torch.unique(elapsed)) > 32  # not one synchronized phase
-    agent.explore()
-    truncated_at_once = int((agent.env.steps == 0).sum())  # worlds whose limit came this step
+    trainer.explore()
+    truncated_at_once = int((trainer.env.steps == 0).sum())  # worlds whose limit came this step
     assert truncated_at_once < 8
-    synchronized = _agent(tmp_path / "b", None, num_envs=64)
+    synchronized = _trainer(tmp_path / "b", None, num_envs=64)
     assert int(synchronized.env.steps.max()) == 0  # the default: every world starts at step 0

@@ -20,8 +20,9 @@ from pathlib import Path
 
 import torch
 
+from rl.agent import TD3Agent
 from rl.precision import Precision
-from rl.td3 import TD3, synced_clock
+from rl.trainer import Trainer, synced_clock
 from tasks.registry import make_task
 from workbench.benches.sim import append_row, device_name
 from workbench.pipeline.training import td3_config
@@ -30,14 +31,14 @@ from workbench.presets import Preset
 WARMUP_UPDATES = 10
 
 
-def _fill_with_random_transitions(agent: TD3, count: int) -> None:
-    data = agent.buffer.data
+def _fill_with_random_transitions(agent: TD3Agent, count: int) -> None:
+    data = agent.replay.online.data
     batch = {name: torch.randn((count, *tensor.shape[1:]), device=tensor.device) for name, tensor in data.items()}
     batch["action"] = batch["action"].clamp(-1.0, 1.0)
     batch["reward"] = -(torch.rand(count, device=batch["reward"].device) > 0.01).float()
     batch["terminated"] = (torch.rand(count, device=batch["terminated"].device) < 0.01).float()
     batch["discount"] = torch.full((count,), agent.config.gamma, device=batch["discount"].device)
-    agent.buffer.add(batch)
+    agent.replay.online.add(batch)
 
 
 def bench_learner(
@@ -72,13 +73,13 @@ def _bench_variant(
     buffer_size = 4 * config.batch_size  # the update's cost does not depend on the capacity
     small = config.model_copy(update={"num_envs": 1, "eval_episodes": 1, "buffer_size": buffer_size})
     with tempfile.TemporaryDirectory() as folder:
-        agent = TD3(make_task(preset.task, preset.task_config), small, Path(folder), device=device)
+        agent = Trainer(make_task(preset.task, preset.task_config), small, Path(folder), device=device).agent
     _fill_with_random_transitions(agent, buffer_size)
     for _ in range(WARMUP_UPDATES):  # with graph, these capture it
-        agent.update()
+        agent.update(mixing=False)
     started = synced_clock(agent.device)
     for _ in range(updates):
-        metrics = agent.update()
+        metrics = agent.update(mixing=False)
     seconds = synced_clock(agent.device) - started
     if not all(torch.isfinite(value).all() for value in metrics.values()):
         raise FloatingPointError(f"precision={precision}: an update produced a non-finite loss or Q value")

@@ -1,0 +1,281 @@
+"""Offline-to-online TD3 on the sparse task reward, in one readable loop (FastTD3 style).
+
+The trainer owns what the agent (`rl.agent`) does not: the training and evaluation
+environments, the online and expert buffers, the expert mixing and its phase-out, the
+evaluation schedule, `metrics.jsonl`, checkpoints, resume and the wall-clock stop.
+Many environments step together; every environment step adds one transition per world
+to the online buffer and runs `gradient_steps` updates. While expert mixing is on, a
+share `expert_fraction` of every batch comes from the SMPC dataset; it is switched off
+for good the first time the evaluated success rate reaches `phase_out_threshold`.
+Under torchrun each rank is one data-parallel learner (`rl.distributed`): its own
+environments and buffer, gradients averaged, rank 0 evaluating and checkpointing.
+Only termination (success or crash) stops the bootstrap; a time-limit truncation
+bootstraps from the true next observation, which the environment hands over before it
+resets the world.
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from pathlib import Path
+
+import torch
+
+from rl.agent import TD3Agent
+from rl.buffer import ExpertBuffer, MixedReplay, ReplayBuffer
+from rl.config import TD3Config
+from rl.distributed import SINGLE, Group
+from rl.evaluation import Evaluation, evaluate
+from rl.nstep import NStepWindow, nstep_dataset
+from tasks.base import Task
+from tasks.env import Env
+from tasks.files import replace_atomic
+from tasks.sim import Backend
+
+# Offsets from the run's seed, so that no two random streams of a run are the same one.
+# Each data-parallel rank steps its own environments and draws its own batches and noise
+# (a prime stride: rank seeds never land on another rank's evaluation seed); the
+# evaluation environments start other episodes than the exploration worlds' first ones.
+RANK_SEED_STRIDE = 1009
+EVALUATION_SEED_OFFSET = 7
+
+
+def synced_clock(device: torch.device) -> float:
+    """The time once `device` has finished what was queued on it (GPU work is asynchronous)."""
+    if device.type == "cuda":
+        torch.cuda.synchronize(device)
+    return time.perf_counter()
+
+
+class Trainer:
+    def __init__(
+        self,
+        task: Task,
+        config: TD3Config,
+        out: Path,
+        expert: dict[str, torch.Tensor] | None = None,
+        backend: Backend = "mujoco",
+        seed: int = 0,
+        device: str | None = None,
+        group: Group = SINGLE,
+    ) -> None:
+        """`expert`: the SMPC dataset's transitions (`rl.dataset.load_replay`), mixed in
+        while `config.expert_mixing`. `out` is the run folder of metrics and checkpoints."""
+        if abs(config.gamma - task.config.gamma) > 1e-12:
+            raise ValueError(
+                f"td3.gamma={config.gamma} must equal the task's gamma={task.config.gamma}: "
+                "the crash penalty and the critic's bound both derive from it"
+            )
+        self.config = config
+        self.out = out
+        self.group = group
+        self.device = torch.device(device or ("cuda" if torch.cuda.is_available() else "cpu"))
+        torch.manual_seed(seed)
+        seed += RANK_SEED_STRIDE * group.rank
+        sim_device = str(self.device) if backend == "warp" and self.device.type == "cuda" else None
+        self.env = Env(task, backend, nworld=config.num_envs, seed=seed, device=sim_device)
+        if config.random_episode_start:
+            # as rsl_rl's init_at_random_ep_len: a time limit bootstraps, so an episode cut
+            # short costs nothing, and the replay stops holding every world at the same phase
+            elapsed = torch.randint(
+                0, task.config.max_steps, (config.num_envs,), generator=torch.Generator().manual_seed(seed)
+            )
+            self.env.steps.copy_(elapsed)
+        # evaluation worlds: at most 64, or a quarter of the exploration worlds where there
+        # are more (a GPU run evaluates 256 episodes in one batch for the time of 64)
+        eval_worlds = min(config.eval_episodes, max(64, config.num_envs // 4))
+        eval_seed = seed + EVALUATION_SEED_OFFSET
+        self.eval_env = Env(task, backend, nworld=eval_worlds, seed=eval_seed, model=self.env.model, device=sim_device)
+        graphed = self.device.type == "cuda" and config.cuda_graph and not group.active
+        # With cuda_graph, environment steps are replayed graphs too (where the simulator is on CUDA)
+        self.env_step = self.env.captured_step() if graphed else self.env.step
+        self.eval_step = self.eval_env.captured_step() if graphed else self.eval_env.step
+        self.actor_obs, self.critic_obs = self.env.observe()
+        actor_size, critic_size = self.actor_obs.shape[1], self.critic_obs.shape[1]
+        action_size = self.env.action_size
+        sizes = {
+            "actor_obs": actor_size, "critic_obs": critic_size, "action": action_size, "reward": 0,
+            "next_actor_obs": actor_size, "next_critic_obs": critic_size, "terminated": 0, "discount": 0,
+        }  # fmt: skip
+        self.window = NStepWindow(config.n_step, config.gamma)
+        self.buffer = ReplayBuffer(config.buffer_size, sizes, self.device)
+        self.expert: ExpertBuffer | None = None
+        if expert is not None and config.expert_mixing:
+            replay = nstep_dataset(expert, config.n_step, config.gamma, with_return_to_go=config.expert_return_floor)
+            self.expert = ExpertBuffer(replay, self.device)
+        self.replay = MixedReplay(self.buffer, self.expert, config)
+        critic_input_size = critic_size if config.asymmetric else actor_size
+        self.agent = TD3Agent(
+            config, actor_size, critic_input_size, action_size, self.replay, self.device, seed, graphed, group
+        )
+        self.mixing = self.expert is not None
+        if self.expert is not None:
+            data, size = self.expert.data, self.expert.size
+            critic_view = self.agent.critic_view(data["actor_obs"], data["critic_obs"])
+            self.agent.update_normalizers(data["actor_obs"][:size], critic_view[:size])
+        self.env_steps = 0
+        self.best: tuple[float, float] | None = None  # (success rate, -mean time) of best.pt
+        self.last_metrics: dict[str, torch.Tensor] = {}
+        self.phase_ms: dict[str, float] = {}  # one timed step per evaluation interval, see train()
+        # How the exploration episodes ended since the last evaluation (success, crash, time
+        # limit), counted on the device: when the critic's Q falls below -1 (all the -1
+        # reward allows), this tells crashes from a biased critic.
+        self.explore_outcomes = torch.zeros(3, dtype=torch.long, device=self.env.device)
+        self.stopped_early = False  # the last train() call ended at its wall-clock limit
+
+    # --- the loop -----------------------------------------------------------------------------
+    def train(self, total_env_steps: int, progress: bool = True, max_wall_s: float | None = None) -> dict:
+        """Train up to `total_env_steps`; with `max_wall_s`, stop earlier, checkpointed, once this
+        call has run that long (a resume continues), so a run fits a machine's time slot."""
+        config = self.config
+        self.out.mkdir(parents=True, exist_ok=True)
+        started = time.perf_counter()
+        steps_at_start, updates_at_start = self.env_steps, self.agent.updates
+        metrics_path = self.out / "metrics.jsonl"
+        self.stopped_early = False
+        while self.env_steps < total_env_steps:
+            # The step after each evaluation is timed, phase by phase, with device syncs
+            # (timing every step would stall a GPU run); its numbers go in the next row.
+            timed = self.env_steps % config.eval_interval == 0
+            clock = [synced_clock(self.device)] if timed else []
+            self.explore()
+            clock += [synced_clock(self.device)] if timed else []
+            if self.buffer.size >= max(1, config.learning_starts * config.num_envs):  # a resume may refill it
+                for _ in range(config.gradient_steps):
+                    self.last_metrics = self.agent.update(self.mixing)
+            if timed:
+                clock.append(synced_clock(self.device))
+                self.phase_ms = {"explore_ms": 1000 * (clock[1] - clock[0]), "updates_ms": 1000 * (clock[2] - clock[1])}
+            if self.env_steps % config.eval_interval == 0 or self.env_steps == total_env_steps:
+                evaluation_started = time.perf_counter()
+                record = self._evaluate_and_log(started, steps_at_start, updates_at_start)
+                record["evaluation_s"] = time.perf_counter() - evaluation_started
+                if self.group.leader:
+                    with metrics_path.open("a") as stream:
+                        stream.write(json.dumps(record) + "\n")
+                    self._keep_if_best(record)
+                if progress and self.group.leader:
+                    print(
+                        f"step {self.env_steps}/{total_env_steps}: success {record['success_rate']:.0%}, "
+                        f"expert {record['expert_fraction']:.2f}, {record['env_steps_per_s']:.0f} env steps/s",
+                        flush=True,
+                    )
+            out_of_time = False
+            if max_wall_s is not None:  # rank 0's clock decides for every rank
+                out_of_time = bool(self.group.broadcast_value(time.perf_counter() - started >= max_wall_s, self.device))
+            checkpoint_due = self.env_steps % config.checkpoint_interval == 0 or self.env_steps == total_env_steps
+            if (checkpoint_due or out_of_time) and self.group.leader:
+                self.save(self.out / "checkpoint.pt")
+            if out_of_time and self.env_steps < total_env_steps:
+                self.stopped_early = True
+                if self.group.leader:
+                    print(f"stopped at step {self.env_steps}/{total_env_steps}: wall-clock limit {max_wall_s:.0f} s")
+                break
+        return self.metrics()
+
+    @torch.no_grad()
+    def explore(self) -> None:
+        """One step of every environment with exploration noise; stores the transitions."""
+        action = self.agent.explore(self.actor_obs, self.critic_obs)
+        result = self.env_step(action.to(self.env.device))
+        transition = self.window.push(
+            {
+                "actor_obs": self.actor_obs,
+                "critic_obs": self.critic_obs,
+                "action": action,
+                "reward": result.reward,
+                "next_actor_obs": result.actor_obs,
+                "next_critic_obs": result.critic_obs,
+                "terminated": result.terminated.float(),
+                "ended": (result.terminated | result.truncated).float(),
+            }
+        )
+        if transition is not None:
+            self.buffer.add(transition)
+        self.actor_obs, self.critic_obs = result.actor_obs, result.critic_obs
+        ended = result.terminated | result.truncated
+        outcomes = (ended & result.success, ended & result.crashed, result.truncated & ~result.terminated)
+        self.explore_outcomes += torch.stack([outcome.sum() for outcome in outcomes])
+        finished = torch.nonzero(ended).flatten()
+        if finished.numel():
+            actor_obs, critic_obs = self.env.reset(finished)
+            self.actor_obs = torch.where(ended[:, None], actor_obs, self.actor_obs)
+            self.critic_obs = torch.where(ended[:, None], critic_obs, self.critic_obs)
+        self.env_steps += 1
+
+    def metrics(self) -> dict[str, float]:
+        return {name: float(value) for name, value in self.last_metrics.items()}
+
+    def _evaluate_and_log(self, started: float, steps_at_start: int, updates_at_start: int) -> dict:
+        """Rank 0 evaluates; every rank takes its success rate for the phase-out decision."""
+        if self.group.leader:
+            evaluation = evaluate(self.eval_env, self.agent.actor, self.config.eval_episodes, self.eval_step)
+        else:
+            evaluation = Evaluation(0.0, None, None, 0)
+        success_rate = self.group.broadcast_value(evaluation.success_rate, self.device)
+        if self.mixing and success_rate >= self.config.phase_out_threshold:
+            self.mixing = False  # phase the expert data out, for good
+        elapsed = max(time.perf_counter() - started, 1e-9)
+        succeeded, crashed, timed_out = self.explore_outcomes.tolist()
+        self.explore_outcomes.zero_()
+        ended = max(succeeded + crashed + timed_out, 1)
+        new_transitions = (self.env_steps - steps_at_start) * self.config.num_envs * self.group.world_size
+        return {
+            "env_steps": self.env_steps,
+            "transitions": self.env_steps * self.config.num_envs * self.group.world_size,
+            "updates": self.agent.updates,
+            "success_rate": evaluation.success_rate,
+            "completion_time_mean_s": evaluation.completion_time_mean_s,
+            "completion_time_std_s": evaluation.completion_time_std_s,
+            "crash_rate": evaluation.crash_rate,
+            "explore_episodes": succeeded + crashed + timed_out,
+            "explore_success_share": succeeded / ended,
+            "explore_crash_share": crashed / ended,
+            "explore_timeout_share": timed_out / ended,
+            "expert_fraction": self.config.expert_fraction if self.mixing else 0.0,
+            "env_steps_per_s": new_transitions / elapsed,
+            "learners": self.group.world_size,
+            "gradient_steps_per_s": (self.agent.updates - updates_at_start) / elapsed,
+            "wall_s": elapsed,
+            **self.phase_ms,
+            **self.metrics(),
+        }
+
+    # --- checkpoints --------------------------------------------------------------------------
+    def _keep_if_best(self, record: dict) -> None:
+        """Training curves of sparse-reward TD3 wander (a later policy can be slower than an
+        earlier one), so the best evaluation so far is kept as `best.pt`: highest success
+        rate, then shortest mean completion time. Its numbers come from the training-time
+        evaluation episodes; `eval` on it with another seed gives the unbiased ones."""
+        time_s = record["completion_time_mean_s"]
+        score = (record["success_rate"], -time_s if time_s is not None else float("-inf"))
+        if self.best is None or score > self.best:
+            self.best = score
+            self.save(self.out / "best.pt", with_buffer=False)
+
+    def save(self, path: Path, with_buffer: bool = True) -> None:
+        """The agent's `state_dict()` and the trainer's own state, in one flat dictionary
+        (`rl.run.load_actor` reads `config` and `actor` from it)."""
+        # Data-parallel ranks each hold their own shard: none is saved, a resume refills them.
+        keep_buffer = with_buffer and self.config.checkpoint_buffer and not self.group.active
+        state = {
+            "config": self.config.model_dump(mode="json"),
+            "task": self.env.task.name,
+            "task_config": self.env.task.config.model_dump(mode="json"),
+            **self.agent.state_dict(),
+            "env_steps": self.env_steps,
+            "mixing": self.mixing,
+            "buffer": self.buffer.state_dict() if keep_buffer else None,
+            "best": self.best,
+        }
+        replace_atomic(path, lambda scratch: torch.save(state, scratch))
+
+    def load(self, path: Path) -> None:
+        state = torch.load(path, map_location=self.device, weights_only=False)
+        self.agent.load_state_dict(state)
+        self.env_steps = state["env_steps"]
+        self.mixing = state["mixing"] and self.expert is not None
+        self.best = tuple(state["best"]) if state.get("best") is not None else None
+        if state["buffer"] is not None:
+            self.buffer.load_state_dict(state["buffer"])
