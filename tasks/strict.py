@@ -12,7 +12,9 @@ from __future__ import annotations
 import typing
 from typing import Any
 
+import annotated_types
 from pydantic import BaseModel, ConfigDict, ValidationInfo, field_validator
+from pydantic.fields import FieldInfo
 
 
 def _mentions(annotation: Any, kind: Any) -> bool:
@@ -50,3 +52,42 @@ class StrictModel(BaseModel):
         if where is not None:
             raise ValueError(f"{'.'.join(where) + ': ' if where else ''}must be a number, not true or false")
         return value
+
+
+def interval(field: FieldInfo) -> str:
+    """A field's bounds as written once in its model: `[1, 65536]`, `(0, 3600] seconds`,
+    `>= 1`; empty for an unbounded field. Every message that states an allowed range reads it
+    from here, so the range in an error is the one the model enforces."""
+    low = high = None
+    for bound in field.metadata:
+        if isinstance(bound, annotated_types.Ge):
+            low = ("[", ">=", bound.ge)
+        elif isinstance(bound, annotated_types.Gt):
+            low = ("(", ">", bound.gt)
+        elif isinstance(bound, annotated_types.Le):
+            high = ("]", "<=", bound.le)
+        elif isinstance(bound, annotated_types.Lt):
+            high = (")", "<", bound.lt)
+    if low and high:
+        text = f"{low[0]}{low[2]}, {high[2]}{high[0]}"
+    elif low or high:
+        _, sign, value = low or high
+        text = f"{sign} {value}"
+    else:
+        return ""
+    extra = field.json_schema_extra if isinstance(field.json_schema_extra, dict) else {}
+    return f"{text} {extra['unit']}" if "unit" in extra else text
+
+
+def field_at(model: type[BaseModel], location: tuple[int | str, ...]) -> FieldInfo | None:
+    """The field a pydantic error's `loc` points at, through nested models; None where the
+    path leaves plain models (a dict key, a list index, a union's tag)."""
+    current: type[BaseModel] | None = model
+    field = None
+    for key in location:
+        if current is None or not isinstance(key, str) or key not in current.model_fields:
+            return None
+        field = current.model_fields[key]
+        annotation = field.annotation
+        current = annotation if isinstance(annotation, type) and issubclass(annotation, BaseModel) else None
+    return field

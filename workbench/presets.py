@@ -16,13 +16,13 @@ from importlib import resources
 from pathlib import Path
 from typing import Any
 
-from pydantic import Field, ValidationError, model_validator
+from pydantic import BaseModel, Field, ValidationError, model_validator
 
 from costs.registry import COST_MODELS, cost_model
 from rl.config import TD3Config
 from tasks.files import write_atomic
 from tasks.registry import TASKS, make_task
-from tasks.strict import StrictModel
+from tasks.strict import StrictModel, field_at, interval
 from workbench.planning.smpc import PlannerConfig
 
 # Presets were first hashed with the planner's optimizer flat: its name beside these two
@@ -79,9 +79,9 @@ class Preset(StrictModel):
             raise ValueError(
                 f"weights {sorted(unknown)} are not terms of {self.task}'s cost model; its terms: {', '.join(terms)}"
             )
-        _within("weights", lambda: cost_model(self.task, self.weights))  # bounds
+        _within("weights", lambda: cost_model(self.task, self.weights), COST_MODELS[self.task])  # bounds
         _within("task_config", lambda: make_task(self.task, self.task_config))
-        _within("training", lambda: TD3Config(**self.training))
+        _within("training", lambda: TD3Config(**self.training), TD3Config)
         return self
 
     @property
@@ -105,23 +105,33 @@ def _flat_optimizer(planner: dict[str, Any]) -> dict[str, Any]:
     return {**planner, "optimizer": name, **FLAT_OPTIMIZER_SETTINGS, **flat}
 
 
-def _within(field: str, build: Callable[[], object]) -> None:
+def _within(field: str, build: Callable[[], object], model: type[BaseModel] | None = None) -> None:
     """Validate a part of the preset with its own model, naming its fields from the preset's root."""
     try:
         build()
     except ValidationError as error:
-        raise ValueError(describe_errors(error, field, prefix=f"{field}.")) from None
+        raise ValueError(describe_errors(error, field, prefix=f"{field}.", model=model)) from None
 
 
-def describe_errors(error: ValidationError, subject: str = "value", prefix: str = "") -> str:
+BOUND_ERRORS = ("greater_than", "greater_than_equal", "less_than", "less_than_equal")
+
+
+def describe_errors(
+    error: ValidationError, subject: str = "value", prefix: str = "", model: type[BaseModel] | None = None
+) -> str:
     """A pydantic error as one line: `field.path: message; ...` (the field named first).
 
     A validator's own message already names its fields, so it is shown without pydantic's
-    "Value error, " and without a subject."""
+    "Value error, " and without a subject. Pydantic names only the bound that was broken;
+    given the `model` that was validated, a bound error also states the field's whole range."""
     parts = []
     for entry in error.errors():
         message = entry["msg"].removeprefix("Value error, ")
         location = ".".join(map(str, entry["loc"]))
+        field = field_at(model, entry["loc"]) if model is not None and entry["type"] in BOUND_ERRORS else None
+        allowed = interval(field) if field is not None else ""
+        if allowed:
+            message = f"{message} (allowed: {allowed})"
         if location:
             parts.append(f"{prefix}{location}: {message}")
         elif entry["type"] == "value_error":
@@ -168,7 +178,7 @@ def load_preset(path: str | Path) -> Preset:
     try:
         return Preset.model_validate_json(text)
     except ValidationError as error:
-        raise InvalidPreset(f"preset {path} is invalid: {describe_errors(error, 'preset')}") from None
+        raise InvalidPreset(f"preset {path} is invalid: {describe_errors(error, 'preset', model=Preset)}") from None
 
 
 def save_preset(preset: Preset, folder: Path) -> Path:
