@@ -27,6 +27,7 @@ horizon inside the planner.
 from __future__ import annotations
 
 import json
+import logging
 import sys
 import time
 from dataclasses import dataclass
@@ -34,6 +35,7 @@ from pathlib import Path
 
 import numpy as np
 import torch
+from tqdm import tqdm
 
 from costs.registry import cost_model
 from rl.dataset import (
@@ -55,6 +57,8 @@ from tasks.sim import Backend
 from workbench.planning.assembly import RolloutOptions, assemble
 from workbench.planning.seeds import SEED_STRIDE
 from workbench.presets import Preset
+
+log = logging.getLogger(__name__)
 
 
 class TeacherStalled(ValueError):
@@ -139,6 +143,10 @@ class Collector:
         target = self.settings.samples
         started = time.perf_counter()
         collected_before = self.manifest.samples
+        self.bar = tqdm(
+            total=target, initial=collected_before, unit="sample",
+            disable=not self.settings.progress, file=sys.stderr, dynamic_ncols=True,
+        )  # fmt: skip
         while self.manifest.samples < target:
             self._replan()
             if self._staged_success_samples() >= min(self.settings.shard_samples, target - self.manifest.samples):
@@ -147,8 +155,7 @@ class Collector:
                 self._progress(started, collected_before)
             if self.episodes_since_success >= self.settings.max_episodes_without_success:
                 self._stall()
-        if self.settings.progress:
-            print(file=sys.stderr)
+        self.bar.close()
         return self.manifest
 
     def _stall(self) -> None:
@@ -207,8 +214,8 @@ class Collector:
         statistics.completion_times_s.extend((lengths[success].float() * CONTROL_DT).tolist())
         self.succeeded.extend(self.episode[success].tolist())
         self.episodes_since_success = 0 if success.any() else self.episodes_since_success + int(finished.sum())
-        if invalid.any() and self.settings.progress:
-            print(f"\n{int(invalid.sum())} episode(s) invalid: every rollout went unstable", file=sys.stderr)
+        if invalid.any():
+            log.warning("%d episode(s) invalid: every rollout went unstable", int(invalid.sum()))
         # Advance: finished tiles start new episodes, the others continue from the elite.
         self.tile_state = plan.state_after_execution
         self.actor, self.critic = steps["actor_obs"][:, -1].clone(), steps["critic_obs"][:, -1].clone()
@@ -264,14 +271,8 @@ class Collector:
             "success_rate": statistics.success_rate,
         }
         write_atomic(self.out / "progress.json", json.dumps(report))  # what the workbench's job panel reads
-        print(
-            f"\r{collected + pending}/{self.settings.samples} samples, {rate:,.0f} samples/s, "
-            f"{statistics.finished_episodes} episodes, success {statistics.success_rate:.0%}, "
-            f"ETA {eta if eta is not None else float('nan'):.0f} s   ",
-            end="",
-            file=sys.stderr,
-            flush=True,
-        )
+        self.bar.update(collected + pending - self.bar.n)
+        self.bar.set_postfix_str(f"{statistics.finished_episodes} episodes, success {statistics.success_rate:.0%}")
 
 
 def open_dataset(preset: Preset, settings: CollectSettings, out: Path) -> Manifest:

@@ -10,12 +10,14 @@ is counted as diverged and not as a success.
 
 from __future__ import annotations
 
+import logging
 import statistics
 import sys
 import time
 from dataclasses import dataclass, field
 
 import torch
+from tqdm import tqdm
 
 from costs.base import CostModel
 from tasks.base import ContactMode, Task
@@ -24,6 +26,8 @@ from tasks.robots.base import CONTROL_DT
 from tasks.sim import Backend
 from workbench.planning.assembly import RolloutOptions, assemble
 from workbench.planning.smpc import PlannerConfig
+
+log = logging.getLogger(__name__)
 
 
 @dataclass
@@ -137,6 +141,7 @@ class PlanningLoop:
         started_at = time.perf_counter()
         started = self.parallel
         active = torch.arange(self.parallel, device=plant.device) < episodes
+        bar = tqdm(total=episodes, unit="episode", disable=not progress, file=sys.stderr, dynamic_ncols=True)
         while active.any():
             if max_wall_s is not None and time.perf_counter() - started_at > max_wall_s:
                 stats.unfinished = int(active.sum())
@@ -164,36 +169,23 @@ class PlanningLoop:
                 restart = torch.nonzero(finished & fresh).flatten()
                 if restart.numel():
                     self.restart(restart)
-            if progress:
-                self._progress(stats, episodes, started_at)
+            bar.update(stats.episodes - bar.n)
+            bar.set_postfix_str(
+                f"success {stats.success_rate:.0%}, "
+                f"{stats.simulated_s / max(time.perf_counter() - started_at, 1e-9):.2f}x real time"
+            )
+        bar.close()
         stats.wall_s = time.perf_counter() - started_at
         plant.sim.check_overflow()
-        if progress:
-            print(file=sys.stderr)
         return stats
 
     def _record(self, stats: PlanStats, world: int, result: StepResult, diverged: bool) -> None:
         stats.episodes += 1
         if diverged:
             stats.diverged += 1
-            print(f"\nplant world {world} diverged (unstable physics); episode invalid, reset", file=sys.stderr)
+            log.warning("plant world %d diverged (unstable physics); episode invalid, reset", world)
         elif bool(result.success[world]):
             stats.successes += 1
             stats.completion_times_s.append(float(self.plant.steps[world]) * CONTROL_DT)
         elif bool(result.crashed[world]):
             stats.crashes += 1
-
-    @staticmethod
-    def _progress(stats: PlanStats, episodes: int, started: float) -> None:
-        elapsed = time.perf_counter() - started
-        done = stats.episodes
-        eta = elapsed / done * (episodes - done) if done else float("nan")
-        bar = "#" * round(30 * done / episodes)
-        print(
-            f"\r[{bar:<30}] {done}/{episodes} episodes, success {stats.success_rate:.0%}, "
-            f"{stats.simulated_s / max(elapsed, 1e-9):.2f}x real time, "
-            f"ETA {eta:.0f} s",
-            end="",
-            file=sys.stderr,
-            flush=True,
-        )
