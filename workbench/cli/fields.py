@@ -19,6 +19,8 @@ import annotated_types
 from pydantic import BaseModel
 from pydantic.fields import FieldInfo
 
+from tasks.strict import interval
+
 FROM_MODEL: Any = object()  # the default of `add_field_flag`: the field's own
 
 
@@ -68,7 +70,7 @@ def add_field_flag(
     names = get_args(kind) if get_origin(kind) is Literal else ()
     if not names and kind not in _NOUNS:
         raise TypeError(f"{model.__name__}.{name}: no command-line flag for a field of type {kind}")
-    allowed = f"of {', '.join(names)}" if names and many else _interval(field)
+    allowed = f"of {', '.join(names)}" if names and many else interval(field)
     text = "; ".join(part for part in (help or field.description, allowed) if part)
     if shown_default is None and default is not None and not required:
         shown_default = ",".join(map(str, default)) if many else str(default)
@@ -101,33 +103,10 @@ def add_field_flag(
 
 def _allowed_range(field: FieldInfo) -> str:
     """The field's bounds as a sentence: `must be >= 1`, `must lie in (0, 3600] seconds`."""
-    interval = _interval(field)
-    if not interval:
+    bounds = interval(field)
+    if not bounds:
         return ""
-    return f"must lie in {interval}" if interval[0] in "[(" else f"must be {interval}"
-
-
-def _interval(field: FieldInfo) -> str:
-    """`[1, 65536]`, `(0, 3600] seconds`, `>= 1`; empty for an unbounded field."""
-    low = high = None
-    for bound in field.metadata:
-        if isinstance(bound, annotated_types.Ge):
-            low = ("[", ">=", bound.ge)
-        elif isinstance(bound, annotated_types.Gt):
-            low = ("(", ">", bound.gt)
-        elif isinstance(bound, annotated_types.Le):
-            high = ("]", "<=", bound.le)
-        elif isinstance(bound, annotated_types.Lt):
-            high = (")", "<", bound.lt)
-    if low and high:
-        text = f"{low[0]}{low[2]}, {high[2]}{high[0]}"
-    elif low or high:
-        _, sign, value = low or high
-        text = f"{sign} {value}"
-    else:
-        return ""
-    extra = field.json_schema_extra if isinstance(field.json_schema_extra, dict) else {}
-    return f"{text} {extra['unit']}" if "unit" in extra else text
+    return f"must lie in {bounds}" if bounds[0] in "[(" else f"must be {bounds}"
 
 
 def _within(value: float, field: FieldInfo) -> bool:
