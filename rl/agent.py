@@ -43,11 +43,11 @@ class TD3Agent:
     ) -> None:
         """`critic_size`: the critic's observation width (the actor's where the critic is
         not asymmetric). `seed` seeds the generator of batches and exploration noise, on
-        `device`, so a GPU update never waits for a host-to-device copy (a CPU run draws
-        exactly as before). `cuda_graph`: replay updates as captured graphs (`rl.graphed`;
-        the caller decides, as its environment steps are captured too). Under data
-        parallelism, `group` makes every rank start from rank 0's networks, gathers the
-        normalisers' statistics and averages gradients."""
+        `device`, so a GPU update never waits for a host-to-device copy. `cuda_graph`:
+        replay updates as captured graphs (`rl.graphed`; the caller decides, as its
+        environment steps are captured too). Under data parallelism, `group` makes every
+        rank start from rank 0's networks, gathers the normalisers' statistics and
+        averages gradients."""
         self.config = config
         self.replay = replay
         self.device = device

@@ -33,10 +33,12 @@ from tasks.env import Env
 from tasks.files import replace_atomic
 from tasks.sim import Backend
 
-# Offsets from the run's seed, so that no two random streams of a run are the same one.
+# The seeds a run derives from its own, so that no two of its random streams coincide.
 # Each data-parallel rank steps its own environments and draws its own batches and noise
-# (a prime stride: rank seeds never land on another rank's evaluation seed); the
-# evaluation environments start other episodes than the exploration worlds' first ones.
+# (seed + RANK_SEED_STRIDE x rank); the evaluation environments draw other episodes than
+# the exploration worlds' (that seed + EVALUATION_SEED_OFFSET). The stride exceeds the
+# offset, so no rank's evaluation seed is another rank's exploration seed. Changing
+# either value changes the numbers of every run of a given seed.
 RANK_SEED_STRIDE = 1009
 EVALUATION_SEED_OFFSET = 7
 
