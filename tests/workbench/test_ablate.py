@@ -13,7 +13,7 @@ from workbench.cli.main import build_parser
 from workbench.experiments.ablation_budgets import AblationBudget
 from workbench.experiments.ablations import run_figure
 from workbench.experiments.ablations.figures import FIGURES, build_figure
-from workbench.experiments.ablations.grid import dataset_id, ensure_dataset
+from workbench.experiments.ablations.grid import cell_preset, dataset_id, ensure_dataset, run_key
 from workbench.experiments.ablations.teacher import evaluation_starts, start_distances
 from workbench.presets import Preset, load_preset
 
@@ -73,6 +73,16 @@ def test_multimodality_turns_the_tasks_mode_terms_off(tiny_preset: Preset) -> No
     single, multi = figure.cells
     assert single.weights == {} and multi.weights == {"pusher_behind_puck": 0.0}
     assert single.samples == multi.samples
+
+
+def test_a_cell_that_spells_out_a_default_shares_the_defaults_run(tiny_preset: Preset) -> None:
+    def key(figure_name: str, cell_name: str) -> dict:
+        figure = build_figure(figure_name, tiny_preset, TINY)
+        cell = next(c for c in figure.cells if c.name == cell_name)
+        return run_key(cell_preset(tiny_preset, figure, cell, TINY), None, TINY.train_steps, 0, "mujoco")
+
+    assert key("expert-fraction", "fraction-0.5") == key("training", "expert") == key("phase-out", "threshold-0.1")
+    assert key("expert-fraction", "fraction-0.25") != key("training", "expert")
 
 
 def test_a_grid_writes_results_png_and_a_report_of_its_own_numbers(training_grid: Path) -> None:

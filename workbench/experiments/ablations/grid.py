@@ -11,10 +11,10 @@ Layout under the figure's folder `out`:
 
 Datasets and training runs live in a store (`out` itself unless given), keyed by the
 settings that make them: `datasets/<id>/` by task, weights, planner, size, tiles, seed and
-backend; `runs/<id>/` by the cell preset's hash, its dataset, steps, seed and backend. So
-cells (and figures sharing a store) that need the same dataset or the same training run
-share it, and a rerun skips what is finished and resumes the rest: collection resumes
-its dataset folder, training its `checkpoint.pt`.
+backend; `runs/<id>/` by the cell's effective TD3 settings, its dataset, steps, seed and
+backend. So cells (and figures sharing a store) that need the same dataset or the same
+training run share it, and a rerun skips what is finished and resumes the rest:
+collection resumes its dataset folder, training its `checkpoint.pt`.
 """
 
 from __future__ import annotations
@@ -37,7 +37,7 @@ from workbench.collection.collect import CollectSettings, TeacherStalled, collec
 from workbench.experiments.ablation_budgets import AblationBudget
 from workbench.experiments.ablations.figures import Cell, Figure, build_figure
 from workbench.experiments.ablations.teacher import EVALUATION_WORLDS, teacher_on_episodes
-from workbench.pipeline.training import train_preset
+from workbench.pipeline.training import td3_config, train_preset
 from workbench.presets import Preset
 
 DATASET_SEED = 0  # one dataset per setting, shared by every training seed (as in the paper)
@@ -237,19 +237,27 @@ def ensure_dataset(
     return folder / "data", summary
 
 
-def ensure_run(
-    preset: Preset, dataset: Path | None, steps: int, seed: int, backend: Backend, store: Path
-) -> tuple[Path, bool]:
-    """The training run of these settings, trained or resumed from its checkpoint; and
-    whether this call trained it (False: another cell of the store had)."""
-    key = {
-        "preset_hash": preset.content_hash,
+def run_key(preset: Preset, dataset: Path | None, steps: int, seed: int, backend: Backend) -> dict:
+    """What makes a training run: the effective TD3 settings, not the preset's hash, so a
+    cell that spells out a default (expert_fraction 0.5) shares the run of one that does not."""
+    return {
+        "task": preset.task,
+        "task_config": preset.task_config,
+        "td3": td3_config(preset).model_dump(mode="json"),
         "dataset": dataset.parent.name if dataset else None,
         "steps": steps,
         "seed": seed,
         "backend": backend,
     }
-    run = store / "runs" / f"s{seed}-{_digest(key)}"  # the settings alone: figures sharing a store share runs
+
+
+def ensure_run(
+    preset: Preset, dataset: Path | None, steps: int, seed: int, backend: Backend, store: Path
+) -> tuple[Path, bool]:
+    """The training run of these settings, trained or resumed from its checkpoint; and
+    whether this call trained it (False: another cell of the store had)."""
+    key = run_key(preset, dataset, steps, seed, backend)
+    run = store / "runs" / f"s{seed}-{_digest(key)}"
     done = run / "done.json"
     if done.exists():
         return run, False

@@ -230,9 +230,9 @@ def _multimodality(cells: dict[str, CellSummary], mode: str) -> list[Verdict]:
         ),
         _judge(
             "The multi-modal demonstrations succeed slightly more often",
-            "teacher success of the multi-mode dataset >= the single-mode one's",
+            "teacher success of the multi-mode dataset > the single-mode one's",
             f"teacher success single {fmt(single_teacher)}, multi {fmt(multi_teacher)}",
-            lambda: None if not _both(single_teacher, multi_teacher) else multi_teacher >= single_teacher,
+            lambda: None if not _both(single_teacher, multi_teacher) else multi_teacher > single_teacher,
         ),
         _judge(
             "A policy trained on multi-modal data fails to learn",
