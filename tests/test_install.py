@@ -70,7 +70,7 @@ def test_the_wheel_installed_elsewhere_plans_with_a_shipped_preset_named_from_an
     )
     assert all(Path(path).is_relative_to(site) for path in where.split()), where
     summary = _run(
-        [venv / "bin" / "smpc2rl", "plan", "--preset", "toy_push_cpu", "--episodes", "2", "--samples", "16"],
+        [venv / "bin" / "smpc2rl", "plan", "--preset", "toy_push_cpu", "--episodes", "2", "--samples-per-tile", "16"],
         elsewhere,
         120,
     )

@@ -52,13 +52,13 @@ for step in $STEPS; do
       ;;
     tables)
       for preset in $TABLES; do
-        run "plan_$preset" smpc2rl plan --preset "$preset" --backend warp --episodes 50 --parallel 50 \
+        run "plan_$preset" smpc2rl plan --preset "$preset" --backend warp --episodes 50 --tiles 50 \
           --max-wall-s "$TABLE_WALL_S" --out "$OUT/plan_$preset.json"
       done
       ;;
     collect)
       rm -rf "$OUT/dataset"
-      run collect smpc2rl collect --preset spot_box_push_default --samples "$SAMPLES" --tiles 64 --backend warp \
+      run collect smpc2rl collect --preset spot_box_push_default --dataset-samples "$SAMPLES" --tiles 64 --backend warp \
         --out "$OUT/dataset"
       run collect smpc2rl dataset-info "$OUT/dataset"
       ;;

@@ -114,7 +114,7 @@ def _bad_paths(tmp_path: Path) -> dict[str, tuple[Path, str]]:
 
 @pytest.mark.parametrize(
     "command",
-    [["plan", "--episodes", "1", "--preset"], ["collect", "--samples", "1", "--preset"],
+    [["plan", "--episodes", "1", "--preset"], ["collect", "--dataset-samples", "1", "--preset"],
      ["train", "--steps", "1", "--preset"], ["run-preset"]],
 )  # fmt: skip
 def test_unreadable_preset_paths_are_clear_errors_in_every_command(
@@ -134,6 +134,6 @@ def test_cli_names_the_file_and_field_of_a_nan_weight(tmp_path: Path, capsys: py
 
 
 def test_cli_refuses_a_planner_override_past_its_bound(capsys: pytest.CaptureFixture[str]) -> None:
-    assert main(["plan", "--task", "toy_push", "--samples", "65536", "--horizon", "1000"]) == 2
+    assert main(["plan", "--task", "toy_push", "--samples-per-tile", "65536", "--horizon-steps", "1000"]) == 2
     err = capsys.readouterr().err
     assert "planner.samples_per_tile x planner.horizon_steps" in err and "Traceback" not in err

@@ -50,7 +50,7 @@ def test_gpus_all_means_one_worker_per_visible_device() -> None:
 
 
 def test_collect_with_gpus_on_a_machine_without_them_names_the_problem(tmp_path: Path) -> None:
-    command = [sys.executable, "-m", "workbench.cli", "collect", "--preset", str(PRESET), "--samples", "10",
+    command = [sys.executable, "-m", "workbench.cli", "collect", "--preset", str(PRESET), "--dataset-samples", "10",
                "--gpus", "all", "--backend", "warp", "--out", str(tmp_path / "ds")]  # fmt: skip
     result = subprocess.run(command, capture_output=True, text=True, timeout=120)
     if torch.cuda.is_available():

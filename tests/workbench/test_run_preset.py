@@ -35,7 +35,7 @@ def test_toy_preset_runs_end_to_end_meets_its_thresholds_resumes_and_trains_on(t
     assert longer.returncode == 0, longer.stderr[-3000:]
     assert "dataset.done.json exists" in longer.stderr and "train.done.json exists" not in longer.stderr
     assert json.loads((out / "report.json").read_text())["training"]["env_steps"] == 4100
-    other_size = run_preset(out, "--samples", "7000")  # the budget's is 6000: not in this folder
+    other_size = run_preset(out, "--dataset-samples", "7000")  # the budget's is 6000: not in this folder
     assert other_size.returncode != 0 and "samples=7000" in other_size.stderr and "--out" in other_size.stderr
 
 

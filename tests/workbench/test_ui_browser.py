@@ -172,7 +172,7 @@ def test_collect_button_starts_a_job_whose_progress_advances(
     _set_number(page, "Tiles", 4)
     page.get_by_role("button", name="Collect").click()
     job = until(lambda: app.jobs.manager.jobs(), PAGE_TIMEOUT_S, "a job folder")[-1]
-    assert job.kind == "collect" and "--samples" in job.args and "400" in job.args
+    assert job.kind == "collect" and "--dataset-samples" in job.args and "400" in job.args
     page.get_by_text(job.id, exact=False).first.wait_for()
     progress = Path(job.output) / "progress.json"
     started = until(lambda: progress.exists() and json.loads(progress.read_text())["samples"] > 0, 120, "progress")

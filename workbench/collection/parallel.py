@@ -50,7 +50,7 @@ def collect_parallel(
         share = settings.samples // workers + (1 if index < settings.samples % workers else 0)
         command = [
             sys.executable, "-m", "workbench.cli", "collect", "--preset", str(preset_path),
-            "--samples", str(share), "--tiles", str(settings.tiles), "--backend", settings.backend,
+            "--dataset-samples", str(share), "--tiles", str(settings.tiles), "--backend", settings.backend,
             "--seed", str(settings.seed + index * WORKER_SEED_STRIDE),
             "--first-episode-id", str(index * WORKER_EPISODE_STRIDE),
             "--shard-samples", str(settings.shard_samples), "--out", str(part),

@@ -73,7 +73,7 @@ class JobsPanel:
         samples, tiles = int(self.samples.value), int(self.tiles.value)
         folder = self.manager.next_folder("collect", preset.stem)
         args = [
-            "collect", "--preset", str(preset), "--samples", str(samples), "--tiles", str(tiles),
+            "collect", "--preset", str(preset), "--dataset-samples", str(samples), "--tiles", str(tiles),
             "--backend", self.backend, "--shard-samples", str(max(500, samples // 10)),
             "--out", str(folder / "dataset"),
         ]  # fmt: skip
