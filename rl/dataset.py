@@ -83,6 +83,9 @@ class Manifest(BaseModel):
     model_config = ConfigDict(extra="forbid")
     format_version: int = FORMAT_VERSION
     task: str
+    task_config: dict[str, Any] = Field(
+        default_factory=dict, description="the preset's overrides of the task's config (older datasets: none)"
+    )
     preset_name: str
     preset_hash: str
     planner: dict[str, Any]

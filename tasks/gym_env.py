@@ -48,11 +48,14 @@ def env_id(task: str) -> str:
     return f"{NAMESPACE}/{TASKS[task].__name__}-v0"
 
 
-def env_spec(task: str, observation: Observation = "actor") -> gymnasium.envs.registration.EnvSpec:
-    """The registered spec of `task` with this observation: what a Minari dataset stores so
-    that `recover_environment()` builds the environment again."""
+def env_spec(
+    task: str, observation: Observation = "actor", task_config: dict[str, Any] | None = None
+) -> gymnasium.envs.registration.EnvSpec:
+    """The registered spec of `task` with this observation and task config: what a Minari
+    dataset stores so that `recover_environment()` builds the environment it was collected in."""
     spec = gymnasium.spec(env_id(task))
-    return dataclasses.replace(spec, kwargs={**spec.kwargs, "observation": observation})
+    config = {"task_config": task_config} if task_config else {}
+    return dataclasses.replace(spec, kwargs={**spec.kwargs, "observation": observation, **config})
 
 
 def _build(task: str, task_config: dict[str, Any] | None, backend: Backend, nworld: int, seed: int, device: str | None):

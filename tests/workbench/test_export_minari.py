@@ -38,3 +38,15 @@ def test_minari_recovers_an_environment_whose_spaces_match_the_dataset(tmp_path:
     assert reward == -1.0 and not (terminated or truncated)  # sparse: -1 until the goal; one step ends nothing
     assert set(np.unique(episode.rewards)) <= {0.0, -1.0}
     env.close()
+
+
+def test_minari_recovers_the_task_config_the_dataset_was_collected_with(tmp_path: Path, monkeypatch) -> None:
+    dataset_folder = tmp_path / "toy"
+    preset = Preset(name="toy_wide", task="toy_push", task_config={"success_radius_m": 0.2}, planner=SMALL)
+    collect(preset, CollectSettings(samples=30, tiles=2, progress=False), dataset_folder)
+    out = tmp_path / "minari"
+    export_dataset(dataset_folder, "minari", out)
+    monkeypatch.setenv("MINARI_DATASETS_PATH", str(out))
+    env = minari.load_dataset("smpc2rl/toy-push/toy-wide-v0").recover_environment()
+    assert env.unwrapped.env.task.config.success_radius_m == 0.2
+    env.close()

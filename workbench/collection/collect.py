@@ -282,6 +282,7 @@ def open_dataset(preset: Preset, settings: CollectSettings, out: Path) -> Manife
         out.mkdir(parents=True, exist_ok=True)
         return Manifest(
             task=preset.task,
+            task_config=preset.task_config,
             preset_name=preset.name,
             preset_hash=preset.content_hash,
             planner={**preset.planner.model_dump(), **settings.rollout.record()},

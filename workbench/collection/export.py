@@ -101,7 +101,7 @@ def export_minari(manifest: Manifest, arrays: dict[str, np.ndarray], out: Path) 
     minari.create_dataset_from_buffers(
         dataset_id=dataset_id,
         buffer=buffers,
-        env=env_spec(manifest.task, "actor_critic"),
+        env=env_spec(manifest.task, "actor_critic", manifest.task_config),
         observation_space=observation_space,
         action_space=action_space,
         algorithm_name=f"SMPC ({_optimizer_name(manifest.planner)}), preset {manifest.preset_hash}",
