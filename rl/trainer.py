@@ -277,7 +277,12 @@ class Trainer:
         state = torch.load(path, map_location=self.device, weights_only=False)
         self.agent.load_state_dict(state)
         self.env_steps = state["env_steps"]
-        self.mixing = state["mixing"] and self.expert is not None
+        if state["mixing"] and self.expert is None:
+            raise ValueError(
+                f"{path} was still mixing expert data in at step {self.env_steps}: resume it with its --dataset "
+                "(training on without it would change the algorithm mid-run)"
+            )
+        self.mixing = state["mixing"]
         self.best = tuple(state["best"]) if state.get("best") is not None else None
         if state["buffer"] is not None:
             self.buffer.load_state_dict(state["buffer"])

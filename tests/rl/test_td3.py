@@ -138,6 +138,14 @@ def test_checkpoint_resumes_where_training_stopped(tmp_path: Path, expert: Path)
     assert record["explore_ms"] > 0 and record["updates_ms"] > 0 and record["evaluation_s"] > 0  # where time went
 
 
+def test_a_run_still_mixing_expert_data_will_not_resume_without_its_dataset(tmp_path: Path, expert: Path) -> None:
+    trainer = _trainer(tmp_path, expert)
+    trainer.train(10, progress=False)
+    assert trainer.mixing
+    with pytest.raises(ValueError, match="resume it with its --dataset"):
+        _trainer(tmp_path, None).load(tmp_path / "run" / "checkpoint.pt")
+
+
 def test_best_pt_keeps_the_highest_success_then_the_fastest_policy_across_a_resume(tmp_path: Path) -> None:
     trainer = _trainer(tmp_path, None)
     best = tmp_path / "run" / "best.pt"
