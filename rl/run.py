@@ -1,8 +1,9 @@
-"""Training and evaluation runs as the CLI starts them: preset + dataset -> run folder.
+"""Training and evaluation runs: a task, its TD3 settings and an expert dataset -> a run folder.
 
 A run folder holds `checkpoint.pt` (everything needed to resume), `best.pt` (the best
 evaluated policy so far, without buffer), `metrics.jsonl` (one line per evaluation) and
-`run.json` (preset, dataset and teacher numbers). Calling `train` again on the same
+`run.json` (the settings, the dataset, the teacher's numbers and the caller's provenance,
+such as the preset they came from). Calling `train` again on the same
 folder resumes from its checkpoint and trains up to the new step count, so a long run
 can be split into several shorter ones.
 """

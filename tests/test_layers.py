@@ -60,8 +60,14 @@ def test_a_part_of_the_workbench_imports_only_the_parts_below_it(part: str) -> N
     upward = set()
     for path in files:
         for node in ast.walk(ast.parse(path.read_text(), filename=str(path))):
-            if isinstance(node, ast.ImportFrom) and node.level == 0 and (node.module or "").startswith("workbench."):
-                target = node.module.split(".")[1]
+            if isinstance(node, ast.Import):
+                modules = [alias.name for alias in node.names]
+            elif isinstance(node, ast.ImportFrom) and node.level == 0:
+                modules = [node.module or ""]
+            else:
+                continue
+            for module in modules:
+                target = module.split(".")[1] if module.startswith("workbench.") else None
                 if target in WORKBENCH_LAYERS and target not in allowed:
                     upward.add(f"{path.relative_to(ROOT)} imports workbench.{target}")
     assert not upward, sorted(upward)

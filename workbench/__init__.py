@@ -1,1 +1,2 @@
-"""The SMPC workbench: planner, collection, dataset I/O, web app, background jobs and the CLI."""
+"""The SMPC workbench: planner, preset schema, collection and exports, the pipeline and
+its background jobs, experiments, benches, the web page and the CLI."""

@@ -111,8 +111,8 @@ def test_every_export_format_round_trips(toy_dataset: Path, tmp_path: Path, fmt:
 def test_killed_collection_resumes_without_loss_or_duplicates(toy_preset: tuple[Preset, Path], tmp_path: Path) -> None:
     _, preset_path = toy_preset
     out = tmp_path / "killed"
-    command = [sys.executable, "-m", "workbench.cli", "collect", "--preset", str(preset_path), "--dataset-samples", "400",
-               "--tiles", "4", "--shard-samples", "60", "--out", str(out)]  # fmt: skip
+    command = [sys.executable, "-m", "workbench.cli", "collect", "--preset", str(preset_path),
+               "--dataset-samples", "400", "--tiles", "4", "--shard-samples", "60", "--out", str(out)]  # fmt: skip
     process = subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     deadline = time.monotonic() + 120
     while time.monotonic() < deadline and not (out / "shards" / "shard_00001.npz").exists():

@@ -181,8 +181,8 @@ def test_rerun_draws_the_pusher_from_its_two_slide_joints(dataset: Path) -> None
 def test_killed_after_shards_exist_resumes_verified_and_refuses_another_seed(preset: Preset, tmp_path: Path) -> None:
     preset_path = save_preset(preset, tmp_path / "presets")
     out = tmp_path / "killed"
-    command = [sys.executable, "-m", "workbench.cli", "collect", "--preset", str(preset_path), "--dataset-samples", "300",
-               "--tiles", "4", "--shard-samples", "40", "--out", str(out)]  # fmt: skip
+    command = [sys.executable, "-m", "workbench.cli", "collect", "--preset", str(preset_path),
+               "--dataset-samples", "300", "--tiles", "4", "--shard-samples", "40", "--out", str(out)]  # fmt: skip
     process = subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     deadline = time.monotonic() + 120
     while time.monotonic() < deadline and not (out / "shards" / "shard_00002.npz").exists():

@@ -39,7 +39,8 @@ def test_a_failing_job_reports_failed_with_its_log(tmp_path: Path) -> None:
 def test_a_collect_job_advances_can_be_cancelled_and_is_listed_after_a_restart(tmp_path: Path) -> None:
     manager = JobManager(tmp_path)
     folder = manager.next_folder("collect", "toy")
-    args = ["collect", "--preset", str(PRESET), "--dataset-samples", "100000", "--tiles", "4", "--out", str(folder / "d")]
+    args = ["collect", "--preset", str(PRESET), "--dataset-samples", "100000", "--tiles", "4"]
+    args += ["--out", str(folder / "d")]
     job = manager.launch("collect", folder, args, folder / "d", 100_000)
     deadline = time.monotonic() + 120
     while manager.progress(job).done == 0:

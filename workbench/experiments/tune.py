@@ -38,7 +38,7 @@ from pydantic import BaseModel, ConfigDict, Field
 
 from costs.registry import COST_MODELS, cost_model
 from tasks.base import ContactMode
-from tasks.files import write_atomic
+from tasks.files import write_atomic, write_bytes_atomic
 from tasks.registry import make_task
 from workbench.planning.seeds import SEED_STRIDE
 from workbench.planning.smpc import PlannerConfig
@@ -530,7 +530,7 @@ def finish(request: SearchRequest, settings: SearchSettings, records: list[dict]
     mode = task.intended_mode.name.lower() if task.intended_mode is not None else "intended mode"
     png = scatter_png(records, task.config.time_limit_s, mode) if records else None
     if png is not None:
-        (request.out / SCATTER_FILE).write_bytes(png)
+        write_bytes_atomic(request.out / SCATTER_FILE, png)
         result["scatter"] = str(request.out / SCATTER_FILE)
     write_atomic(request.out / RESULT_FILE, json.dumps(result, indent=1) + "\n")
     return result

@@ -7,12 +7,13 @@ matplotlib draws them off-screen.
 
 from __future__ import annotations
 
+import io
 import json
 from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
 
-from tasks.files import write_atomic
+from tasks.files import write_atomic, write_bytes_atomic
 
 
 def write_report(out: Path, report: dict, metrics: Path) -> None:
@@ -39,7 +40,9 @@ def _figure(path: Path, title: str, height: float = 3.2) -> Iterator[object]:
         yield axis
         axis.set_title(title)
         figure.tight_layout()
-        figure.savefig(path)
+        image = io.BytesIO()
+        figure.savefig(image, format="png")
+        write_bytes_atomic(path, image.getvalue())
     finally:
         plt.close(figure)
 

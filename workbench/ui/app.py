@@ -40,9 +40,9 @@ from workbench.ui.tune_panel import TunePanel
 RENDER_HZ = 30
 COST_HISTORY = 120  # replans shown in the rolling cost plot
 MODE_FILTERS = ("all", "arm", "legs", "body", "mixed", "none")
-# The page plans one episode in real time, and its planner shares two CPU cores with the
-# page itself: past this many rollouts per replan a CPU replan takes seconds, so K's box
-# stops here, below PlannerConfig's bound (presets and the CLI may go higher).
+# The page plans one episode in real time: on a laptop CPU, past this many rollouts per
+# replan a replan takes seconds, so K's box stops here, below PlannerConfig's bound
+# (presets and the CLI may go higher).
 PAGE_MAX_SAMPLES_PER_TILE = 4096
 TERM_COLORS = ("#e6194b", "#3cb44b", "#4363d8", "#f58231", "#911eb4", "#46f0f0", "#f032e6", "#bcf60c", "#008080")
 
