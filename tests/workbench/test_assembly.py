@@ -15,10 +15,10 @@ from tasks.registry import make_task
 from tasks.robots.base import CONTROL_DT
 from workbench.collection.collect import Collector, CollectSettings, collect, open_dataset
 from workbench.planning.assembly import RolloutOptions, assemble
-from workbench.ui.live import LivePlanner
 from workbench.planning.loop import PlanningLoop
 from workbench.planning.smpc import PlannerConfig
 from workbench.presets import Preset
+from workbench.ui.live import LivePlanner
 
 SMALL = PlannerConfig(samples_per_tile=8, horizon_steps=20, control_points=5, execution_steps=5)
 

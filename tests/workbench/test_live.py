@@ -10,8 +10,8 @@ import torch
 from pydantic import ValidationError
 
 from tasks.robots.base import CONTROL_DT
-from workbench.ui.live import ADAPT_AFTER_REPLANS, MIN_ADAPTIVE_SAMPLES, LivePlanner, _ghost_steps, _mode_switch
 from workbench.presets import load_preset
+from workbench.ui.live import ADAPT_AFTER_REPLANS, MIN_ADAPTIVE_SAMPLES, LivePlanner, _ghost_steps, _mode_switch
 
 PRESET = Path(__file__).resolve().parents[2] / "presets" / "toy_push_cpu.json"
 

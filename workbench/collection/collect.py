@@ -125,7 +125,6 @@ class Collector:
             if object_body is not None:
                 joint = self.starts.model.body(object_body).jntadr[0]
                 self.manifest.object_qpos_address = int(self.starts.model.jnt_qposadr[joint])
-        self.tiles = torch.arange(m, device=self.starts.device)
         self.tile_state = self.starts.get_state()
         self.actor, self.critic = self.starts.observe()
         self.episode = self._new_episode_ids(m)

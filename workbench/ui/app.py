@@ -26,12 +26,12 @@ from pydantic import ValidationError
 
 from tasks.sim import Backend
 from workbench.pipeline.jobs import JobManager
-from workbench.ui.live import LivePlanner, Snapshot
 from workbench.planning.smpc import PlannerConfig
 from workbench.presets import Preset, describe_errors, load_preset, shipped_presets_folder
 from workbench.ui.access import guard
 from workbench.ui.controls import add_field_widgets
 from workbench.ui.jobs_panel import JobsPanel
+from workbench.ui.live import LivePlanner, Snapshot
 from workbench.ui.optimizer_controls import OptimizerControls
 from workbench.ui.presets_panel import PresetsPanel
 from workbench.ui.scene import ModelDrawing

@@ -126,7 +126,6 @@ class LivePlanner:
         self.realtime = realtime
         self.ghost_count = ghost_count
         self.rollout = RolloutOptions(substeps=rollout_substeps, solver_iterations=rollout_solver_iterations)
-        self.rollout_substeps = rollout_substeps
         self._seed = seed
         self.adaptive_samples = backend == "mujoco" if adaptive_samples is None else adaptive_samples
         self.config = preset.planner  # the user's settings; the planner's own are smpc.config
