@@ -10,7 +10,10 @@ from pathlib import Path
 
 import pytest
 
+from deploy.sim2sim import Disturbances
+from tasks.strict import interval
 from workbench.cli.main import build_parser, main
+from workbench.cli.options import Options
 from workbench.cli.planner_flags import planner_config
 from workbench.planning.smpc import PlannerConfig
 
@@ -59,6 +62,7 @@ def test_plan_cut_off_by_its_wall_clock_cap_still_writes_a_summary(tmp_path: Pat
     result = smpc2rl(*args, "--max-wall-s", "2", "--out", str(out))
     assert result.returncode == 0, result.stderr
     summary = json.loads(out.read_text())
+    assert summary["tiles"] == summary["parallel"] == 2  # "parallel": the old key, kept for one release
     assert summary["unfinished"] == 2 and summary["episodes"] < 1000
     assert summary["success_rate_if_unfinished_fail"] <= summary["success_rate"]
     result = smpc2rl(*args, "--max-wall-s", "0")
@@ -125,6 +129,40 @@ def test_a_bound_from_a_model_field_stops_the_flag_naming_it_and_its_range(
     with pytest.raises(SystemExit):
         main(["plan", "--task", "toy_push", "--cem-elite-fraction", "nan"])
     assert "argument --cem-elite-fraction: nan: must be a finite number" in capsys.readouterr().err
+
+
+def test_bounds_and_defaults_without_a_settings_model_are_declared_once(capsys: pytest.CaptureFixture[str]) -> None:
+    latency = Options.model_fields["latency"]
+    assert interval(latency) == "[0, 4]"
+    args = build_parser().parse_args(["deploy", "sim2sim", "--policy", "p.onnx"])
+    assert (args.position_noise, args.velocity_noise, args.latency) == (
+        Disturbances.position_noise_m,
+        Disturbances.velocity_noise,
+        Disturbances.latency_cycles,
+    )
+    with pytest.raises(SystemExit) as done:
+        main(["deploy", "sim2sim", "--policy", "p.onnx", "--latency", "5"])
+    assert done.value.code == 2
+    assert f"argument --latency: 5: must lie in {interval(latency)}" in capsys.readouterr().err
+    with pytest.raises(SystemExit):
+        main(["tune", "--preset", "toy_push_cpu", "--startup-trials", "-1"])
+    assert "argument --startup-trials: -1: must be >= 0" in capsys.readouterr().err
+    seeds = Options.model_fields["seeds"]
+    assert interval(seeds) == ">= 1" and seeds.description
+
+
+def _help(command: list[str], capsys: pytest.CaptureFixture[str]) -> str:
+    with pytest.raises(SystemExit):
+        main([*command, "--help"])
+    return " ".join(capsys.readouterr().out.split())
+
+
+def test_planner_help_shows_the_defaults_the_command_starts_from(capsys: pytest.CaptureFixture[str]) -> None:
+    text = _help(["bench", "plan"], capsys)  # no --preset: PlannerConfig()
+    assert "K: rollouts per problem; [1, 65536] (default: 256)" in text
+    assert "preset's" not in text
+    text = _help(["plan"], capsys)
+    assert "planner (default: the preset's)" in text and "(default: the preset's, else 256)" in text
 
 
 def test_old_flag_spellings_still_parse_the_same_and_say_they_are_deprecated(

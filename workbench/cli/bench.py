@@ -36,7 +36,7 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
     planning.add_argument("--eager", action="store_true", help="no CUDA graph of the control step (baseline)")
     add_field_flag(planning, Options, "tiles", default=1, metavar="M", help="M: problems at once (collect: 64)")
     planning.add_argument("--record", action="store_true", help="keep the first N_e steps, as collect does")
-    add_planner_flags(planning)
+    add_planner_flags(planning, from_preset=False)
     add_rollout_flags(planning)
     planning.add_argument("--out", help="append JSON lines here")
     planning.set_defaults(run=cmd_bench_plan, allowed={"tasks": TASKS})

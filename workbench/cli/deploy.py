@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from deploy.sim2sim import Disturbances, sim2sim
 from workbench.cli.fields import add_field_flag
 from workbench.cli.options import Options
 from workbench.cli.output import emit
@@ -16,9 +17,9 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
     check = deploy_sub.add_parser("sim2sim", help="the exported policy through the runtime on classic MuJoCo")
     check.add_argument("--policy", type=Path, required=True, help="an exported .onnx or .ts.pt (with its .json)")
     add_field_flag(check, Options, "episodes", default=50)
-    check.add_argument("--position-noise", type=float, default=0.005, help="std on qpos (m, rad)")
-    check.add_argument("--velocity-noise", type=float, default=0.05, help="std on qvel")
-    check.add_argument("--latency", type=int, default=1, help="control cycles of state latency (0-4)")
+    add_field_flag(check, Options, "position_noise", default=Disturbances.position_noise_m, metavar="S")
+    add_field_flag(check, Options, "velocity_noise", default=Disturbances.velocity_noise, metavar="S")
+    add_field_flag(check, Options, "latency", default=Disturbances.latency_cycles, metavar="C")
     add_field_flag(check, Options, "seed", default=1000)
     check.add_argument("--min-success", type=float, help="exit 1 below this success rate")
     check.add_argument("--out", help="write the summary JSON here")
@@ -26,8 +27,6 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
 
 
 def cmd_sim2sim(args: argparse.Namespace) -> int:
-    from deploy.sim2sim import Disturbances, sim2sim
-
     disturbances = Disturbances(args.position_noise, args.velocity_noise, args.latency)
     summary = sim2sim(args.policy, args.episodes, disturbances, args.seed)
     emit(summary, args.out)

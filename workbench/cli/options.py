@@ -2,9 +2,10 @@
 
 Planner and training flags come from their own models (PlannerConfig, an optimizer's
 Config, TD3Config); the rest of what commands take (how many dataset samples, episodes,
-tiles, how long to run, the sample worlds' physics; CollectSettings is a dataclass without
-bounds) is declared here once, so every command that takes one spells, bounds and explains
-it the same way. Nothing builds an `Options`: its fields are the declarations.
+tiles, how long to run, the sample worlds' physics, sim2sim's disturbances; CollectSettings
+and Disturbances are dataclasses without field bounds) is declared here once, so every
+command that takes one spells, bounds and explains it the same way. Nothing builds an
+`Options`: its fields are the declarations.
 """
 
 from __future__ import annotations
@@ -45,3 +46,14 @@ class Options(BaseModel):
     calls: int = Field(ge=1, description="timed step() calls")
     substeps: int = Field(ge=1, description="physics steps per call")
     worlds: int = Field(ge=1, description="world counts, comma-separated")
+    seeds: int = Field(ge=1, description="training seeds per cell (the paper: 5)")
+    # deploy sim2sim's disturbances; their defaults are deploy.sim2sim.Disturbances'
+    position_noise: float = Field(
+        ge=0, le=1, description="std of the noise on every measured qpos entry", json_schema_extra={"unit": "m, rad"}
+    )
+    velocity_noise: float = Field(ge=0, le=1, description="std of the noise on every measured qvel entry")
+    latency: int = Field(
+        ge=0,
+        le=4,
+        description="how many control cycles old the state the policy sees is (the runtime stops at 0.1 s)",
+    )

@@ -27,7 +27,7 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
     add_field_flag(
         plan, Options, "max_wall_s", help="stop after this many seconds; running episodes count as unfinished"
     )
-    add_planner_flags(plan)
+    add_planner_flags(plan, from_preset=True)
     add_rollout_flags(plan)
     plan.set_defaults(run=cmd_plan)
 
@@ -64,7 +64,8 @@ def cmd_plan(args: argparse.Namespace) -> int:
         "backend": args.backend,
         "device": device_name(args.backend, loop.plant.device),
         "date": datetime.now(UTC).strftime("%Y-%m-%d"),
-        "parallel": args.tiles,
+        "tiles": args.tiles,
+        "parallel": args.tiles,  # the old name of "tiles", deprecated (docs/CLI.md)
         "samples_per_tile": config.samples_per_tile,
         "rollout_solver_iterations": loop.rollouts.model.opt.iterations,
         "rollout_substeps": loop.rollouts.physics_substeps,

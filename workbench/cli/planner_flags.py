@@ -33,19 +33,32 @@ def _settings() -> dict[str, tuple[str, str]]:
     }
 
 
-def add_planner_flags(parser: argparse.ArgumentParser) -> None:
-    group = parser.add_argument_group("planner (default: the preset's)")
+def add_planner_flags(parser: argparse.ArgumentParser, *, from_preset: bool) -> None:
+    """`from_preset`: the command overrides a preset's planner (plan, tune), not
+    `PlannerConfig()` (bench plan), so the help's defaults are the preset's."""
+
+    def shown(default: object) -> str:
+        return f"the preset's, else {default}" if from_preset else str(default)
+
+    group = parser.add_argument_group("planner (default: the preset's)" if from_preset else "planner")
     for name, (metavar, deprecated) in _PLANNER_FLAGS.items():
-        shown = f"the preset's, else {PlannerConfig.model_fields[name].default}"
         add_field_flag(
-            group, PlannerConfig, name, default=None, shown_default=shown, metavar=metavar, deprecated=deprecated
+            group,
+            PlannerConfig,
+            name,
+            default=None,
+            shown_default=shown(PlannerConfig.model_fields[name].default),
+            metavar=metavar,
+            deprecated=deprecated,
         )
     default_rule = PlannerConfig.model_fields["optimizer"].default.name
+    settings = (
+        "its settings keep the preset's where it is the preset's rule, else the rule's defaults"
+        if from_preset
+        else "its settings: the rule's defaults"
+    )
     group.add_argument(
-        "--optimizer",
-        choices=tuple(OPTIMIZERS),
-        help=f"update rule (default: the preset's, else {default_rule}); its settings keep the preset's "
-        "where it is the preset's rule, else the rule's defaults",
+        "--optimizer", choices=tuple(OPTIMIZERS), help=f"update rule (default: {shown(default_rule)}); {settings}"
     )
     for dest, (name, setting) in _settings().items():
         field = OPTIMIZERS[name].Config.model_fields[setting]
@@ -56,7 +69,7 @@ def add_planner_flags(parser: argparse.ArgumentParser) -> None:
             flag="--" + dest.replace("_", "-"),
             dest=dest,
             default=None,
-            shown_default=f"the preset's, else {field.default}",
+            shown_default=shown(field.default),
             help=f"{name}: {field.description}",
         )
 

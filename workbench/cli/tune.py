@@ -33,7 +33,7 @@ TUNE_BUDGETS = {
 
 
 def add_parser(subparsers: argparse._SubParsersAction) -> None:
-    from workbench.experiments.tune import METRICS
+    from workbench.experiments.tune import METRICS, SearchRequest, SearchSettings
 
     tune = subparsers.add_parser(
         "tune", help="search the preset's cost weights (Optuna TPE) for success in one contact mode"
@@ -63,10 +63,16 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
     tune.add_argument(
         "--no-start", action="store_true", help="do not spend the first trial on the preset's own weights"
     )
-    tune.add_argument("--startup-trials", type=int, default=10, help="random trials before TPE models the results")
+    add_field_flag(
+        tune,
+        SearchSettings,
+        "startup_trials",
+        default=SearchRequest.startup_trials,
+        help="random trials before TPE models the results",
+    )
     add_field_flag(tune, Options, "max_wall_s", help="start no trial after this many seconds; rerun to continue")
     tune.add_argument("--freeze-into", type=Path, help="also save the best trial's preset in this folder")
-    add_planner_flags(tune)
+    add_planner_flags(tune, from_preset=True)
     add_rollout_flags(tune, iterations=False)
     tune.set_defaults(run=cmd_tune)
 
@@ -79,8 +85,6 @@ def cmd_tune(args: argparse.Namespace) -> int:
         raise TuneError("tune needs optuna: pip install 'smpc2rl[tune]'")
     preset = load_preset(args.preset)
     budget = TUNE_BUDGETS[args.budget]
-    if args.startup_trials < 0:
-        raise TuneError(f"--startup-trials {args.startup_trials} must be >= 0")
     request = SearchRequest(
         preset=preset,
         out=args.out or Path("runs") / f"tune-{preset.name}-{preset.content_hash}",
