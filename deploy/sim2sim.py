@@ -15,30 +15,37 @@ from __future__ import annotations
 import json
 import statistics
 from collections import deque
-from dataclasses import asdict, dataclass
 from pathlib import Path
 
 import numpy as np
 import torch
+from pydantic import Field
 
 from deploy.runtime import Runtime, RuntimeReport, SimulatedRobot, StateSample
 from tasks.env import Env
 from tasks.registry import make_task
 from tasks.robots.base import CONTROL_DT
+from tasks.strict import StrictModel
 
 
-@dataclass(frozen=True)
-class Disturbances:
-    position_noise_m: float = 0.005  # std on every qpos entry (quaternions are renormalised by MuJoCo)
-    velocity_noise: float = 0.05  # std on every qvel entry
-    latency_cycles: int = 1  # how many control cycles old the observed state is
+class Disturbances(StrictModel):
+    """What the second simulator does to the state the policy sees; the CLI's flags are
+    generated from these fields, bounds and descriptions included."""
 
-    def __post_init__(self) -> None:
-        for name in ("position_noise_m", "velocity_noise"):
-            if not 0 <= getattr(self, name) <= 1:
-                raise ValueError(f"{name}={getattr(self, name)} must lie in [0, 1]")
-        if not 0 <= self.latency_cycles <= 4:
-            raise ValueError(f"latency_cycles={self.latency_cycles} must lie in [0, 4] (the runtime stops at 0.1 s)")
+    position_noise_m: float = Field(
+        default=0.005,
+        ge=0,
+        le=1,
+        description="std of the noise on every measured qpos entry (quaternions are renormalised by MuJoCo)",
+        json_schema_extra={"unit": "m, rad"},
+    )
+    velocity_noise: float = Field(default=0.05, ge=0, le=1, description="std of the noise on every measured qvel entry")
+    latency_cycles: int = Field(
+        default=1,
+        ge=0,
+        le=4,
+        description="how many control cycles old the state the policy sees is (the runtime stops at 0.1 s)",
+    )
 
 
 class ExportedPolicy(torch.nn.Module):
@@ -127,7 +134,7 @@ def sim2sim(policy: Path, episodes: int, disturbances: Disturbances, seed: int =
         "policy": str(policy),
         "task": task.name,
         "engine": "mujoco (classic, CPU)",
-        "disturbances": asdict(disturbances),
+        "disturbances": disturbances.model_dump(),
         "episodes": episodes,
         "success_rate": successes / episodes,
         "completion_time_mean_s": round(statistics.fmean(times), 3) if times else None,

@@ -132,13 +132,14 @@ def test_a_bound_from_a_model_field_stops_the_flag_naming_it_and_its_range(
 
 
 def test_bounds_and_defaults_without_a_settings_model_are_declared_once(capsys: pytest.CaptureFixture[str]) -> None:
-    latency = Options.model_fields["latency"]
+    latency = Disturbances.model_fields["latency_cycles"]
     assert interval(latency) == "[0, 4]"
     args = build_parser().parse_args(["deploy", "sim2sim", "--policy", "p.onnx"])
+    defaults = Disturbances()
     assert (args.position_noise, args.velocity_noise, args.latency) == (
-        Disturbances.position_noise_m,
-        Disturbances.velocity_noise,
-        Disturbances.latency_cycles,
+        defaults.position_noise_m,
+        defaults.velocity_noise,
+        defaults.latency_cycles,
     )
     with pytest.raises(SystemExit) as done:
         main(["deploy", "sim2sim", "--policy", "p.onnx", "--latency", "5"])

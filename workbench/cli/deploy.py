@@ -17,9 +17,9 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
     check = deploy_sub.add_parser("sim2sim", help="the exported policy through the runtime on classic MuJoCo")
     check.add_argument("--policy", type=Path, required=True, help="an exported .onnx or .ts.pt (with its .json)")
     add_field_flag(check, Options, "episodes", default=50)
-    add_field_flag(check, Options, "position_noise", default=Disturbances.position_noise_m, metavar="S")
-    add_field_flag(check, Options, "velocity_noise", default=Disturbances.velocity_noise, metavar="S")
-    add_field_flag(check, Options, "latency", default=Disturbances.latency_cycles, metavar="C")
+    add_field_flag(check, Disturbances, "position_noise_m", flag="--position-noise", dest="position_noise", metavar="S")
+    add_field_flag(check, Disturbances, "velocity_noise", metavar="S")
+    add_field_flag(check, Disturbances, "latency_cycles", flag="--latency", dest="latency", metavar="C")
     add_field_flag(check, Options, "seed", default=1000)
     check.add_argument("--min-success", type=float, help="exit 1 below this success rate")
     check.add_argument("--out", help="write the summary JSON here")
@@ -27,7 +27,9 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
 
 
 def cmd_sim2sim(args: argparse.Namespace) -> int:
-    disturbances = Disturbances(args.position_noise, args.velocity_noise, args.latency)
+    disturbances = Disturbances(
+        position_noise_m=args.position_noise, velocity_noise=args.velocity_noise, latency_cycles=args.latency
+    )
     summary = sim2sim(args.policy, args.episodes, disturbances, args.seed)
     emit(summary, args.out)
     if args.min_success is not None and summary["success_rate"] < args.min_success:

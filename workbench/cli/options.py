@@ -47,13 +47,3 @@ class Options(BaseModel):
     substeps: int = Field(ge=1, description="physics steps per call")
     worlds: int = Field(ge=1, description="world counts, comma-separated")
     seeds: int = Field(ge=1, description="training seeds per cell (the paper: 5)")
-    # deploy sim2sim's disturbances; their defaults are deploy.sim2sim.Disturbances'
-    position_noise: float = Field(
-        ge=0, le=1, description="std of the noise on every measured qpos entry", json_schema_extra={"unit": "m, rad"}
-    )
-    velocity_noise: float = Field(ge=0, le=1, description="std of the noise on every measured qvel entry")
-    latency: int = Field(
-        ge=0,
-        le=4,
-        description="how many control cycles old the state the policy sees is (the runtime stops at 0.1 s)",
-    )
