@@ -10,10 +10,10 @@ declared once and holds at every boundary, nested models and tuples of numbers i
 from __future__ import annotations
 
 import typing
-from typing import Any
+from typing import Annotated, Any
 
 import annotated_types
-from pydantic import BaseModel, ConfigDict, ValidationInfo, field_validator
+from pydantic import BaseModel, ConfigDict, Tag, ValidationInfo, field_validator
 from pydantic.fields import FieldInfo
 
 
@@ -80,14 +80,49 @@ def interval(field: FieldInfo) -> str:
 
 
 def field_at(model: type[BaseModel], location: tuple[int | str, ...]) -> FieldInfo | None:
-    """The field a pydantic error's `loc` points at, through nested models; None where the
-    path leaves plain models (a dict key, a list index, a union's tag)."""
+    """The field a pydantic error's `loc` points at, through nested models and into the
+    chosen member of a tagged union; None where the path leaves models (a dict key, a list
+    index)."""
+    return _walk(model, location)[0]
+
+
+def written_location(model: type[BaseModel], location: tuple[int | str, ...]) -> tuple[int | str, ...]:
+    """A pydantic error's `loc` as the input spells it: without the tag pydantic inserts
+    after a tagged union (`planner.optimizer.cem.elite_fraction` is the file's
+    `planner.optimizer.elite_fraction`, the tag being the config's `name`)."""
+    return _walk(model, location)[1]
+
+
+def _walk(model: type[BaseModel], location: tuple[int | str, ...]) -> tuple[FieldInfo | None, tuple[int | str, ...]]:
     current: type[BaseModel] | None = model
+    members: dict[str, type[BaseModel]] = {}
     field = None
+    written: list[int | str] = []
     for key in location:
+        if key in members:  # the tag of the member that was validated
+            current, members = members[key], {}
+            continue
+        written.append(key)
         if current is None or not isinstance(key, str) or key not in current.model_fields:
-            return None
+            current = field = None
+            continue
         field = current.model_fields[key]
-        annotation = field.annotation
-        current = annotation if isinstance(annotation, type) and issubclass(annotation, BaseModel) else None
-    return field
+        current, members = _model(field.annotation), _tagged_members(field.annotation)
+    return field, tuple(written)
+
+
+def _model(annotation: Any) -> type[BaseModel] | None:
+    return annotation if isinstance(annotation, type) and issubclass(annotation, BaseModel) else None
+
+
+def _tagged_members(annotation: Any) -> dict[str, type[BaseModel]]:
+    """tag -> model of a union of `Annotated[Model, Tag(tag)]` members (a union told apart
+    by a callable discriminator); empty for any other annotation."""
+    members = {}
+    for member in typing.get_args(annotation):
+        if typing.get_origin(member) is Annotated:
+            inner, *extras = typing.get_args(member)
+            for extra in extras:
+                if isinstance(extra, Tag) and _model(inner) is not None:
+                    members[extra.tag] = inner
+    return members

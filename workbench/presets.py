@@ -22,15 +22,9 @@ from costs.registry import COST_MODELS, cost_model
 from rl.config import TD3Config
 from tasks.files import write_atomic
 from tasks.registry import TASKS, make_task
-from tasks.strict import StrictModel, field_at, interval
+from tasks.strict import StrictModel, field_at, interval, written_location
+from workbench.planning.optimizers import OLD_FLAT_DEFAULTS, flat_settings
 from workbench.planning.smpc import PlannerConfig
-
-# Presets were first hashed with the planner's optimizer flat: its name beside these two
-# settings, always written. The hash keeps that form (the chosen optimizer's settings as
-# `<name>_<setting>`, these values for the others'), so a preset keeps the hash it had
-# before optimizers became nested configs, and with it its datasets, runs and the hashes
-# documents cite. An optimizer added later only adds keys to the presets that choose it.
-FLAT_OPTIMIZER_SETTINGS = {"cem_elite_fraction": 0.1, "mppi_temperature": 0.1}
 
 
 class InvalidPreset(ValueError):
@@ -98,11 +92,18 @@ class Preset(StrictModel):
 
 
 def _flat_optimizer(planner: dict[str, Any]) -> dict[str, Any]:
-    """A planner section's dump with its optimizer in the flat form the hash covers."""
-    settings = dict(planner["optimizer"])
-    name = settings.pop("name")
-    flat = {f"{name}_{setting}": value for setting, value in settings.items()}
-    return {**planner, "optimizer": name, **FLAT_OPTIMIZER_SETTINGS, **flat}
+    """A planner section's dump with its optimizer in the flat form the hash covers.
+
+    Presets were first hashed with the optimizer flat: its name beside every rule's settings
+    (OLD_FLAT_DEFAULTS). The hash keeps that form (the chosen rule's settings as
+    `<rule>_<setting>`, the old defaults for the others', which only those values could
+    have), so a preset keeps the hash it had before optimizers became nested configs, and
+    with it its datasets, runs and the hashes documents cite. A rule added later only adds
+    keys to the presets that choose it."""
+    settings = planner["optimizer"]
+    name = settings["name"]
+    flat = {key: settings[setting] for key, (rule, setting) in flat_settings().items() if rule == name}
+    return {**planner, "optimizer": name, **OLD_FLAT_DEFAULTS, **flat}
 
 
 def _within(field: str, build: Callable[[], object], model: type[BaseModel] | None = None) -> None:
@@ -123,11 +124,12 @@ def describe_errors(
 
     A validator's own message already names its fields, so it is shown without pydantic's
     "Value error, " and without a subject. Pydantic names only the bound that was broken;
-    given the `model` that was validated, a bound error also states the field's whole range."""
+    given the `model` that was validated, a bound error also states the field's whole range,
+    and a path through a tagged union (the optimizer) is the input's, without the tag."""
     parts = []
     for entry in error.errors():
         message = entry["msg"].removeprefix("Value error, ")
-        location = ".".join(map(str, entry["loc"]))
+        location = ".".join(map(str, written_location(model, entry["loc"]) if model is not None else entry["loc"]))
         field = field_at(model, entry["loc"]) if model is not None and entry["type"] in BOUND_ERRORS else None
         allowed = interval(field) if field is not None else ""
         if allowed:

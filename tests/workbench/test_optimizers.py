@@ -5,6 +5,7 @@ bad name or setting says what is allowed."""
 from __future__ import annotations
 
 import json
+from pathlib import Path
 
 import pytest
 import torch
@@ -29,6 +30,8 @@ def test_the_registry_finds_every_update_rule_by_its_config_name() -> None:
     assert set(OPTIMIZERS) == {"ps", "cem", "mppi"}
     for name, optimizer in OPTIMIZERS.items():
         assert optimizer.Config().name == name
+    with pytest.raises(KeyError, match=r"no optimizer 'adam'; known: cem, mppi, ps"):
+        OPTIMIZERS["adam"]
 
 
 def test_predictive_sampling_takes_each_tiles_cheapest_sample() -> None:
@@ -83,11 +86,50 @@ def test_a_plain_name_still_validates() -> None:
             {"optimizer": "mppi", "cem_elite_fraction": 0.1, "mppi_temperature": 2.0},
             {"name": "mppi", "temperature": 2.0},
         ),
-        ({"cem_elite_fraction": 0.3}, {"name": "ps"}),  # the old default rule; CEM's setting had no effect
+        ({"cem_elite_fraction": 0.1}, {"name": "ps"}),  # the old default rule; CEM's setting had no effect
     ],
 )
 def test_old_flat_settings_map_into_the_nested_form(old: dict, nested: dict) -> None:
     assert PlannerConfig(**old) == PlannerConfig(optimizer=nested)
+
+
+SPOT_REACH_CPU = json.loads((Path(__file__).resolve().parents[2] / "presets" / "spot_reach_cpu.json").read_text())
+
+
+def _old_file(tmp_path: Path, planner: dict) -> Path:
+    """spot_reach_cpu.json (flat settings at their old defaults) with `planner` on top."""
+    path = tmp_path / "old.json"
+    path.write_text(json.dumps({**SPOT_REACH_CPU, "planner": {**SPOT_REACH_CPU["planner"], **planner}}))
+    return path
+
+
+@pytest.mark.parametrize(
+    ("planner", "flat_hash"),
+    [
+        ({"optimizer": "ps", "cem_elite_fraction": 0.1}, "7fa711e311d4e94b"),
+        ({"optimizer": "mppi", "cem_elite_fraction": 0.1}, "459ae7f7aa1a940f"),
+        ({"optimizer": "mppi", "mppi_temperature": 2.0}, "afa46dda605ca04d"),
+        ({"optimizer": "cem", "cem_elite_fraction": 0.3}, "7b63123a1bc6da9a"),
+    ],
+)
+def test_an_old_flat_preset_keeps_the_hash_it_had_when_the_settings_were_flat(
+    tmp_path: Path, planner: dict, flat_hash: str
+) -> None:
+    assert load_preset(_old_file(tmp_path, planner)).content_hash == flat_hash
+
+
+@pytest.mark.parametrize("rule", ["ps", "mppi"])
+def test_a_setting_of_an_unused_rule_off_its_old_default_is_refused_saying_the_hash_changes(
+    tmp_path: Path, rule: str
+) -> None:
+    """Such a file hashed 1fe0096a4df9cbd3 (ps) or 69f4c91761bc3d17 (mppi) when the settings
+    were flat; dropping the value that never had an effect would change that silently."""
+    with pytest.raises(
+        InvalidPreset,
+        match=rf"planner.cem_elite_fraction=0.3 is a setting of the cem optimizer, which this planner does not use "
+        rf"\(planner.optimizer='{rule}'\), so it never had an effect: delete it. The preset's content hash changes",
+    ):
+        load_preset(_old_file(tmp_path, {"optimizer": rule, "cem_elite_fraction": 0.3}))
 
 
 def _preset(planner: dict) -> Preset:
@@ -120,7 +162,8 @@ def test_a_bad_optimizer_setting_names_the_field_and_its_bound(tmp_path) -> None
         json.dumps({"name": "bad", "task": "toy_push", "planner": {"optimizer": {"name": "cem", "elite_fraction": 2}}})
     )
     with pytest.raises(
-        InvalidPreset, match=r"planner.optimizer.cem.elite_fraction: Input should be less than or equal to 1"
+        InvalidPreset,
+        match=r"planner.optimizer.elite_fraction: Input should be less than or equal to 1 \(allowed: \(0, 1\]\)",
     ):
         load_preset(path)
     with pytest.raises(ValidationError, match=r"optimizer.mppi.temperature[\s\S]*greater than 0"):

@@ -1,4 +1,5 @@
-"""A preset that breaks a bound says the field, the bound it broke and the whole range."""
+"""A preset that breaks a bound says the field, the bound it broke and the whole range; a
+field of the optimizer's config is named as the file names it."""
 
 from __future__ import annotations
 
@@ -10,7 +11,7 @@ import pytest
 from workbench.presets import InvalidPreset, load_preset
 
 ROOT = Path(__file__).resolve().parents[2]
-BASE = json.loads((ROOT / "presets" / "toy_push_cpu.json").read_text())
+BASE = load_preset(ROOT / "presets" / "toy_push_cpu.json").model_dump(mode="json")  # as a preset writes it
 
 
 @pytest.mark.parametrize(
@@ -22,10 +23,12 @@ BASE = json.loads((ROOT / "presets" / "toy_push_cpu.json").read_text())
          " (allowed: [2, 1048576])"),
         ("weights", "puck_to_goal", 50.0, "weights.puck_to_goal: Input should be less than or equal to 20"
          " (allowed: [0, 20])"),
+        ("planner", "optimizer", {"name": "cem", "elite_fraction": 2},
+         "planner.optimizer.elite_fraction: Input should be less than or equal to 1 (allowed: (0, 1])"),
     ],
 )  # fmt: skip
 def test_a_bound_error_names_the_field_and_its_whole_range(
-    tmp_path: Path, section: str, key: str, value: float, expected: str
+    tmp_path: Path, section: str, key: str, value: object, expected: str
 ) -> None:
     preset = {**BASE, section: {**BASE.get(section, {}), key: value}}
     path = tmp_path / "bad.json"

@@ -12,7 +12,7 @@ import argparse
 
 from workbench.cli.fields import add_field_flag
 from workbench.cli.options import Options
-from workbench.planning.optimizers import OPTIMIZERS
+from workbench.planning.optimizers import OPTIMIZERS, flat_settings
 from workbench.planning.smpc import PlannerConfig
 
 # field -> (metavar, old spellings)
@@ -21,16 +21,6 @@ _PLANNER_FLAGS = {
     "horizon_steps": ("T", ("--horizon",)),
     "execution_steps": ("N_e", ("--execute",)),
 }
-
-
-def _settings() -> dict[str, tuple[str, str]]:
-    """`cem_elite_fraction` -> ("cem", "elite_fraction"): every optimizer setting's flag."""
-    return {
-        f"{name}_{setting}": (name, setting)
-        for name, optimizer in OPTIMIZERS.items()
-        for setting in optimizer.Config.model_fields
-        if setting != "name"
-    }
 
 
 def add_planner_flags(parser: argparse.ArgumentParser, *, from_preset: bool) -> None:
@@ -60,7 +50,7 @@ def add_planner_flags(parser: argparse.ArgumentParser, *, from_preset: bool) -> 
     group.add_argument(
         "--optimizer", choices=tuple(OPTIMIZERS), help=f"update rule (default: {shown(default_rule)}); {settings}"
     )
-    for dest, (name, setting) in _settings().items():
+    for dest, (name, setting) in flat_settings().items():
         field = OPTIMIZERS[name].Config.model_fields[setting]
         add_field_flag(
             group,
@@ -79,7 +69,7 @@ def planner_config(args: argparse.Namespace, base: PlannerConfig) -> PlannerConf
     overrides = {name: getattr(args, name) for name in _PLANNER_FLAGS if getattr(args, name, None) is not None}
     rule = getattr(args, "optimizer", None) or base.optimizer.name
     optimizer = base.optimizer.model_dump() if rule == base.optimizer.name else {"name": rule}
-    for dest, (name, setting) in _settings().items():
+    for dest, (name, setting) in flat_settings().items():
         value = getattr(args, dest, None)
         if value is None:
             continue

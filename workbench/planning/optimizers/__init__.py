@@ -1,10 +1,11 @@
 """The planner's update rules, one module each, found by name.
 
-Every module here that defines `OPTIMIZER` (a class with a pydantic `Config` whose `name`
-is a one-value Literal, and an `update` method; see `base.Optimizer`) is an update rule;
-adding one is adding its module. `OptimizerConfig` is the union of their configs, told
-apart by `name`: what `PlannerConfig.optimizer` holds and a preset writes as
-`"optimizer": {"name": "cem", "elite_fraction": 0.1}`.
+Every module here that assigns `OPTIMIZER` (a `base.Optimizer` subclass with a pydantic
+`Config` whose `name` is a one-value Literal, the module's name) is an update rule; adding
+one is adding its module. The package is read as a `tasks.catalogue.Catalogue`, but not
+lazily: `OptimizerConfig`, the union of the rules' configs told apart by `name`, is a type
+`PlannerConfig.optimizer` needs when it is defined, so every rule is imported with this
+package. A preset writes it as `"optimizer": {"name": "cem", "elite_fraction": 0.1}`.
 
 Presets written before the configs were nested name the rule as a string beside flat
 settings (`"optimizer": "cem", "cem_elite_fraction": 0.1, "mppi_temperature": 0.1`);
@@ -13,34 +14,33 @@ settings (`"optimizer": "cem", "cem_elite_fraction": 0.1, "mppi_temperature": 0.
 
 from __future__ import annotations
 
-import importlib
-import pkgutil
 import typing
+from collections.abc import Mapping
 from typing import Annotated, Any
 
 from pydantic import BaseModel, Discriminator, Tag
 
+from tasks.catalogue import Catalogue
 from workbench.planning.optimizers.base import Optimizer
 
 DEFAULT_OPTIMIZER = "ps"  # predictive sampling, the paper's choice
 
-
-def _discover() -> dict[str, type[Optimizer]]:
-    """name -> class of every module of this package that defines OPTIMIZER."""
-    found: dict[str, type[Optimizer]] = {}
-    for module_info in pkgutil.iter_modules(__path__):
-        module = importlib.import_module(f"{__name__}.{module_info.name}")
-        optimizer = getattr(module, "OPTIMIZER", None)
-        if optimizer is None:
-            continue
-        (name,) = typing.get_args(optimizer.Config.model_fields["name"].annotation)
-        if name in found:
-            raise TypeError(f"optimizer name {name!r} is taken by {found[name].__name__} and {optimizer.__name__}")
-        found[name] = optimizer
-    return found
+# Every old-form preset wrote these flat settings, at these values unless it set them: the
+# planner's defaults when the settings were flat. A preset's content hash still covers them
+# (`workbench.presets`), so a setting of a rule the preset does not use is accepted only at
+# this value; any other value would be dropped and change the hash.
+OLD_FLAT_DEFAULTS = {"cem_elite_fraction": 0.1, "mppi_temperature": 0.1}
 
 
-OPTIMIZERS: dict[str, type[Optimizer]] = _discover()
+def _config_name(optimizer: type[Optimizer]) -> str:
+    """The one value of the `name` Literal of an update rule's Config."""
+    (name,) = typing.get_args(optimizer.Config.model_fields["name"].annotation)
+    return name
+
+
+OPTIMIZERS: Mapping[str, type[Optimizer]] = Catalogue(
+    __name__, "OPTIMIZER", kind=Optimizer, name_of=_config_name, what="optimizer"
+)
 
 
 def _tag(value: Any) -> str | None:
@@ -64,29 +64,40 @@ def _names() -> str:
     return ", ".join(OPTIMIZERS)
 
 
-def _flat_keys(data: dict[str, Any]) -> dict[str, tuple[str, str]]:
-    """The old flat settings in a planner section: key -> (optimizer name, setting)."""
-    keys = {}
-    for name, optimizer in OPTIMIZERS.items():
-        for setting in optimizer.Config.model_fields:
-            if setting != "name" and f"{name}_{setting}" in data:
-                keys[f"{name}_{setting}"] = (name, setting)
-    return keys
+def flat_settings() -> dict[str, tuple[str, str]]:
+    """Every rule's setting in the old flat form, `<rule>_<setting>`: `cem_elite_fraction` ->
+    ("cem", "elite_fraction"). Old presets, the content hash and the CLI's flags spell them so."""
+    return {
+        f"{name}_{setting}": (name, setting)
+        for name, optimizer in OPTIMIZERS.items()
+        for setting in optimizer.Config.model_fields
+        if setting != "name"
+    }
 
 
 def nest_old_form(data: Any) -> Any:
     """A planner section (a dict) with its optimizer in the nested form.
 
     `"optimizer": "cem"` becomes `{"name": "cem"}`; flat `<name>_<setting>` keys move into
-    the named optimizer's config, and those of other optimizers are dropped (they never
-    had an effect). Flat keys beside a nested optimizer are refused, naming what to write."""
+    the named optimizer's config. Those of other optimizers never had an effect: they are
+    dropped at their OLD_FLAT_DEFAULTS value and refused at any other, which the preset's
+    content hash would lose. Flat keys beside a nested optimizer are refused, naming what
+    to write."""
     if not isinstance(data, dict):
         return data
     chosen = data.get("optimizer", DEFAULT_OPTIMIZER)
-    flat = _flat_keys(data)
+    flat = {key: rule_setting for key, rule_setting in flat_settings().items() if key in data}
     if isinstance(chosen, str):
         if chosen not in OPTIMIZERS:
             raise ValueError(f"planner.optimizer={chosen!r} must be one of {_names()}")
+        for key, (name, _) in flat.items():
+            if name != chosen and (key not in OLD_FLAT_DEFAULTS or data[key] != OLD_FLAT_DEFAULTS[key]):
+                raise ValueError(
+                    f"planner.{key}={data[key]!r} is a setting of the {name} optimizer, which this planner "
+                    f"does not use (planner.optimizer={chosen!r}), so it never had an effect: delete it. "
+                    "The preset's content hash changes with it (the hash covered this value), so what was "
+                    "made under the old hash (datasets, runs, searches) is not resumed"
+                )
         settings = {setting: data[key] for key, (name, setting) in flat.items() if name == chosen}
         rest = {key: value for key, value in data.items() if key not in flat}
         return {**rest, "optimizer": {"name": chosen, **settings}}

@@ -8,10 +8,10 @@ import torch
 from pydantic import Field
 
 from tasks.strict import StrictModel
-from workbench.planning.optimizers.base import finite_or_large
+from workbench.planning.optimizers.base import Optimizer, finite_or_large
 
 
-class CrossEntropyMethod:
+class CrossEntropyMethod(Optimizer):
     class Config(StrictModel):
         name: Literal["cem"] = "cem"
         elite_fraction: float = Field(default=0.1, gt=0, le=1, description="share of samples averaged")

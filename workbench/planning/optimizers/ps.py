@@ -7,9 +7,10 @@ from typing import Literal
 import torch
 
 from tasks.strict import StrictModel
+from workbench.planning.optimizers.base import Optimizer
 
 
-class PredictiveSampling:
+class PredictiveSampling(Optimizer):
     class Config(StrictModel):
         name: Literal["ps"] = "ps"
 
