@@ -23,6 +23,9 @@ if TYPE_CHECKING:
 
 class CostModel(StrictModel):
     task: ClassVar[str]
+    # The terms that hold the planner to the task's one intended contact mode: with their
+    # weights at 0 the same cost is free to mix modes (`smpc2rl ablate q4-multimodality`).
+    mode_terms: ClassVar[tuple[str, ...]] = ()
 
     @classmethod
     def term_names(cls) -> list[str]:

@@ -23,6 +23,7 @@ if TYPE_CHECKING:
 
 class BoxPushCost(CostModel):
     standoff_m: ClassVar[float]
+    mode_terms = ("hand_to_push_point", "body_clearance", "limb_contact")
     """How far behind the box centre (m) the base stands to push; nearer is a body shove."""
     box_to_goal: float = Field(default=10.0, ge=0, le=30, description="box centre to goal, planar (m)")
     hand_to_push_point: float = Field(

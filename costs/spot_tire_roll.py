@@ -22,6 +22,7 @@ STANDOFF_M = 0.9
 
 class SpotTireRollCost(CostModel):
     task = "spot_tire_roll"
+    mode_terms = ("gripper_to_push_point",)
     tire_to_goal: float = Field(default=10.0, ge=0, le=30, description="tire centre to goal, planar (m)")
     flatness: float = Field(default=10.0, ge=0, le=30, description="|world z of the ring axis|: 0 when upright")
     gripper_to_push_point: float = Field(default=4.0, ge=0, le=20, description="gripper to the tread behind the tire")

@@ -37,6 +37,7 @@ class SpotTireUprightCost(CostModel):
     docs/BENCHMARKS.md)."""
 
     task = "spot_tire_upright"
+    mode_terms = ("gripper_to_rim", "foot_to_rim", "gripper_too_deep", "gripper_low")
     flatness: float = Field(
         default=20.0, ge=0, le=300, description="exp|world z of the ring axis| - 1: 1.72 flat, 0 upright"
     )

@@ -19,6 +19,7 @@ if TYPE_CHECKING:
 
 class ToyPushCost(CostModel):
     task = "toy_push"
+    mode_terms = ("pusher_behind_puck",)
     puck_to_goal: float = Field(default=5.0, ge=0, le=20, description="puck centre to goal (m)")
     pusher_behind_puck: float = Field(default=2.0, ge=0, le=20, description="pusher to the point behind the puck")
     effort: float = Field(default=0.05, ge=0, le=2, description="squared commanded velocity")
