@@ -10,19 +10,9 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
+from costs.registry import COST_MODELS
 from workbench.experiments.ablation_budgets import AblationBudget
 from workbench.presets import Preset
-
-# The cost terms that hold each task's demonstrations to its `intended_mode`: q4 sets
-# them to 0 and lets the planner use whatever contact pays. The cost models do not mark
-# these terms, so the list is kept here, next to the only experiment that needs it.
-MODE_TERMS: dict[str, tuple[str, ...]] = {
-    "toy_push": ("pusher_behind_puck",),
-    "spot_box_push": ("hand_to_push_point", "body_clearance", "limb_contact"),
-    "g1_box_push": ("hand_to_push_point", "body_clearance", "limb_contact"),
-    "spot_tire_upright": ("gripper_to_rim", "foot_to_rim", "gripper_too_deep", "gripper_low"),
-    "spot_tire_roll": ("gripper_to_push_point",),
-}
 
 # The paper's edge-of-stability critic learning rate for the bounded-critic figure.
 EDGE_CRITIC_LR = 8e-4
@@ -123,11 +113,13 @@ def build_figure(name: str, preset: Preset, budget: AblationBudget) -> Figure:
 
 
 def _mode_terms_off(preset: Preset) -> dict[str, float]:
-    terms = MODE_TERMS.get(preset.task)
-    if terms is None:
+    """The task's cost terms that hold it to its intended mode (`CostModel.mode_terms`), at 0."""
+    terms = COST_MODELS[preset.task].mode_terms
+    if not terms:
+        with_terms = [task for task, model in COST_MODELS.items() if model.mode_terms]
         raise ValueError(
             f"q4-multimodality needs contact-mode cost terms to switch off; {preset.task} has none "
-            f"(tasks with them: {', '.join(MODE_TERMS)})"
+            f"(tasks with them: {', '.join(with_terms)})"
         )
     weights = preset.full_weights()
     if not any(weights[term] > 0 for term in terms):
