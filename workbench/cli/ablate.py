@@ -8,6 +8,8 @@ import sys
 from pathlib import Path
 
 from tasks.sim import BACKENDS
+from workbench.cli.fields import add_field_flag
+from workbench.cli.options import Options
 from workbench.experiments.ablation_budgets import ABLATION_BUDGETS
 from workbench.experiments.ablations.figures import FIGURES
 
@@ -16,7 +18,7 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
     ablate = subparsers.add_parser("ablate", help="re-measure one of the paper's experiments on a preset")
     ablate.add_argument("figure", choices=FIGURES, help="which of the paper's figures to re-measure")
     ablate.add_argument("--preset", type=Path, required=True)
-    ablate.add_argument("--seeds", type=int, default=3, help="training seeds per cell (the paper: 5)")
+    add_field_flag(ablate, Options, "seeds", default=3)
     ablate.add_argument("--budget", choices=tuple(ABLATION_BUDGETS), default="small")
     ablate.add_argument("--backend", choices=BACKENDS, default="mujoco")
     ablate.add_argument(
@@ -32,8 +34,6 @@ def cmd_ablate(args: argparse.Namespace) -> int:
     from workbench.experiments.ablations import run_figure
     from workbench.presets import load_preset
 
-    if args.seeds < 1:
-        raise ValueError(f"--seeds {args.seeds}: must be >= 1")
     preset = load_preset(args.preset)
     out = args.out or Path("runs") / f"ablate-{args.figure}-{preset.name}-{args.budget}"
     command = shlex.join(["smpc2rl", "ablate", *sys.argv[2:]]) if sys.argv[1:2] == ["ablate"] else "smpc2rl ablate"

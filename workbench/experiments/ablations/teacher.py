@@ -20,7 +20,6 @@ from tasks.registry import make_task
 from tasks.robots.base import CONTROL_DT
 from tasks.sim import Backend
 from workbench.planning.loop import PlanningLoop, PlanStats
-from workbench.planning.tiling import share_objects
 from workbench.presets import Preset
 
 # evaluate_checkpoint steps at most this many episodes side by side; a larger evaluation
@@ -74,7 +73,7 @@ def teacher_on_episodes(preset: Preset, backend: Backend, episodes: int, seed: i
     loop.plant.sim.refresh_constants()
     loop.plant.set_state(starts.get_state())
     loop.smpc.reset_warm_start(worlds)
-    share_objects(loop.plant, loop.rollouts, worlds, preset.planner.samples_per_tile)
+    loop.assembly.share_objects(worlds)
     planted = start_distances(loop.plant)
     stats = loop.run(episodes, progress=False)
     outcomes = [loop.outcomes.get(world, (False, None)) for world in range(episodes)]
