@@ -42,7 +42,9 @@ class TD3Config(StrictModel):
     smoothing_clip: float = Field(default=0.1, ge=0, le=1)
     action_regularization: float = Field(default=5e-4, ge=0, le=1, description="weight of the actor's mean a^2")
     reward_scale: float = Field(default=0.01, gt=0, le=1)
-    phase_out_threshold: float = Field(default=0.1, ge=0, le=1, description="eta: success rate ending expert mixing")
+    phase_out_threshold: float | None = Field(
+        default=0.1, ge=0, le=1, description="eta: success rate ending expert mixing; null: never"
+    )
     expert_fraction: float = Field(default=0.5, ge=0, le=1, description="share of a batch from the expert data")
     expert_mixing: bool = True
     bounded_critic: bool = True

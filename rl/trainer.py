@@ -6,7 +6,8 @@ evaluation schedule, `metrics.jsonl`, checkpoints, resume and the wall-clock sto
 Many environments step together; every environment step adds one transition per world
 to the online buffer and runs `gradient_steps` updates. While expert mixing is on, a
 share `expert_fraction` of every batch comes from the SMPC dataset; it is switched off
-for good the first time the evaluated success rate reaches `phase_out_threshold`.
+for good the first time the evaluated success rate reaches `phase_out_threshold` (never
+where that is null).
 Under torchrun each rank is one data-parallel learner (`rl.distributed`): its own
 environments and buffer, gradients averaged, rank 0 evaluating and checkpointing.
 Only termination (success or crash) stops the bootstrap; a time-limit truncation
@@ -216,7 +217,8 @@ class Trainer:
         else:
             evaluation = Evaluation(0.0, None, None, 0)
         success_rate = self.group.broadcast_value(evaluation.success_rate, self.device)
-        if self.mixing and success_rate >= self.config.phase_out_threshold:
+        threshold = self.config.phase_out_threshold
+        if self.mixing and threshold is not None and success_rate >= threshold:
             self.mixing = False  # phase the expert data out, for good
         elapsed = max(time.perf_counter() - started, 1e-9)
         succeeded, crashed, timed_out = self.explore_outcomes.tolist()

@@ -92,6 +92,9 @@ def test_expert_mixing_fills_half_the_batch_until_phase_out(tmp_path: Path, expe
     trainer.expert.data["reward"][:] = 7.0  # a sentinel no online transition can carry
     batch = trainer.replay.sample(trainer.mixing, trainer.agent.generator)
     assert int((batch["reward"] == 7.0).sum()) == 50
+    trainer.config = trainer.config.model_copy(update={"phase_out_threshold": None})
+    trainer._evaluate_and_log(0.0, 0, 0)  # null: never, whatever the success
+    assert trainer.mixing
     trainer.config = trainer.config.model_copy(update={"phase_out_threshold": 0.0})
     trainer._evaluate_and_log(0.0, 0, 0)  # success >= 0 passes the threshold
     assert not trainer.mixing

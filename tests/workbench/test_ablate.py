@@ -118,6 +118,19 @@ def test_a_rerun_skips_finished_cells_and_trains_nothing(training_grid: Path, ti
     assert {path: path.stat().st_mtime_ns for path in training_grid.glob("runs/*/checkpoint.pt")} == checkpoints
 
 
+def test_cells_run_side_by_side_give_the_sequential_grids_results(
+    training_grid: Path, tiny_preset: Preset, tmp_path: Path
+) -> None:
+    """Two worker processes, one shared dataset (built once, under its lock), two runs."""
+    run_figure("training", tiny_preset, TINY, "tiny", 1, "mujoco", tmp_path, command="test", workers=2)
+    keys = ("cell", "seed", "dataset_id", "run_id", "curve", "final_success", "completion_times_s")
+    for name in ("expert", "no-expert"):
+        alone = json.loads((training_grid / "cells" / name / "seed-0" / "result.json").read_text())
+        side_by_side = json.loads((tmp_path / "cells" / name / "seed-0" / "result.json").read_text())
+        assert {k: side_by_side[k] for k in keys} == {k: alone[k] for k in keys}
+    assert len(list(tmp_path.glob("datasets/*/done.json"))) == 1
+
+
 def test_a_folder_refuses_another_grids_settings(training_grid: Path, tiny_preset: Preset) -> None:
     other = AblationBudget(**{**TINY.__dict__, "train_steps": 32})
     with pytest.raises(ValueError, match="budget_settings"):

@@ -19,6 +19,12 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
     ablate.add_argument("figure", choices=FIGURES, help="which of the paper's figures to re-measure")
     ablate.add_argument("--preset", type=Path, required=True)
     add_field_flag(ablate, Options, "seeds", default=3)
+    add_field_flag(
+        ablate,
+        Options,
+        "workers",
+        help="cells run side by side, a process each (on the CPU a training run keeps about one core busy)",
+    )
     ablate.add_argument("--budget", choices=tuple(ABLATION_BUDGETS), default="small")
     ablate.add_argument("--backend", choices=BACKENDS, default="mujoco")
     ablate.add_argument(
@@ -47,6 +53,7 @@ def cmd_ablate(args: argparse.Namespace) -> int:
         out,
         args.store,
         command,
+        args.workers,
     )
     print(f"report: {out / 'report.md'}")
     for verdict in verdicts:

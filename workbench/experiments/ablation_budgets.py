@@ -24,16 +24,17 @@ class AblationBudget:
 
 
 ABLATION_BUDGETS = {
-    # Two CPU cores: all eight figures on toy_push_cpu with 3 seeds in under an hour
+    # Two CPU cores (--workers 2): all eight figures on toy_push_cpu with 3 seeds in about
+    # an hour, long enough for the policy with expert data to converge
     # (docs/reports/ablations/toy_push_cpu says what each took).
     "small": AblationBudget(
-        samples=2000,
+        samples=6000,
         tiles=16,
-        train_steps=500,
-        eval_interval=100,
+        train_steps=2000,
+        eval_interval=250,
         eval_episodes=16,
         final_eval_episodes=32,
-        dataset_sizes=(250, 750, 2000),
+        dataset_sizes=(500, 2000, 6000),
         samples_per_tile=(8, 16, 64),
     ),
     # Two CPU cores, hours: a Spot CPU preset's figure with 2 seeds.

@@ -29,8 +29,10 @@ def run_figure(
     out: Path,
     store: Path | None = None,
     command: str = "",
+    workers: int = 1,
 ) -> list[Verdict]:
-    """Run or resume the figure's grid into `out`, then write its results and report."""
+    """Run or resume the figure's grid into `out`, `workers` cells at a time, then write its
+    results and report."""
     started = time.perf_counter()
-    figure, results = run_grid(figure_name, preset, budget, budget_name, seeds, backend, out, store)
+    figure, results = run_grid(figure_name, preset, budget, budget_name, seeds, backend, out, store, workers=workers)
     return write_report(out, figure, preset, results, command, time.perf_counter() - started)

@@ -16,9 +16,6 @@ from workbench.presets import Preset
 
 # The paper's edge-of-stability critic learning rate for the bounded-critic figure.
 EDGE_CRITIC_LR = 8e-4
-# phase_out_threshold cannot exceed 1 (a success rate): 1.0 keeps the expert data until
-# an evaluation succeeds in every episode, the closest TD3Config comes to "never".
-NEVER_PHASE_OUT = 1.0
 
 
 @dataclass(frozen=True)
@@ -89,10 +86,16 @@ def build_figure(name: str, preset: Preset, budget: AblationBudget) -> Figure:
         )
         return Figure(name, "Expert data share of each batch before phase-out", "expert fraction", cells)
     if name == "phase-out":
-        thresholds = ((0.1, "0.1"), (0.25, "0.25"), (0.5, "0.5"), (NEVER_PHASE_OUT, "never (1.0)"))
+        thresholds: tuple[float | None, ...] = (0.1, 0.25, 0.5, None)  # None: the data is never phased out
         cells = tuple(
-            Cell(f"threshold-{t:g}", f"eta={text}", t, samples, training={"phase_out_threshold": t})
-            for t, text in thresholds
+            Cell(
+                f"threshold-{'never' if t is None else f'{t:g}'}",
+                "never" if t is None else f"eta={t:g}",
+                "never" if t is None else t,
+                samples,
+                training={"phase_out_threshold": t},
+            )
+            for t in thresholds
         )
         return Figure(name, "Phase-out threshold of the expert data", "phase-out threshold", cells)
     if name == "bounded-critic":

@@ -14,16 +14,22 @@ settings that make them: `datasets/<id>/` by task, weights, planner, size, tiles
 backend; `runs/<id>/` by the cell's effective TD3 settings, its dataset, steps, seed and
 backend. So cells (and figures sharing a store) that need the same dataset or the same
 training run share it, and a rerun skips what is finished and resumes the rest:
-collection resumes its dataset folder, training its `checkpoint.pt`.
+collection resumes its dataset folder, training its `checkpoint.pt`. Each dataset and
+run folder is built under an exclusive file lock, so cells running side by side
+(`workers` > 1, or two figures on one store) wait for a shared one instead of racing.
 """
 
 from __future__ import annotations
 
+import fcntl
 import hashlib
 import json
+import multiprocessing
 import sys
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from contextlib import contextmanager
 from dataclasses import asdict
 from pathlib import Path
 
@@ -55,12 +61,16 @@ def run_grid(
     out: Path,
     store: Path | None = None,
     log: Callable[[str], None] | None = None,
+    workers: int = 1,
 ) -> tuple[Figure, list[dict]]:
-    """Run (or resume) every cell of the figure for seeds 0..seeds-1; returns the figure and
-    one result per cell and seed, in grid order."""
+    """Run (or resume) every cell of the figure for seeds 0..seeds-1, `workers` cells at a
+    time (each in its own process, one torch thread: a training run keeps about one core
+    busy); returns the figure and one result per cell and seed, in grid order."""
     if seeds < 1:
         raise ValueError(f"seeds={seeds} must be >= 1")
-    log = log or (lambda line: print(line, file=sys.stderr, flush=True))
+    if workers < 1:
+        raise ValueError(f"workers={workers} must be >= 1")
+    log = log or _stderr
     figure = build_figure(figure_name, preset, budget)
     store = store or out
     out.mkdir(parents=True, exist_ok=True)
@@ -78,28 +88,73 @@ def run_grid(
     )
     jobs = [(cell, seed) for cell in figure.cells for seed in range(seeds)]
     progress = _Progress(out / "progress.json", len(jobs))
-    results = []
+    pending = []
+    for cell, seed in jobs:
+        if _done_marker(out, cell, seed).exists():
+            progress.finished(None)
+        else:
+            pending.append((cell, seed))
+    if workers == 1:
+        for cell, seed in pending:
+            result = _cell_job(figure_name, cell.name, seed, preset, budget, backend, out, store, progress, log)
+            progress.finished(result["cell_wall_s"])
+            log(f"ablate {figure.name}: {cell.name} seed {seed}: final success {result['final_success']}")
+    elif pending:
+        # spawn, not fork: torch and MuJoCo hold threads a forked child would inherit dead
+        context = multiprocessing.get_context("spawn")
+        with ProcessPoolExecutor(min(workers, len(pending)), mp_context=context) as pool:
+            futures = {
+                pool.submit(
+                    _cell_job, figure_name, cell.name, seed, preset, budget, backend, out, store, None, _stderr
+                ): (cell, seed)
+                for cell, seed in pending
+            }
+            progress.stage(f"{len(pending)} cells on {workers} workers")
+            for future in as_completed(futures):
+                cell, seed = futures[future]
+                result = future.result()
+                progress.finished(result["cell_wall_s"])
+                log(f"ablate {figure.name}: {cell.name} seed {seed}: final success {result['final_success']}")
+    progress.stage("report")
+    results = [json.loads(_done_marker(out, cell, seed).read_text()) for cell, seed in jobs]
+    return figure, results
+
+
+def _stderr(line: str) -> None:
+    print(line, file=sys.stderr, flush=True)
+
+
+def _done_marker(out: Path, cell: Cell, seed: int) -> Path:
+    return out / "cells" / cell.name / f"seed-{seed}" / "result.json"
+
+
+def _cell_job(
+    figure_name: str,
+    cell_name: str,
+    seed: int,
+    preset: Preset,
+    budget: AblationBudget,
+    backend: Backend,
+    out: Path,
+    store: Path,
+    progress: _Progress | None = None,
+    log: Callable[[str], None] = _stderr,
+) -> dict:
+    """One cell and seed, start to `result.json`; also what a worker process runs (with no
+    progress file of its own: the parent counts finished cells)."""
+    figure = build_figure(figure_name, preset, budget)
+    cell = next(c for c in figure.cells if c.name == cell_name)
     threads = torch.get_num_threads()
     torch.set_num_threads(1)  # MuJoCo's pool owns the cores, as in the CLI
     try:
-        for cell, seed in jobs:
-            folder = out / "cells" / cell.name / f"seed-{seed}"
-            done = folder / "result.json"
-            if done.exists():
-                results.append(json.loads(done.read_text()))
-                progress.finished(None)
-                continue
-            started = time.perf_counter()
-            result = _run_cell(figure, cell, seed, preset, budget, backend, folder, store, progress, log)
-            result["cell_wall_s"] = round(time.perf_counter() - started, 1)
-            write_atomic(done, json.dumps(result, indent=1) + "\n")
-            results.append(result)
-            progress.finished(result["cell_wall_s"])
-            log(f"ablate {figure.name}: {cell.name} seed {seed}: final success {result['final_success']}")
-        progress.stage("report")
+        started = time.perf_counter()
+        folder = _done_marker(out, cell, seed).parent
+        result = _run_cell(figure, cell, seed, preset, budget, backend, folder, store, progress, log)
+        result["cell_wall_s"] = round(time.perf_counter() - started, 1)
+        write_atomic(folder / "result.json", json.dumps(result, indent=1) + "\n")
     finally:
         torch.set_num_threads(threads)
-    return figure, results
+    return result
 
 
 def cell_preset(base: Preset, figure: Figure, cell: Cell, budget: AblationBudget) -> Preset:
@@ -134,10 +189,11 @@ def _run_cell(
     backend: Backend,
     folder: Path,
     store: Path,
-    progress: _Progress,
+    progress: _Progress | None,
     log: Callable[[str], None],
 ) -> dict:
     preset = cell_preset(base, figure, cell, budget)
+    stage = progress.stage if progress else (lambda text: None)
     folder.mkdir(parents=True, exist_ok=True)
     write_atomic(folder / "preset.json", preset.model_dump_json(indent=2) + "\n")
     result = {
@@ -163,21 +219,21 @@ def _run_cell(
     }
     dataset = None
     if cell.samples is not None:
-        progress.stage(f"collect for {cell.name}")
+        stage(f"collect for {cell.name}")
         dataset, summary = ensure_dataset(preset, cell.samples, budget.tiles, backend, store, log)
         result["dataset_id"], result["dataset"] = dataset.parent.name, summary
         if summary.get("stalled"):
             log(f"ablate {figure.name}: {cell.name}: the teacher stalled; the cell is not trained")
             return {**result, "trained": False, "curve": [], "final_success": None, **_no_times()}
-    progress.stage(f"train {cell.name} seed {seed}")
+    stage(f"train {cell.name} seed {seed}")
     run, trained_here = ensure_run(preset, dataset, budget.train_steps, seed, backend, store)
     result.update(run_id=run.name, trained_by_this_cell=trained_here)
     result["curve"] = training_curve(run / "metrics.jsonl")
-    progress.stage(f"eval {cell.name} seed {seed}")
+    stage(f"eval {cell.name} seed {seed}")
     evaluation = evaluate_blocks(run / "checkpoint.pt", budget.final_eval_episodes, backend, folder)
     result.update(trained=True, **evaluation)
     if cell.teacher:
-        progress.stage(f"teacher {cell.name} seed {seed}")
+        stage(f"teacher {cell.name} seed {seed}")
         result["teacher"] = teacher_blocks(preset, budget.final_eval_episodes, backend, seed, evaluation)
     return result
 
@@ -209,9 +265,16 @@ def ensure_dataset(
     does not try again."""
     folder = store / "datasets" / dataset_id(preset, samples, tiles, backend)
     done = folder / "done.json"
-    if done.exists():
-        return folder / "data", json.loads(done.read_text())
-    folder.mkdir(parents=True, exist_ok=True)
+    with _exclusive(folder):
+        if not done.exists():
+            _collect_dataset(preset, samples, tiles, backend, folder, log)
+    return folder / "data", json.loads(done.read_text())
+
+
+def _collect_dataset(
+    preset: Preset, samples: int, tiles: int, backend: Backend, folder: Path, log: Callable[[str], None]
+) -> None:
+    done = folder / "done.json"
     # The dataset's preset: what collection records and checks on resume (training
     # overrides do not change what is collected, so they stay the base's).
     data_preset = preset.model_copy(update={"name": f"{preset.task}.dataset", "training": {}})
@@ -234,7 +297,6 @@ def ensure_dataset(
         }
     summary["collect_wall_s"] = round(time.perf_counter() - started, 1)
     write_atomic(done, json.dumps(summary, indent=1) + "\n")
-    return folder / "data", summary
 
 
 def run_key(preset: Preset, dataset: Path | None, steps: int, seed: int, backend: Backend) -> dict:
@@ -259,13 +321,27 @@ def ensure_run(
     key = run_key(preset, dataset, steps, seed, backend)
     run = store / "runs" / f"s{seed}-{_digest(key)}"
     done = run / "done.json"
-    if done.exists():
-        return run, False
-    run.mkdir(parents=True, exist_ok=True)
-    started = time.perf_counter()
-    outcome = train_preset(preset, dataset, run, steps, backend=backend, seed=seed)
-    write_atomic(done, json.dumps({**key, **outcome, "train_wall_s": round(time.perf_counter() - started, 1)}) + "\n")
+    with _exclusive(run):
+        if done.exists():
+            return run, False
+        started = time.perf_counter()
+        outcome = train_preset(preset, dataset, run, steps, backend=backend, seed=seed)
+        wall = round(time.perf_counter() - started, 1)
+        write_atomic(done, json.dumps({**key, **outcome, "train_wall_s": wall}) + "\n")
     return run, True
+
+
+@contextmanager
+def _exclusive(folder: Path) -> Iterator[None]:
+    """Hold `folder/.lock` exclusively: the one holder builds the folder, others wait for it.
+    The lock goes with the process, so a killed builder leaves nothing to clean up."""
+    folder.mkdir(parents=True, exist_ok=True)
+    with open(folder / ".lock", "w") as handle:
+        fcntl.flock(handle, fcntl.LOCK_EX)
+        try:
+            yield
+        finally:
+            fcntl.flock(handle, fcntl.LOCK_UN)
 
 
 def training_curve(metrics: Path) -> list[dict]:

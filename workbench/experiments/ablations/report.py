@@ -25,7 +25,7 @@ import matplotlib.pyplot as plt
 
 from tasks.files import write_atomic, write_bytes_atomic
 from tasks.registry import TASKS
-from workbench.experiments.ablations.figures import NEVER_PHASE_OUT, Figure
+from workbench.experiments.ablations.figures import Figure
 from workbench.experiments.ablations.verdicts import CellSummary, Verdict, fmt, verdicts
 from workbench.presets import Preset
 
@@ -164,11 +164,6 @@ def _markdown(
 
 def _notes(figure: Figure, cells: dict[str, CellSummary], results: list[dict]) -> list[str]:
     notes = []
-    if figure.name == "phase-out":
-        notes.append(
-            f"- 'never' is `phase_out_threshold={NEVER_PHASE_OUT}`: TD3Config bounds the threshold to [0, 1], so the "
-            "expert data goes once an evaluation succeeds in every episode."
-        )
     if figure.name == "q4-multimodality":
         for cell in cells.values():
             shares = ", ".join(f"{k} {v:.1%}" for k, v in cell.dataset_mode_shares.items())
