@@ -18,10 +18,13 @@ resets the world.
 from __future__ import annotations
 
 import json
+import logging
+import sys
 import time
 from pathlib import Path
 
 import torch
+from tqdm import tqdm
 
 from rl.agent import TD3Agent
 from rl.buffer import ExpertBuffer, MixedReplay, ReplayBuffer
@@ -33,6 +36,8 @@ from tasks.base import Task
 from tasks.env import Env
 from tasks.files import replace_atomic
 from tasks.sim import Backend
+
+log = logging.getLogger(__name__)
 
 # The seeds a run derives from its own, so that no two of its random streams coincide.
 # Each data-parallel rank steps its own environments and draws its own batches and noise
@@ -126,55 +131,67 @@ class Trainer:
         # reward allows), this tells crashes from a biased critic.
         self.explore_outcomes = torch.zeros(3, dtype=torch.long, device=self.env.device)
         self.stopped_early = False  # the last train() call ended at its wall-clock limit
+        self.phased_out_at: int | None = None  # the step at which this process phased the data out
 
     # --- the loop -----------------------------------------------------------------------------
     def train(self, total_env_steps: int, progress: bool = True, max_wall_s: float | None = None) -> dict:
         """Train up to `total_env_steps`; with `max_wall_s`, stop earlier, checkpointed, once this
-        call has run that long (a resume continues), so a run fits a machine's time slot."""
+        call has run that long (a resume continues), so a run fits a machine's time slot.
+        `progress` draws a bar over environment steps on stderr (rank 0); what the page and
+        scripts read is `metrics.jsonl`, one line per evaluation."""
         config = self.config
         self.out.mkdir(parents=True, exist_ok=True)
         started = time.perf_counter()
         steps_at_start, updates_at_start = self.env_steps, self.agent.updates
         metrics_path = self.out / "metrics.jsonl"
         self.stopped_early = False
-        while self.env_steps < total_env_steps:
-            # The step after each evaluation is timed, phase by phase, with device syncs
-            # (timing every step would stall a GPU run); its numbers go in the next row.
-            timed = self.env_steps % config.eval_interval == 0
-            clock = [synced_clock(self.device)] if timed else []
-            self.explore()
-            clock += [synced_clock(self.device)] if timed else []
-            if self.buffer.size >= max(1, config.learning_starts * config.num_envs):  # a resume may refill it
-                for _ in range(config.gradient_steps):
-                    self.last_metrics = self.agent.update(self.mixing)
-            if timed:
-                clock.append(synced_clock(self.device))
-                self.phase_ms = {"explore_ms": 1000 * (clock[1] - clock[0]), "updates_ms": 1000 * (clock[2] - clock[1])}
-            if self.env_steps % config.eval_interval == 0 or self.env_steps == total_env_steps:
-                evaluation_started = time.perf_counter()
-                record = self._evaluate_and_log(started, steps_at_start, updates_at_start)
-                record["evaluation_s"] = time.perf_counter() - evaluation_started
-                if self.group.leader:
-                    with metrics_path.open("a") as stream:
-                        stream.write(json.dumps(record) + "\n")
-                    self._keep_if_best(record)
-                if progress and self.group.leader:
-                    print(
-                        f"step {self.env_steps}/{total_env_steps}: success {record['success_rate']:.0%}, "
-                        f"expert {record['expert_fraction']:.2f}, {record['env_steps_per_s']:.0f} env steps/s",
-                        flush=True,
+        bar = tqdm(
+            total=total_env_steps, initial=self.env_steps, unit="step",
+            disable=not (progress and self.group.leader), file=sys.stderr, dynamic_ncols=True,
+        )  # fmt: skip
+        with bar:
+            while self.env_steps < total_env_steps:
+                # The step after each evaluation is timed, phase by phase, with device syncs
+                # (timing every step would stall a GPU run); its numbers go in the next row.
+                timed = self.env_steps % config.eval_interval == 0
+                clock = [synced_clock(self.device)] if timed else []
+                self.explore()
+                clock += [synced_clock(self.device)] if timed else []
+                if self.buffer.size >= max(1, config.learning_starts * config.num_envs):  # a resume may refill it
+                    for _ in range(config.gradient_steps):
+                        self.last_metrics = self.agent.update(self.mixing)
+                if timed:
+                    clock.append(synced_clock(self.device))
+                    self.phase_ms = {
+                        "explore_ms": 1000 * (clock[1] - clock[0]),
+                        "updates_ms": 1000 * (clock[2] - clock[1]),
+                    }
+                if self.env_steps % config.eval_interval == 0 or self.env_steps == total_env_steps:
+                    evaluation_started = time.perf_counter()
+                    record = self._evaluate_and_log(started, steps_at_start, updates_at_start)
+                    record["evaluation_s"] = time.perf_counter() - evaluation_started
+                    if self.group.leader:
+                        with metrics_path.open("a") as stream:
+                            stream.write(json.dumps(record) + "\n")
+                        self._keep_if_best(record)
+                    bar.set_postfix(success=f"{record['success_rate']:.0%}", expert=f"{record['expert_fraction']:.2f}")
+                bar.update(1)
+                out_of_time = False
+                if max_wall_s is not None:  # rank 0's clock decides for every rank
+                    out_of_time = bool(
+                        self.group.broadcast_value(time.perf_counter() - started >= max_wall_s, self.device)
                     )
-            out_of_time = False
-            if max_wall_s is not None:  # rank 0's clock decides for every rank
-                out_of_time = bool(self.group.broadcast_value(time.perf_counter() - started >= max_wall_s, self.device))
-            checkpoint_due = self.env_steps % config.checkpoint_interval == 0 or self.env_steps == total_env_steps
-            if (checkpoint_due or out_of_time) and self.group.leader:
-                self.save(self.out / "checkpoint.pt")
-            if out_of_time and self.env_steps < total_env_steps:
-                self.stopped_early = True
-                if self.group.leader:
-                    print(f"stopped at step {self.env_steps}/{total_env_steps}: wall-clock limit {max_wall_s:.0f} s")
-                break
+                checkpoint_due = self.env_steps % config.checkpoint_interval == 0 or self.env_steps == total_env_steps
+                if (checkpoint_due or out_of_time) and self.group.leader:
+                    self.save(self.out / "checkpoint.pt")
+                if out_of_time and self.env_steps < total_env_steps:
+                    self.stopped_early = True
+                    break
+        # Told once the bar is gone, so the lines do not tear it.
+        if self.phased_out_at is not None and self.phased_out_at > steps_at_start and self.group.leader:
+            log.info("expert data phased out at step %d", self.phased_out_at)
+        if self.stopped_early and self.group.leader:
+            log.info("stopped at step %d/%d: wall-clock limit %.0f s", self.env_steps, total_env_steps, max_wall_s)
         return self.metrics()
 
     @torch.no_grad()
@@ -220,6 +237,7 @@ class Trainer:
         threshold = self.config.phase_out_threshold
         if self.mixing and threshold is not None and success_rate >= threshold:
             self.mixing = False  # phase the expert data out, for good
+            self.phased_out_at = self.env_steps
         elapsed = max(time.perf_counter() - started, 1e-9)
         succeeded, crashed, timed_out = self.explore_outcomes.tolist()
         self.explore_outcomes.zero_()

@@ -20,9 +20,10 @@ from polling import PAGE_TIMEOUT_S
 from tabs import free_port, open_tab, websocket_url
 from websockets.exceptions import ConnectionClosed, InvalidStatus
 
+from workbench.cli.serve import serve
 from workbench.presets import load_preset, shipped_presets_folder
 from workbench.ui.access import AccessPolicy, guard
-from workbench.ui.app import WorkbenchApp, serve
+from workbench.ui.app import WorkbenchApp
 
 ROOT = Path(__file__).resolve().parents[2]
 PRESET = ROOT / "presets" / "toy_push_cpu.json"

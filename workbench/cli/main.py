@@ -7,6 +7,7 @@ the web UI will launch in the background are these same subcommands.
 from __future__ import annotations
 
 import argparse
+import logging
 import sys
 import time
 
@@ -20,6 +21,9 @@ from workbench.presets import InvalidPreset, describe_errors
 
 # In the order `smpc2rl --help` lists them.
 GROUPS = (assets, serve, bench, plan, collect, train, pipeline, deploy, tune, ablate)
+# The project's packages log what a user of the command should see (INFO); other
+# libraries only their warnings.
+PACKAGES = ("tasks", "costs", "rl", "deploy", "workbench")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -33,6 +37,7 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
+    configure_logging()
     # MuJoCo's thread pool steps the worlds on every core; torch's own pool would spin on
     # the same cores between its (small, batched) ops and halve physics throughput.
     torch.set_num_threads(1)
@@ -54,6 +59,31 @@ def main(argv: list[str] | None = None) -> int:
     if getattr(args, "timed", True):
         print(f"done in {time.perf_counter() - started:.1f} s", file=sys.stderr)
     return code
+
+
+def configure_logging() -> None:
+    """Library code logs; the command decides where it goes: stderr, one line a message,
+    so stdout keeps only a command's results (JSON, tables, the page's address)."""
+    logging.basicConfig(level=logging.WARNING, stream=sys.stderr, format="%(levelname)s %(name)s: %(message)s")
+    handler = _CurrentStderr()
+    handler.setFormatter(logging.Formatter("smpc2rl: %(message)s"))
+    for name in PACKAGES:
+        package = logging.getLogger(name)
+        if not package.handlers:
+            package.addHandler(handler)
+        package.setLevel(logging.INFO)
+        package.propagate = False
+
+
+class _CurrentStderr(logging.Handler):
+    """Writes to whatever `sys.stderr` is at the time (a caller or test may swap it), not the
+    stream of the first call."""
+
+    def emit(self, record: logging.LogRecord) -> None:
+        try:
+            sys.stderr.write(self.format(record) + "\n")
+        except Exception:  # logging must not raise into the caller
+            self.handleError(record)
 
 
 if __name__ == "__main__":

@@ -3,10 +3,13 @@
 from __future__ import annotations
 
 import argparse
+import sys
+import time
 from pathlib import Path
 
 from tasks.registry import TASKS
 from tasks.scenes import SCENES
+from tasks.sim import Backend
 from workbench.cli.fields import add_field_flag
 from workbench.cli.options import Options
 from workbench.cli.planner_flags import add_rollout_flags
@@ -37,11 +40,52 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
 
 
 def cmd_serve(args: argparse.Namespace) -> int:
-    from workbench.ui.app import serve
-
     preset = args.preset or default_serve_preset(args.task, args.backend)
     serve(preset, args.backend, args.host, args.port, args.seconds, args.rollout_substeps, args.adaptive_samples)
     return 0
+
+
+def serve(
+    preset_path: Path,
+    backend: Backend,
+    host: str,
+    port: int,
+    seconds: float | None = None,
+    rollout_substeps: int | None = None,
+    adaptive_samples: bool | None = None,
+) -> None:
+    """Run the page until interrupted (or for `seconds`, for smoke runs). Its address goes
+    to stdout: it carries the launch's access token, and scripts read it there."""
+    from workbench.presets import load_preset
+    from workbench.ui.app import WorkbenchApp
+
+    app = WorkbenchApp(
+        load_preset(preset_path),
+        backend,
+        host,
+        port,
+        rollout_substeps=rollout_substeps,
+        adaptive_samples=adaptive_samples,
+    )
+    app.start()
+    if app.port != port:
+        print(f"smpc2rl workbench: port {port} is not available; serving on port {app.port} instead", flush=True)
+    print(
+        f"smpc2rl workbench: {app.url}  ({app.live.preset.name} on {backend}; Ctrl+C stops)\n"
+        "  open this address: it carries this launch's access token, without which the page is refused",
+        flush=True,
+    )
+    try:
+        deadline = time.monotonic() + seconds if seconds else None
+        while deadline is None or time.monotonic() < deadline:
+            time.sleep(0.5)
+    except KeyboardInterrupt:
+        pass
+    finally:
+        app.stop()
+        print(f"smpc2rl workbench: {app.live.plans} replans, {app.live.episode} episodes restarted", flush=True)
+        if app.live.error:
+            print(app.live.error, file=sys.stderr, flush=True)
 
 
 def default_serve_preset(task: str | None, backend: str) -> Path:

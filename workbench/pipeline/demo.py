@@ -1,9 +1,9 @@
 """`smpc2rl demo`: a headless run of one Spot scene, printing what the simulator did.
 
-This is the README's first command until the web workbench lands: it proves the asset
-packs, the scene build, a backend and Spot's frozen locomotion policy work on a fresh
-clone. Spot is commanded to walk straight ahead at `speed` with its arm held ready; in
-the box scene it walks into the box and shoves it.
+It checks, without a browser, that the asset packs, the scene build, a backend and
+Spot's frozen locomotion policy work on a machine. Spot is commanded to walk straight
+ahead at `speed` with its arm held ready; in the box scene it walks into the box and
+shoves it.
 """
 
 from __future__ import annotations

@@ -12,7 +12,7 @@ inside their stage as well. The preset's thresholds decide the exit code.
 from __future__ import annotations
 
 import json
-import sys
+import logging
 from collections.abc import Callable
 from dataclasses import asdict, dataclass, replace
 from pathlib import Path
@@ -33,6 +33,8 @@ from workbench.pipeline.report import write_report
 from workbench.pipeline.training import train_preset
 from workbench.planning.loop import PlanningLoop
 from workbench.presets import Preset
+
+log = logging.getLogger(__name__)
 
 
 @dataclass(frozen=True)
@@ -117,7 +119,7 @@ def _stage(path: Path, key: dict, work: Callable[[], dict]) -> dict:
     if path.exists():
         saved = json.loads(path.read_text())
         if all(saved.get(k) == v for k, v in key.items()):
-            print(f"run-preset: {path.name} exists for this preset and budget; skipped", file=sys.stderr)
+            log.info("run-preset: %s exists for this preset and budget; skipped", path.name)
             return saved
     result = {**key, **work()}
     if result.get("complete", True):

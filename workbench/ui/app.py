@@ -13,7 +13,6 @@ from __future__ import annotations
 
 import contextlib
 import io
-import sys
 import threading
 import time
 from collections import deque
@@ -27,7 +26,7 @@ from pydantic import ValidationError
 from tasks.sim import Backend
 from workbench.pipeline.jobs import JobManager
 from workbench.planning.smpc import PlannerConfig
-from workbench.presets import Preset, describe_errors, load_preset, shipped_presets_folder
+from workbench.presets import Preset, describe_errors, shipped_presets_folder
 from workbench.ui.access import guard
 from workbench.ui.controls import add_field_widgets
 from workbench.ui.jobs_panel import JobsPanel
@@ -342,42 +341,3 @@ def _mix(shares: dict[str, float]) -> str:
 
 def _one_line(error: Exception) -> str:
     return describe_errors(error) if isinstance(error, ValidationError) else str(error)
-
-
-def serve(
-    preset_path: Path,
-    backend: Backend,
-    host: str,
-    port: int,
-    seconds: float | None = None,
-    rollout_substeps: int | None = None,
-    adaptive_samples: bool | None = None,
-) -> None:
-    """Run the page until interrupted (or for `seconds`, for smoke runs)."""
-    app = WorkbenchApp(
-        load_preset(preset_path),
-        backend,
-        host,
-        port,
-        rollout_substeps=rollout_substeps,
-        adaptive_samples=adaptive_samples,
-    )
-    app.start()
-    if app.port != port:
-        print(f"smpc2rl workbench: port {port} is not available; serving on port {app.port} instead", flush=True)
-    print(
-        f"smpc2rl workbench: {app.url}  ({app.live.preset.name} on {backend}; Ctrl+C stops)\n"
-        "  open this address: it carries this launch's access token, without which the page is refused",
-        flush=True,
-    )
-    try:
-        deadline = time.monotonic() + seconds if seconds else None
-        while deadline is None or time.monotonic() < deadline:
-            time.sleep(0.5)
-    except KeyboardInterrupt:
-        pass
-    finally:
-        app.stop()
-        print(f"smpc2rl workbench: {app.live.plans} replans, {app.live.episode} episodes restarted", flush=True)
-        if app.live.error:
-            print(app.live.error, file=sys.stderr, flush=True)

@@ -24,6 +24,7 @@ from __future__ import annotations
 import fcntl
 import hashlib
 import json
+import logging
 import multiprocessing
 import sys
 import time
@@ -45,6 +46,8 @@ from workbench.experiments.ablations.figures import Cell, Figure, build_figure
 from workbench.experiments.ablations.teacher import EVALUATION_WORLDS, teacher_on_episodes
 from workbench.pipeline.training import td3_config, train_preset
 from workbench.presets import Preset
+
+log = logging.getLogger(__name__)
 
 DATASET_SEED = 0  # one dataset per setting, shared by every training seed (as in the paper)
 EVAL_SEED = 100  # `smpc2rl eval`'s default; block b of an evaluation uses EVAL_SEED + b
@@ -70,7 +73,7 @@ def run_grid(
         raise ValueError(f"seeds={seeds} must be >= 1")
     if workers < 1:
         raise ValueError(f"workers={workers} must be >= 1")
-    log = log or _stderr
+    log = log or _log_line
     figure = build_figure(figure_name, preset, budget)
     store = store or out
     out.mkdir(parents=True, exist_ok=True)
@@ -102,10 +105,15 @@ def run_grid(
     elif pending:
         # spawn, not fork: torch and MuJoCo hold threads a forked child would inherit dead
         context = multiprocessing.get_context("spawn")
-        with ProcessPoolExecutor(min(workers, len(pending)), mp_context=context) as pool:
+        with ProcessPoolExecutor(
+            min(workers, len(pending)),
+            mp_context=context,
+            initializer=_worker_logging,
+            initargs=(log.getEffectiveLevel(),),
+        ) as pool:
             futures = {
                 pool.submit(
-                    _cell_job, figure_name, cell.name, seed, preset, budget, backend, out, store, None, _stderr
+                    _cell_job, figure_name, cell.name, seed, preset, budget, backend, out, store, None, _log_line
                 ): (cell, seed)
                 for cell, seed in pending
             }
@@ -120,8 +128,13 @@ def run_grid(
     return figure, results
 
 
-def _stderr(line: str) -> None:
-    print(line, file=sys.stderr, flush=True)
+def _log_line(line: str) -> None:
+    log.info(line)
+
+
+def _worker_logging(level: int) -> None:
+    """A spawned worker starts with logging unconfigured: log as the parent does."""
+    logging.basicConfig(level=level, stream=sys.stderr, format="smpc2rl: %(message)s")
 
 
 def _done_marker(out: Path, cell: Cell, seed: int) -> Path:
@@ -138,7 +151,7 @@ def _cell_job(
     out: Path,
     store: Path,
     progress: _Progress | None = None,
-    log: Callable[[str], None] = _stderr,
+    log: Callable[[str], None] = _log_line,
 ) -> dict:
     """One cell and seed, start to `result.json`; also what a worker process runs (with no
     progress file of its own: the parent counts finished cells)."""
