@@ -43,6 +43,9 @@ class PlanStats:
     plan_s: list[float] = field(default_factory=list)
     invalid_rollouts: int = 0
     unfinished: int = 0  # still running when the wall-clock cap stopped the run
+    # Each finished episode in the order it ended: (plant world, succeeded, its length in s).
+    # With as many worlds as episodes nothing restarts, so world i is episode i.
+    episode_outcomes: list[tuple[int, bool, float]] = field(default_factory=list)
 
     @property
     def success_rate(self) -> float:
@@ -181,6 +184,8 @@ class PlanningLoop:
 
     def _record(self, stats: PlanStats, world: int, result: StepResult, diverged: bool) -> None:
         stats.episodes += 1
+        succeeded = not diverged and bool(result.success[world])
+        stats.episode_outcomes.append((world, succeeded, float(self.plant.steps[world]) * CONTROL_DT))
         if diverged:
             stats.diverged += 1
             log.warning("plant world %d diverged (unstable physics); episode invalid, reset", world)

@@ -15,11 +15,10 @@ from __future__ import annotations
 import torch
 
 from costs.registry import cost_model
-from tasks.env import Env, StepResult
+from tasks.env import Env
 from tasks.registry import make_task
-from tasks.robots.base import CONTROL_DT
 from tasks.sim import Backend
-from workbench.planning.loop import PlanningLoop, PlanStats
+from workbench.planning.loop import PlanningLoop
 from workbench.presets import Preset
 
 # evaluate_checkpoint steps at most this many episodes side by side; a larger evaluation
@@ -42,24 +41,10 @@ def start_distances(env: Env) -> list[float]:
     return (env.sensor(sensor)[:, :2] - env.goal[:, :2]).norm(dim=1).tolist()
 
 
-class _EpisodeOutcomes(PlanningLoop):
-    """The planning loop, keeping each plant world's outcome: with `parallel == episodes`
-    nothing restarts, so world i is episode i."""
-
-    def __init__(self, *args: object, **kwargs: object) -> None:
-        super().__init__(*args, **kwargs)
-        self.outcomes: dict[int, tuple[bool, float]] = {}
-
-    def _record(self, stats: PlanStats, world: int, result: StepResult, diverged: bool) -> None:
-        super()._record(stats, world, result, diverged)
-        success = not diverged and bool(result.success[world])
-        self.outcomes[world] = (success, float(self.plant.steps[world]) * CONTROL_DT)
-
-
 def teacher_on_episodes(preset: Preset, backend: Backend, episodes: int, seed: int, planner_seed: int) -> dict:
     """Plan `episodes` episodes side by side from the evaluation's initial states."""
     starts = evaluation_starts(preset, backend, episodes, seed)
-    loop = _EpisodeOutcomes(
+    loop = PlanningLoop(
         make_task(preset.task, preset.task_config),
         cost_model(preset.task, preset.weights),
         preset.planner,
@@ -76,7 +61,8 @@ def teacher_on_episodes(preset: Preset, backend: Backend, episodes: int, seed: i
     loop.assembly.share_objects(worlds)
     planted = start_distances(loop.plant)
     stats = loop.run(episodes, progress=False)
-    outcomes = [loop.outcomes.get(world, (False, None)) for world in range(episodes)]
+    ended = {world: (success, time_s) for world, success, time_s in stats.episode_outcomes}
+    outcomes = [ended.get(world, (False, None)) for world in range(episodes)]
     return {
         **stats.summary(),
         "completion_times_s": stats.completion_times_s,
