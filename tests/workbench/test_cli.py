@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -202,3 +203,12 @@ def test_optimizer_flags_set_the_named_rules_settings_over_the_presets() -> None
     assert config.optimizer.name == "mppi" and config.optimizer.temperature == 2
     with pytest.raises(ValueError, match="--mppi-temperature is a setting of the mppi optimizer, not of cem"):
         planner_config(parse(["plan", "--mppi-temperature", "2"]), base)
+
+
+def test_train_logs_its_wall_clock_stop_on_stderr_and_keeps_stdout_for_its_result(tmp_path: Path) -> None:
+    """Progress (the bar) and log lines go to stderr; stdout is the summary a script reads."""
+    args = ("train", "--preset", "presets/toy_push_cpu.json", "--no-expert", "--steps", "100000")
+    result = smpc2rl(*args, "--max-wall-s", "3", "--out", str(tmp_path / "run"))
+    assert result.returncode == 0, result.stderr
+    assert json.loads(result.stdout)["complete"] is False
+    assert re.search(r"^smpc2rl: stopped at step \d+/100000: wall-clock limit 3 s$", result.stderr, re.MULTILINE)
