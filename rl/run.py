@@ -41,12 +41,14 @@ def train(
     group: Group = SINGLE,
     device: str | None = None,
     provenance: dict | None = None,
+    progress: bool = True,
 ) -> dict:
     """Train into `out` (resuming its checkpoint); returns the last update's metrics plus
     `env_steps` and `complete` (False when `max_wall_s` ended the call first). Under
     torchrun, `group` and `device` are this rank's (`rl.distributed.from_torchrun`).
     `provenance` (where the settings came from, e.g. the preset's name and hash) is
-    recorded in `run.json` as given."""
+    recorded in `run.json` as given. `progress`: the bar on stderr (off where several runs
+    share one terminal)."""
     expert = load_replay(dataset) if dataset is not None and config.expert_mixing else None
     teacher = load_manifest(dataset).statistics.summary() if dataset is not None else None
     task = make_task(task_name, task_config)
@@ -63,7 +65,7 @@ def train(
     }
     if group.leader:
         write_atomic(out / "run.json", json.dumps({**run, "learners": group.world_size}, indent=1) + "\n")
-    metrics = trainer.train(env_steps, max_wall_s=max_wall_s)
+    metrics = trainer.train(env_steps, progress=progress, max_wall_s=max_wall_s)
     return {**metrics, "env_steps": trainer.env_steps, "complete": not trainer.stopped_early}
 
 

@@ -17,7 +17,7 @@ from rl.agent import TD3Agent
 from rl.config import TD3Config, for_task
 from rl.dataset import load_replay
 from rl.episodes import EpisodeLog, slow_tail
-from rl.evaluation import evaluate
+from rl.evaluation import Evaluation, evaluate
 from rl.networks import Critic
 from rl.trainer import Trainer
 from tasks.env import Env
@@ -85,16 +85,21 @@ def test_termination_stops_the_bootstrap_and_truncation_does_not(tmp_path: Path)
     torch.testing.assert_close(target[1:3], -0.01 + bootstrap[1:3])  # r c + gamma min Q'
 
 
-def test_expert_mixing_fills_half_the_batch_until_phase_out(tmp_path: Path, expert: Path) -> None:
+def test_expert_mixing_fills_half_the_batch_until_phase_out(
+    tmp_path: Path, expert: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
     trainer = _trainer(tmp_path, expert, batch_size=100)
     for _ in range(3):
         trainer.explore()
     trainer.expert.data["reward"][:] = 7.0  # a sentinel no online transition can carry
     batch = trainer.replay.sample(trainer.mixing, trainer.agent.generator)
     assert int((batch["reward"] == 7.0).sum()) == 50
+    # null: never, even after an evaluation that solves every episode
+    monkeypatch.setattr("rl.trainer.evaluate", lambda *args: Evaluation(1.0, 0.5, 0.0, 4, (0.5,) * 4))
     trainer.config = trainer.config.model_copy(update={"phase_out_threshold": None})
-    trainer._evaluate_and_log(0.0, 0, 0)  # null: never, whatever the success
+    trainer._evaluate_and_log(0.0, 0, 0)
     assert trainer.mixing
+    monkeypatch.undo()
     trainer.config = trainer.config.model_copy(update={"phase_out_threshold": 0.0})
     trainer._evaluate_and_log(0.0, 0, 0)  # success >= 0 passes the threshold
     assert not trainer.mixing

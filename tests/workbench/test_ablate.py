@@ -121,14 +121,23 @@ def test_a_rerun_skips_finished_cells_and_trains_nothing(training_grid: Path, ti
 def test_cells_run_side_by_side_give_the_sequential_grids_results(
     training_grid: Path, tiny_preset: Preset, tmp_path: Path
 ) -> None:
-    """Two worker processes, one shared dataset (built once, under its lock), two runs."""
-    run_figure("training", tiny_preset, TINY, "tiny", 1, "mujoco", tmp_path, command="test", workers=2)
+    """Two worker processes start the expert cells of seeds 0 and 1 together: both need the
+    one dataset, which the first collects under its lock while the second waits for it."""
+    run_figure("training", tiny_preset, TINY, "tiny", 2, "mujoco", tmp_path, command="test", workers=2)
     keys = ("cell", "seed", "dataset_id", "run_id", "curve", "final_success", "completion_times_s")
     for name in ("expert", "no-expert"):
         alone = json.loads((training_grid / "cells" / name / "seed-0" / "result.json").read_text())
         side_by_side = json.loads((tmp_path / "cells" / name / "seed-0" / "result.json").read_text())
         assert {k: side_by_side[k] for k in keys} == {k: alone[k] for k in keys}
-    assert len(list(tmp_path.glob("datasets/*/done.json"))) == 1
+    (dataset,) = tmp_path.glob("datasets/*")
+    shards = sorted(path.relative_to(dataset / "data").as_posix() for path in dataset.glob("data/shards/*"))
+    manifest = json.loads((dataset / "data" / "manifest.json").read_text())
+    assert shards == sorted(shard["file"] for shard in manifest["shards"])  # one collection, not two
+    trained_here = [
+        json.loads((tmp_path / "cells" / "expert" / f"seed-{s}" / "result.json").read_text())["trained_by_this_cell"]
+        for s in (0, 1)
+    ]
+    assert trained_here == [True, True]
 
 
 def test_a_folder_refuses_another_grids_settings(training_grid: Path, tiny_preset: Preset) -> None:
@@ -140,7 +149,7 @@ def test_a_folder_refuses_another_grids_settings(training_grid: Path, tiny_prese
 def test_cells_with_the_same_settings_share_their_dataset(tiny_preset: Preset, training_grid: Path) -> None:
     folder = training_grid / "datasets" / dataset_id(tiny_preset, TINY.samples, TINY.tiles, "mujoco")
     stamp = (folder / "done.json").stat().st_mtime_ns
-    data, summary = ensure_dataset(tiny_preset, TINY.samples, TINY.tiles, "mujoco", training_grid, print)
+    data, summary = ensure_dataset(tiny_preset, TINY.samples, TINY.tiles, "mujoco", training_grid)
     assert data == folder / "data" and summary["samples"] >= TINY.samples
     assert (folder / "done.json").stat().st_mtime_ns == stamp
 

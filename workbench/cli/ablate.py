@@ -23,7 +23,8 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
         ablate,
         Options,
         "workers",
-        help="cells run side by side, a process each (on the CPU a training run keeps about one core busy)",
+        help="cells run side by side, a process each (each process's MuJoCo uses every core, so on a "
+        "small CPU more than 2 gains little)",
     )
     ablate.add_argument("--budget", choices=tuple(ABLATION_BUDGETS), default="small")
     ablate.add_argument("--backend", choices=BACKENDS, default="mujoco")

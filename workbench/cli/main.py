@@ -7,7 +7,6 @@ the web UI will launch in the background are these same subcommands.
 from __future__ import annotations
 
 import argparse
-import logging
 import sys
 import time
 
@@ -16,14 +15,12 @@ from pydantic import ValidationError
 
 from rl.dataset import DatasetError
 from tasks.assets import AssetError
+from tasks.logs import configure_logging
 from workbench.cli import ablate, assets, bench, collect, deploy, pipeline, plan, serve, train, tune
 from workbench.presets import InvalidPreset, describe_errors
 
 # In the order `smpc2rl --help` lists them.
 GROUPS = (assets, serve, bench, plan, collect, train, pipeline, deploy, tune, ablate)
-# The project's packages log what a user of the command should see (INFO); other
-# libraries only their warnings.
-PACKAGES = ("tasks", "costs", "rl", "deploy", "workbench")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -59,31 +56,6 @@ def main(argv: list[str] | None = None) -> int:
     if getattr(args, "timed", True):
         print(f"done in {time.perf_counter() - started:.1f} s", file=sys.stderr)
     return code
-
-
-def configure_logging() -> None:
-    """Library code logs; the command decides where it goes: stderr, one line a message,
-    so stdout keeps only a command's results (JSON, tables, the page's address)."""
-    logging.basicConfig(level=logging.WARNING, stream=sys.stderr, format="%(levelname)s %(name)s: %(message)s")
-    handler = _CurrentStderr()
-    handler.setFormatter(logging.Formatter("smpc2rl: %(message)s"))
-    for name in PACKAGES:
-        package = logging.getLogger(name)
-        if not package.handlers:
-            package.addHandler(handler)
-        package.setLevel(logging.INFO)
-        package.propagate = False
-
-
-class _CurrentStderr(logging.Handler):
-    """Writes to whatever `sys.stderr` is at the time (a caller or test may swap it), not the
-    stream of the first call."""
-
-    def emit(self, record: logging.LogRecord) -> None:
-        try:
-            sys.stderr.write(self.format(record) + "\n")
-        except Exception:  # logging must not raise into the caller
-            self.handleError(record)
 
 
 if __name__ == "__main__":

@@ -28,6 +28,7 @@ def train_preset(
     max_wall_s: float | None = None,
     group: Group = SINGLE,
     device: str | None = None,
+    progress: bool = True,
     **overrides: object,
 ) -> dict:
     """`rl.run.train` on the preset's task with its settings; `run.json` names the preset."""
@@ -44,4 +45,5 @@ def train_preset(
         group=group,
         device=device,
         provenance={"preset": preset.name, "preset_hash": preset.content_hash},
+        progress=progress,
     )

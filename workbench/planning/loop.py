@@ -15,6 +15,7 @@ import statistics
 import sys
 import time
 from dataclasses import dataclass, field
+from typing import NamedTuple
 
 import torch
 from tqdm import tqdm
@@ -30,6 +31,12 @@ from workbench.planning.smpc import PlannerConfig
 log = logging.getLogger(__name__)
 
 
+class EpisodeOutcome(NamedTuple):
+    world: int  # the plant world it ran in
+    succeeded: bool
+    length_s: float
+
+
 @dataclass
 class PlanStats:
     episodes: int = 0
@@ -43,9 +50,9 @@ class PlanStats:
     plan_s: list[float] = field(default_factory=list)
     invalid_rollouts: int = 0
     unfinished: int = 0  # still running when the wall-clock cap stopped the run
-    # Each finished episode in the order it ended: (plant world, succeeded, its length in s).
-    # With as many worlds as episodes nothing restarts, so world i is episode i.
-    episode_outcomes: list[tuple[int, bool, float]] = field(default_factory=list)
+    # Each finished episode in the order it ended. With as many worlds as episodes nothing
+    # restarts, so world i is episode i.
+    episode_outcomes: list[EpisodeOutcome] = field(default_factory=list)
 
     @property
     def success_rate(self) -> float:
@@ -185,7 +192,7 @@ class PlanningLoop:
     def _record(self, stats: PlanStats, world: int, result: StepResult, diverged: bool) -> None:
         stats.episodes += 1
         succeeded = not diverged and bool(result.success[world])
-        stats.episode_outcomes.append((world, succeeded, float(self.plant.steps[world]) * CONTROL_DT))
+        stats.episode_outcomes.append(EpisodeOutcome(world, succeeded, float(self.plant.steps[world]) * CONTROL_DT))
         if diverged:
             stats.diverged += 1
             log.warning("plant world %d diverged (unstable physics); episode invalid, reset", world)

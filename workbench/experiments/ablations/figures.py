@@ -90,7 +90,7 @@ def build_figure(name: str, preset: Preset, budget: AblationBudget) -> Figure:
         cells = tuple(
             Cell(
                 f"threshold-{'never' if t is None else f'{t:g}'}",
-                "never" if t is None else f"eta={t:g}",
+                f"eta={'never' if t is None else f'{t:g}'}",
                 "never" if t is None else t,
                 samples,
                 training={"phase_out_threshold": t},

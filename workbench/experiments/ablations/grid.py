@@ -26,9 +26,8 @@ import hashlib
 import json
 import logging
 import multiprocessing
-import sys
 import time
-from collections.abc import Callable, Iterator
+from collections.abc import Iterator
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from contextlib import contextmanager
 from dataclasses import asdict
@@ -39,6 +38,7 @@ import torch
 from rl.dataset import load_manifest
 from rl.run import evaluate_checkpoint
 from tasks.files import write_atomic
+from tasks.logs import configure_logging
 from tasks.sim import Backend
 from workbench.collection.collect import CollectSettings, TeacherStalled, collect
 from workbench.experiments.ablation_budgets import AblationBudget
@@ -47,7 +47,7 @@ from workbench.experiments.ablations.teacher import EVALUATION_WORLDS, teacher_o
 from workbench.pipeline.training import td3_config, train_preset
 from workbench.presets import Preset
 
-log = logging.getLogger(__name__)
+logger = logging.getLogger(__name__)
 
 DATASET_SEED = 0  # one dataset per setting, shared by every training seed (as in the paper)
 EVAL_SEED = 100  # `smpc2rl eval`'s default; block b of an evaluation uses EVAL_SEED + b
@@ -63,17 +63,15 @@ def run_grid(
     backend: Backend,
     out: Path,
     store: Path | None = None,
-    log: Callable[[str], None] | None = None,
     workers: int = 1,
 ) -> tuple[Figure, list[dict]]:
     """Run (or resume) every cell of the figure for seeds 0..seeds-1, `workers` cells at a
-    time (each in its own process, one torch thread: a training run keeps about one core
-    busy); returns the figure and one result per cell and seed, in grid order."""
+    time (each in its own process, one torch thread); returns the figure and one result
+    per cell and seed, in grid order."""
     if seeds < 1:
         raise ValueError(f"seeds={seeds} must be >= 1")
     if workers < 1:
         raise ValueError(f"workers={workers} must be >= 1")
-    log = log or _log_line
     figure = build_figure(figure_name, preset, budget)
     store = store or out
     out.mkdir(parents=True, exist_ok=True)
@@ -99,42 +97,52 @@ def run_grid(
             pending.append((cell, seed))
     if workers == 1:
         for cell, seed in pending:
-            result = _cell_job(figure_name, cell.name, seed, preset, budget, backend, out, store, progress, log)
+            result = _cell_job(figure_name, cell.name, seed, preset, budget, backend, out, store, progress)
             progress.finished(result["cell_wall_s"])
-            log(f"ablate {figure.name}: {cell.name} seed {seed}: final success {result['final_success']}")
+            _finished(figure.name, cell, seed, result)
     elif pending:
-        # spawn, not fork: torch and MuJoCo hold threads a forked child would inherit dead
-        context = multiprocessing.get_context("spawn")
-        with ProcessPoolExecutor(
-            min(workers, len(pending)),
-            mp_context=context,
-            initializer=_worker_logging,
-            initargs=(log.getEffectiveLevel(),),
-        ) as pool:
-            futures = {
-                pool.submit(
-                    _cell_job, figure_name, cell.name, seed, preset, budget, backend, out, store, None, _log_line
-                ): (cell, seed)
-                for cell, seed in pending
-            }
-            progress.stage(f"{len(pending)} cells on {workers} workers")
-            for future in as_completed(futures):
-                cell, seed = futures[future]
-                result = future.result()
-                progress.finished(result["cell_wall_s"])
-                log(f"ablate {figure.name}: {cell.name} seed {seed}: final success {result['final_success']}")
+        _run_side_by_side(figure_name, pending, preset, budget, backend, out, store, workers, progress)
     progress.stage("report")
     results = [json.loads(_done_marker(out, cell, seed).read_text()) for cell, seed in jobs]
     return figure, results
 
 
-def _log_line(line: str) -> None:
-    log.info(line)
+def _run_side_by_side(
+    figure_name: str,
+    pending: list[tuple[Cell, int]],
+    preset: Preset,
+    budget: AblationBudget,
+    backend: Backend,
+    out: Path,
+    store: Path,
+    workers: int,
+    progress: _Progress,
+) -> None:
+    """The pending cells on a pool of worker processes; the first failure cancels the cells
+    not yet started and is raised (finished cells keep their results, so a rerun resumes)."""
+    size = min(workers, len(pending))
+    progress.parallel = size
+    # spawn, not fork: torch and MuJoCo hold threads a forked child would inherit dead
+    context = multiprocessing.get_context("spawn")
+    with ProcessPoolExecutor(size, mp_context=context, initializer=configure_logging) as pool:
+        futures = {
+            pool.submit(_cell_job, figure_name, cell.name, seed, preset, budget, backend, out, store): (cell, seed)
+            for cell, seed in pending
+        }
+        progress.stage(f"{len(pending)} cells, {size} at a time")
+        for future in as_completed(futures):
+            cell, seed = futures[future]
+            try:
+                result = future.result()
+            except Exception as error:
+                pool.shutdown(wait=False, cancel_futures=True)
+                raise RuntimeError(f"ablate {figure_name}: {cell.name} seed {seed} failed: {error}") from error
+            progress.finished(result["cell_wall_s"])
+            _finished(figure_name, cell, seed, result)
 
 
-def _worker_logging(level: int) -> None:
-    """A spawned worker starts with logging unconfigured: log as the parent does."""
-    logging.basicConfig(level=level, stream=sys.stderr, format="smpc2rl: %(message)s")
+def _finished(figure_name: str, cell: Cell, seed: int, result: dict) -> None:
+    logger.info("ablate %s: %s seed %d: final success %s", figure_name, cell.name, seed, result["final_success"])
 
 
 def _done_marker(out: Path, cell: Cell, seed: int) -> Path:
@@ -151,7 +159,6 @@ def _cell_job(
     out: Path,
     store: Path,
     progress: _Progress | None = None,
-    log: Callable[[str], None] = _log_line,
 ) -> dict:
     """One cell and seed, start to `result.json`; also what a worker process runs (with no
     progress file of its own: the parent counts finished cells)."""
@@ -162,7 +169,7 @@ def _cell_job(
     try:
         started = time.perf_counter()
         folder = _done_marker(out, cell, seed).parent
-        result = _run_cell(figure, cell, seed, preset, budget, backend, folder, store, progress, log)
+        result = _run_cell(figure, cell, seed, preset, budget, backend, folder, store, progress)
         result["cell_wall_s"] = round(time.perf_counter() - started, 1)
         write_atomic(folder / "result.json", json.dumps(result, indent=1) + "\n")
     finally:
@@ -203,7 +210,6 @@ def _run_cell(
     folder: Path,
     store: Path,
     progress: _Progress | None,
-    log: Callable[[str], None],
 ) -> dict:
     preset = cell_preset(base, figure, cell, budget)
     stage = progress.stage if progress else (lambda text: None)
@@ -233,10 +239,10 @@ def _run_cell(
     dataset = None
     if cell.samples is not None:
         stage(f"collect for {cell.name}")
-        dataset, summary = ensure_dataset(preset, cell.samples, budget.tiles, backend, store, log)
+        dataset, summary = ensure_dataset(preset, cell.samples, budget.tiles, backend, store)
         result["dataset_id"], result["dataset"] = dataset.parent.name, summary
         if summary.get("stalled"):
-            log(f"ablate {figure.name}: {cell.name}: the teacher stalled; the cell is not trained")
+            logger.warning("ablate %s: %s: the teacher stalled; the cell is not trained", figure.name, cell.name)
             return {**result, "trained": False, "curve": [], "final_success": None, **_no_times()}
     stage(f"train {cell.name} seed {seed}")
     run, trained_here = ensure_run(preset, dataset, budget.train_steps, seed, backend, store)
@@ -270,9 +276,7 @@ def dataset_id(preset: Preset, samples: int, tiles: int, backend: Backend) -> st
     return f"{preset.task}-n{samples}-k{preset.planner.samples_per_tile}-{digest}"
 
 
-def ensure_dataset(
-    preset: Preset, samples: int, tiles: int, backend: Backend, store: Path, log: Callable[[str], None]
-) -> tuple[Path, dict]:
+def ensure_dataset(preset: Preset, samples: int, tiles: int, backend: Backend, store: Path) -> tuple[Path, dict]:
     """The dataset of these settings, collected or resumed; with its teacher summary. A
     teacher that stalls (`TeacherStalled`) is recorded as the dataset's outcome, so a rerun
     does not try again."""
@@ -280,13 +284,11 @@ def ensure_dataset(
     done = folder / "done.json"
     with _exclusive(folder):
         if not done.exists():
-            _collect_dataset(preset, samples, tiles, backend, folder, log)
+            _collect_dataset(preset, samples, tiles, backend, folder)
     return folder / "data", json.loads(done.read_text())
 
 
-def _collect_dataset(
-    preset: Preset, samples: int, tiles: int, backend: Backend, folder: Path, log: Callable[[str], None]
-) -> None:
+def _collect_dataset(preset: Preset, samples: int, tiles: int, backend: Backend, folder: Path) -> None:
     done = folder / "done.json"
     # The dataset's preset: what collection records and checks on resume (training
     # overrides do not change what is collected, so they stay the base's).
@@ -296,7 +298,7 @@ def _collect_dataset(
     settings = CollectSettings(
         samples=samples, tiles=tiles, backend=backend, seed=DATASET_SEED, shard_samples=shard, progress=False
     )
-    log(f"ablate: collecting {folder.name} ({samples} samples, K={preset.planner.samples_per_tile})")
+    logger.info("ablate: collecting %s (%d samples, K=%d)", folder.name, samples, preset.planner.samples_per_tile)
     started = time.perf_counter()
     try:
         manifest = collect(data_preset, settings, folder / "data")
@@ -338,7 +340,7 @@ def ensure_run(
         if done.exists():
             return run, False
         started = time.perf_counter()
-        outcome = train_preset(preset, dataset, run, steps, backend=backend, seed=seed)
+        outcome = train_preset(preset, dataset, run, steps, backend=backend, seed=seed, progress=False)
         wall = round(time.perf_counter() - started, 1)
         write_atomic(done, json.dumps({**key, **outcome, "train_wall_s": wall}) + "\n")
     return run, True
@@ -469,6 +471,7 @@ class _Progress:
 
     def __init__(self, path: Path, total: int) -> None:
         self.path, self.total, self.done, self.walls = path, total, 0, []
+        self.parallel = 1  # cells running at a time
         self.current = "starting"
         self._write()
 
@@ -483,6 +486,8 @@ class _Progress:
         self._write()
 
     def _write(self) -> None:
-        eta = sum(self.walls) / len(self.walls) * (self.total - self.done) if self.walls else None
+        left = self.total - self.done
+        mean = sum(self.walls) / len(self.walls) if self.walls else None
+        eta = mean * left / max(1, min(self.parallel, left)) if mean is not None else None
         report = {"done": self.done, "total": self.total, "stage": self.current, "eta_s": eta}
         write_atomic(self.path, json.dumps(report))

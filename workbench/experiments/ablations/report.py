@@ -125,8 +125,8 @@ def _markdown(
         "",
         f"Wall time: the cells took {cell_walls:.0f} s in all (each cell's own time: its dataset's collection "
         "where it made it, its training where it trained it, and its evaluation; a cell whose dataset or run "
-        f"another cell of the store had made takes only its evaluation); the call that wrote this report: "
-        f"{wall_s:.0f} s.",
+        "another cell of the store had made takes only its evaluation, plus, where cells ran side by side, "
+        f"the wait for another cell still making it); the call that wrote this report: {wall_s:.0f} s.",
         "",
         f"| {figure.setting} | seeds | dataset | teacher success | teacher time (s) | final success | "
         "mean success over training | completion time (s) |",

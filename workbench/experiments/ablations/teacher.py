@@ -61,7 +61,7 @@ def teacher_on_episodes(preset: Preset, backend: Backend, episodes: int, seed: i
     loop.assembly.share_objects(worlds)
     planted = start_distances(loop.plant)
     stats = loop.run(episodes, progress=False)
-    ended = {world: (success, time_s) for world, success, time_s in stats.episode_outcomes}
+    ended = {outcome.world: (outcome.succeeded, outcome.length_s) for outcome in stats.episode_outcomes}
     outcomes = [ended.get(world, (False, None)) for world in range(episodes)]
     return {
         **stats.summary(),
