@@ -86,16 +86,11 @@ def build_figure(name: str, preset: Preset, budget: AblationBudget) -> Figure:
         )
         return Figure(name, "Expert data share of each batch before phase-out", "expert fraction", cells)
     if name == "phase-out":
-        thresholds: tuple[float | None, ...] = (0.1, 0.25, 0.5, None)  # None: the data is never phased out
+        # None: the expert data is never phased out
+        thresholds = ((0.1, "0.1"), (0.25, "0.25"), (0.5, "0.5"), (None, "never"))
         cells = tuple(
-            Cell(
-                f"threshold-{'never' if t is None else f'{t:g}'}",
-                f"eta={'never' if t is None else f'{t:g}'}",
-                "never" if t is None else t,
-                samples,
-                training={"phase_out_threshold": t},
-            )
-            for t in thresholds
+            Cell(f"threshold-{text}", f"eta={text}", t or text, samples, training={"phase_out_threshold": t})
+            for t, text in thresholds
         )
         return Figure(name, "Phase-out threshold of the expert data", "phase-out threshold", cells)
     if name == "bounded-critic":

@@ -98,8 +98,7 @@ def run_grid(
     if workers == 1:
         for cell, seed in pending:
             result = _cell_job(figure_name, cell.name, seed, preset, budget, backend, out, store, progress)
-            progress.finished(result["cell_wall_s"])
-            _finished(figure.name, cell, seed, result)
+            _finished(progress, figure_name, cell, seed, result)
     elif pending:
         _run_side_by_side(figure_name, pending, preset, budget, backend, out, store, workers, progress)
     progress.stage("report")
@@ -137,11 +136,11 @@ def _run_side_by_side(
             except Exception as error:
                 pool.shutdown(wait=False, cancel_futures=True)
                 raise RuntimeError(f"ablate {figure_name}: {cell.name} seed {seed} failed: {error}") from error
-            progress.finished(result["cell_wall_s"])
-            _finished(figure_name, cell, seed, result)
+            _finished(progress, figure_name, cell, seed, result)
 
 
-def _finished(figure_name: str, cell: Cell, seed: int, result: dict) -> None:
+def _finished(progress: _Progress, figure_name: str, cell: Cell, seed: int, result: dict) -> None:
+    progress.finished(result["cell_wall_s"])
     logger.info("ablate %s: %s seed %d: final success %s", figure_name, cell.name, seed, result["final_success"])
 
 
