@@ -22,7 +22,7 @@ from rl.config import TD3Config
 from rl.distributed import SINGLE, Group
 from rl.graphed import CapturedUpdates
 from rl.networks import Actor, Critic
-from rl.precision import learner_precision
+from rl.precision import effective_precision, learner_precision
 
 # What `state_dict()` holds besides `updates` and `generator`: the checkpoint's keys.
 MODULES = ("actor", "critic", "actor_target", "critic_target", "actor_optimizer", "critic_optimizer")
@@ -49,6 +49,7 @@ class TD3Agent:
         rank start from rank 0's networks, gathers the normalisers' statistics and
         averages gradients."""
         self.config = config
+        self.precision = effective_precision(config.precision, device)  # bf16 only where native
         self.replay = replay
         self.device = device
         self.group = group
@@ -131,7 +132,7 @@ class TD3Agent:
     def update_step(self, mixing: bool, actor_step: bool, in_graph: bool = False) -> dict[str, torch.Tensor]:
         """The update itself, with everything that varies between updates given as
         arguments, so that each combination can be captured once as a graph."""
-        with learner_precision(self.config.precision, self.device, cache=not in_graph):
+        with learner_precision(self.precision, self.device, cache=not in_graph):
             return self._update(mixing, actor_step, in_graph)
 
     def _update(self, mixing: bool, actor_step: bool, in_graph: bool) -> dict[str, torch.Tensor]:

@@ -6,6 +6,12 @@ ms per eager fp32 update on an H200 or H100, docs/BENCHMARKS.md). TF32 tensor co
 `smpc2rl bench learner`, not assumed: on an H100 they pay only with the update captured
 as a CUDA graph (`training.cuda_graph`; eager, the casts cost more than they save). Only the updates run
 under it: exploration, evaluation and export stay in fp32.
+
+bf16 pays only where the hardware multiplies bfloat16 itself. A CPU without AVX512-BF16
+or AMX (AVX2 only, such as AMD Zen 3) runs CPU autocast through reference kernels: a
+`spot_reach_cpu` update took 277 ms in bf16 against 17 ms in fp32 on such a 2-core
+machine. There a bf16 request runs in fp32 (`effective_precision`), with a warning, so a
+preset written on one machine does not train 16 times slower on another.
 """
 
 from __future__ import annotations
@@ -17,6 +23,22 @@ from typing import Literal
 import torch
 
 Precision = Literal["fp32", "tf32", "bf16"]
+
+
+def native_bf16(device: torch.device) -> bool:
+    """Whether `device` multiplies bfloat16 in hardware (CUDA: Ampere and newer; CPU:
+    AVX512-BF16 or AMX)."""
+    if device.type == "cuda":
+        return torch.cuda.is_bf16_supported(including_emulation=False)
+    return torch.cpu._is_avx512_bf16_supported() or torch.cpu._is_amx_tile_supported()
+
+
+def effective_precision(precision: Precision, device: torch.device) -> Precision:
+    """The precision the learner runs: bf16 falls back to fp32 on a device without
+    native bf16, where autocast is many times slower than fp32 (see the module's note)."""
+    if precision == "bf16" and not native_bf16(device):
+        return "fp32"
+    return precision
 
 
 @contextmanager

@@ -117,6 +117,14 @@ class Trainer:
         self.agent = TD3Agent(
             config, actor_size, critic_input_size, action_size, self.replay, self.device, seed, graphed, group
         )
+        if self.agent.precision != config.precision and group.leader:
+            log.warning(
+                "training.precision %s: this %s has no native %s matrix instructions; the learner runs in %s",
+                config.precision,
+                self.device.type,
+                config.precision,
+                self.agent.precision,
+            )
         self.mixing = self.expert is not None
         if self.expert is not None:
             data, size = self.expert.data, self.expert.size

@@ -5,6 +5,7 @@ checkpoints that resume, and the train/eval commands on the toy task."""
 from __future__ import annotations
 
 import json
+import logging
 import subprocess
 import sys
 from pathlib import Path
@@ -19,6 +20,7 @@ from rl.dataset import load_replay
 from rl.episodes import EpisodeLog, slow_tail
 from rl.evaluation import Evaluation, evaluate
 from rl.networks import Critic
+from rl.precision import effective_precision, native_bf16
 from rl.trainer import Trainer
 from tasks.env import Env
 from tasks.registry import make_task
@@ -286,6 +288,7 @@ def test_learner_precision_keeps_updates_finite_and_inside_the_bound(tmp_path: P
         for _ in range(20):
             trainer.explore()
         agent = trainer.agent
+        agent.precision = name  # autocast itself, also on a CPU where a run would fall back to fp32
         metrics = [agent.update(trainer.mixing) for _ in range(10)][-1]
         assert all(torch.isfinite(value).all() for value in metrics.values())
         assert float(metrics["q_min"]) >= -2.0 - 1e-6 and float(metrics["q_max"]) <= 0.0
@@ -297,6 +300,20 @@ def test_learner_precision_keeps_updates_finite_and_inside_the_bound(tmp_path: P
         assert any(not torch.equal(a, b) for a, b in zip(runs["fp32"], runs["bf16"], strict=True))
     with pytest.raises(ValidationError, match="precision"):
         TD3Config(precision="fp16")
+
+
+def test_bf16_runs_as_fp32_with_a_warning_only_where_the_device_has_no_native_bf16(
+    tmp_path: Path, caplog: pytest.LogCaptureFixture
+) -> None:
+    with caplog.at_level(logging.WARNING, logger="rl.trainer"):
+        trainer = _trainer(tmp_path, None, precision="bf16", batch_size=256)
+    if native_bf16(torch.device("cpu")):
+        assert trainer.agent.precision == "bf16" and not caplog.records
+    else:
+        assert trainer.agent.precision == "fp32"
+        assert "no native bf16 matrix instructions; the learner runs in fp32" in caplog.text
+    assert effective_precision("bf16", torch.device("cpu")) == trainer.agent.precision
+    assert effective_precision("tf32", torch.device("cpu")) == "tf32"  # exact fp32 there already
 
 
 def _ending_transitions(agent: TD3Agent, n: int, reward: float) -> dict[str, torch.Tensor]:

@@ -89,6 +89,7 @@ def _bench_variant(
         "task": preset.task,
         "device": device_name("mujoco", agent.device),
         "precision": precision,
+        "runs_as": agent.precision,  # bf16 runs as fp32 where the device has no native bf16
         "cuda_graph": agent.captured is not None,
         "batch_size": config.batch_size,
         "critic_hidden": list(config.critic_hidden),

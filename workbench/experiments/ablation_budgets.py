@@ -37,16 +37,17 @@ ABLATION_BUDGETS = {
         dataset_sizes=(500, 2000, 6000),
         samples_per_tile=(8, 16, 64),
     ),
-    # Two CPU cores, hours: a Spot CPU preset's figure with 2 seeds.
+    # Two CPU cores, about an hour a figure: spot_reach_cpu with 2 seeds (its policy
+    # first passes 90% after about 11,000 steps with expert data, docs/BENCHMARKS.md).
     "cpu": AblationBudget(
-        samples=20_000,
+        samples=10_000,
         tiles=8,
-        train_steps=20_000,
+        train_steps=15_000,
         eval_interval=1000,
-        eval_episodes=32,
-        final_eval_episodes=64,
-        dataset_sizes=(2500, 5000, 10_000, 20_000),
-        samples_per_tile=(8, 32, 64, 128),
+        eval_episodes=16,
+        final_eval_episodes=32,
+        dataset_sizes=(2500, 5000, 10_000),
+        samples_per_tile=(8, 32, 64),
     ),
     # One GPU (warp backend): a Spot task's figure at a tenth of the paper's data.
     "gpu": AblationBudget(
