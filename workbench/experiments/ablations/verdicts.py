@@ -64,6 +64,13 @@ def fmt(value: float | None, digits: int = 3) -> str:
     return "n/a" if value is None else f"{value:.{digits}f}"
 
 
+def _change(share: float | None, gain: str, loss: str) -> str:
+    """A relative change in words: 0.2 -> "20.0% faster", -0.3 -> "30.0% slower"."""
+    if share is None:
+        return f"n/a {gain}"
+    return f"{100 * abs(share):.1f}% {gain if share >= 0 else loss}"
+
+
 def _judge(claim: str, rule: str, measured: str, test: Callable[[], bool | None]) -> Verdict:
     outcome = test()
     state = NOT_MEASURED if outcome is None else (HOLDS if outcome else FAILS)
@@ -133,7 +140,7 @@ def _speed(cells: dict[str, CellSummary]) -> list[Verdict]:
             "The trained policy finishes the task faster than its SMPC teacher",
             "policy mean completion time < teacher mean completion time on the episodes both solved, in every seed",
             f"policy {fmt(policy)} s vs teacher {fmt(teacher)} s "
-            f"({fmt(None if faster is None else 100 * faster, 1)}% faster) {solved}; "
+            f"({_change(faster, 'faster', 'slower')}) {solved}; "
             f"per seed (policy vs teacher): {per_seed}",
             lambda: (
                 None if not pairs or any(p is None or t is None for p, t in pairs) else all(p < t for p, t in pairs)
@@ -144,7 +151,7 @@ def _speed(cells: dict[str, CellSummary]) -> list[Verdict]:
             "policy completion-time std < teacher std on the episodes both solved (mean over seeds); "
             "the reduction is reported against the paper's 11-45%",
             f"std policy {fmt(policy_std)} s vs teacher {fmt(teacher_std)} s: "
-            f"{fmt(None if reduction is None else 100 * reduction, 1)}% less spread; per seed: "
+            f"{_change(reduction, 'less spread', 'more spread')}; per seed: "
             + ", ".join(f"{fmt(p)} vs {fmt(t)}" for p, t in zip(policy_stds, teacher_stds, strict=True)),
             lambda: None if reduction is None else reduction > 0,
         ),
