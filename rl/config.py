@@ -76,7 +76,8 @@ class TD3Config(StrictModel):
     checkpoint_interval: int = Field(default=2000, ge=1, le=MAX_COUNT)
     precision: Precision = Field(
         default="fp32",
-        description="learner matmuls: fp32 (exact), tf32 (CUDA tensor cores) or bf16 (autocast, as FastTD3)",
+        description="learner matmuls: fp32 (exact), tf32 (CUDA tensor cores) or bf16 (autocast, as FastTD3); "
+        "each runs as fp32 on a device without native support",
     )
     cuda_graph: bool = Field(
         default=False,

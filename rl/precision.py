@@ -3,15 +3,16 @@
 At the paper's batch of 8192 the GPU learner can set the pace of a training run (6.2-7.4
 ms per eager fp32 update on an H200 or H100, docs/BENCHMARKS.md). TF32 tensor cores and bf16 autocast
 (FastTD3's default) trade mantissa bits for speed; which one pays is measured with
-`smpc2rl bench learner`, not assumed: on an H100 they pay only with the update captured
+`smpc2rl bench learner`: on an H100 they pay only with the update captured
 as a CUDA graph (`training.cuda_graph`; eager, the casts cost more than they save). Only the updates run
 under it: exploration, evaluation and export stay in fp32.
 
-bf16 pays only where the hardware multiplies bfloat16 itself. A CPU without AVX512-BF16
-or AMX (AVX2 only, such as AMD Zen 3) runs CPU autocast through reference kernels: a
-`spot_reach_cpu` update took 277 ms in bf16 against 17 ms in fp32 on such a 2-core
-machine. There a bf16 request runs in fp32 (`effective_precision`), with a warning, so a
-preset written on one machine does not train 16 times slower on another.
+Neither pays where the hardware lacks it. A CPU without AVX512-BF16 or AMX (AVX2 only,
+such as AMD Zen 3) runs bf16 autocast through reference kernels: a `spot_reach_cpu`
+update takes 277 ms in bf16 against 17 ms in fp32 on a 2-core AVX2 CPU
+(docs/BENCHMARKS.md). So training runs the `effective_precision`: bf16 and tf32 fall back
+to fp32 where the device has no native support (the trainer warns), and a preset written
+on one machine does not train 16 times slower on another.
 """
 
 from __future__ import annotations
@@ -25,18 +26,25 @@ import torch
 Precision = Literal["fp32", "tf32", "bf16"]
 
 
+def _ampere_or_newer(device: torch.device) -> bool:
+    return device.type == "cuda" and torch.cuda.get_device_capability(device) >= (8, 0)
+
+
 def native_bf16(device: torch.device) -> bool:
     """Whether `device` multiplies bfloat16 in hardware (CUDA: Ampere and newer; CPU:
     AVX512-BF16 or AMX)."""
-    if device.type == "cuda":
-        return torch.cuda.is_bf16_supported(including_emulation=False)
-    return torch.cpu._is_avx512_bf16_supported() or torch.cpu._is_amx_tile_supported()
+    if device.type == "cpu":
+        return torch.cpu._is_avx512_bf16_supported() or torch.cpu._is_amx_tile_supported()
+    return _ampere_or_newer(device)
 
 
 def effective_precision(precision: Precision, device: torch.device) -> Precision:
-    """The precision the learner runs: bf16 falls back to fp32 on a device without
-    native bf16, where autocast is many times slower than fp32 (see the module's note)."""
+    """The precision the learner runs on `device`: bf16 without native bf16 is fp32 (its
+    autocast there is many times slower than fp32, see the module's note), and tf32
+    without TF32 tensor cores (the CPU, CUDA before Ampere) is exactly fp32."""
     if precision == "bf16" and not native_bf16(device):
+        return "fp32"
+    if precision == "tf32" and not _ampere_or_newer(device):
         return "fp32"
     return precision
 

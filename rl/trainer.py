@@ -119,9 +119,9 @@ class Trainer:
         )
         if self.agent.precision != config.precision and group.leader:
             log.warning(
-                "training.precision %s: this %s has no native %s matrix instructions; the learner runs in %s",
+                "training.precision %s: this device (%s) has no native %s matrix instructions; the learner runs in %s",
                 config.precision,
-                self.device.type,
+                self.device,
                 config.precision,
                 self.agent.precision,
             )
@@ -264,6 +264,7 @@ class Trainer:
             "explore_crash_share": crashed / ended,
             "explore_timeout_share": timed_out / ended,
             "expert_fraction": self.config.expert_fraction if self.mixing else 0.0,
+            "precision": self.agent.precision,  # as run on this device (rl.precision)
             "env_steps_per_s": new_transitions / elapsed,
             "learners": self.group.world_size,
             "gradient_steps_per_s": (self.agent.updates - updates_at_start) / elapsed,

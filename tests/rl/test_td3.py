@@ -14,13 +14,15 @@ import pytest
 import torch
 from pydantic import ValidationError
 
+from rl import agent as agent_module
+from rl import precision as precision_module
 from rl.agent import TD3Agent
 from rl.config import TD3Config, for_task
 from rl.dataset import load_replay
 from rl.episodes import EpisodeLog, slow_tail
 from rl.evaluation import Evaluation, evaluate
 from rl.networks import Critic
-from rl.precision import effective_precision, native_bf16
+from rl.precision import effective_precision
 from rl.trainer import Trainer
 from tasks.env import Env
 from tasks.registry import make_task
@@ -302,18 +304,37 @@ def test_learner_precision_keeps_updates_finite_and_inside_the_bound(tmp_path: P
         TD3Config(precision="fp16")
 
 
-def test_bf16_runs_as_fp32_with_a_warning_only_where_the_device_has_no_native_bf16(
-    tmp_path: Path, caplog: pytest.LogCaptureFixture
+@pytest.mark.parametrize("native", [True, False])
+def test_bf16_updates_run_as_fp32_with_a_warning_only_without_native_bf16(
+    tmp_path: Path, caplog: pytest.LogCaptureFixture, monkeypatch: pytest.MonkeyPatch, native: bool
 ) -> None:
+    monkeypatch.setattr(precision_module, "native_bf16", lambda device: native)
+    ran_under = []
+    real = agent_module.learner_precision
+
+    def recording(precision, device, cache=True):
+        ran_under.append(precision)
+        return real(precision, device, cache)
+
+    monkeypatch.setattr(agent_module, "learner_precision", recording)
     with caplog.at_level(logging.WARNING, logger="rl.trainer"):
-        trainer = _trainer(tmp_path, None, precision="bf16", batch_size=256)
-    if native_bf16(torch.device("cpu")):
-        assert trainer.agent.precision == "bf16" and not caplog.records
+        trainer = _trainer(tmp_path, None, precision="bf16", batch_size=64)
+    for _ in range(3):
+        trainer.explore()
+    trainer.agent.update(trainer.mixing)
+    expected = "bf16" if native else "fp32"
+    assert ran_under == [expected]
+    warnings = [r.getMessage() for r in caplog.records if r.name == "rl.trainer"]
+    if native:
+        assert not warnings
     else:
-        assert trainer.agent.precision == "fp32"
-        assert "no native bf16 matrix instructions; the learner runs in fp32" in caplog.text
-    assert effective_precision("bf16", torch.device("cpu")) == trainer.agent.precision
-    assert effective_precision("tf32", torch.device("cpu")) == "tf32"  # exact fp32 there already
+        assert any("no native bf16 matrix instructions; the learner runs in fp32" in w for w in warnings)
+    assert trainer._evaluate_and_log(0.0, 0, 0)["precision"] == expected  # metrics.jsonl says what ran
+
+
+def test_tf32_is_fp32_where_there_are_no_tf32_tensor_cores() -> None:
+    assert effective_precision("tf32", torch.device("cpu")) == "fp32"
+    assert effective_precision("fp32", torch.device("cpu")) == "fp32"
 
 
 def _ending_transitions(agent: TD3Agent, n: int, reward: float) -> dict[str, torch.Tensor]:

@@ -9,6 +9,10 @@ column is the ceiling that learner puts on a training run: updates/s divided by 
 updates per environment step, times the environments. With `cuda_graph`, each precision
 is timed a second time with the update replayed as captured CUDA graphs (on CUDA; the
 CPU has no graphs). A variant that fails is reported as a row with its error.
+
+Each precision is timed as asked, also where training would fall back to fp32 (bf16 on a
+CPU without native bf16: `rl.precision`), so the bench shows what the fallback saves;
+the `training_runs_as` column says which precision a training run uses on this device.
 """
 
 from __future__ import annotations
@@ -21,7 +25,7 @@ from pathlib import Path
 import torch
 
 from rl.agent import TD3Agent
-from rl.precision import Precision
+from rl.precision import Precision, effective_precision
 from rl.trainer import Trainer, synced_clock
 from tasks.registry import make_task
 from workbench.benches.sim import append_row, device_name
@@ -74,6 +78,7 @@ def _bench_variant(
     small = config.model_copy(update={"num_envs": 1, "eval_episodes": 1, "buffer_size": buffer_size})
     with tempfile.TemporaryDirectory() as folder:
         agent = Trainer(make_task(preset.task, preset.task_config), small, Path(folder), device=device).agent
+    agent.precision = precision  # timed as asked, not as the fallback would run it
     _fill_with_random_transitions(agent, buffer_size)
     for _ in range(WARMUP_UPDATES):  # with graph, these capture it
         agent.update(mixing=False)
@@ -89,7 +94,7 @@ def _bench_variant(
         "task": preset.task,
         "device": device_name("mujoco", agent.device),
         "precision": precision,
-        "runs_as": agent.precision,  # bf16 runs as fp32 where the device has no native bf16
+        "training_runs_as": effective_precision(precision, agent.device),
         "cuda_graph": agent.captured is not None,
         "batch_size": config.batch_size,
         "critic_hidden": list(config.critic_hidden),

@@ -37,8 +37,8 @@ ABLATION_BUDGETS = {
         dataset_sizes=(500, 2000, 6000),
         samples_per_tile=(8, 16, 64),
     ),
-    # Two CPU cores: spot_reach_cpu's training figure with 2 seeds in 46 minutes, 4 runs
-    # of about 1,300 s two at a time (docs/reports/ablations/spot_reach_cpu).
+    # Two CPU cores (--workers 2): spot_reach_cpu's training figure with 2 seeds in 46
+    # minutes, 4 runs of about 1,300 s two at a time (docs/reports/ablations/spot_reach_cpu).
     "cpu": AblationBudget(
         samples=10_000,
         tiles=8,

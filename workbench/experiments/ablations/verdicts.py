@@ -130,7 +130,7 @@ def _speed(cells: dict[str, CellSummary]) -> list[Verdict]:
     policy, teacher = CellSummary.mean(policy_means), CellSummary.mean(teacher_means)
     policy_std, teacher_std = CellSummary.mean(policy_stds), CellSummary.mean(teacher_stds)
     reduction = None if not _both(policy_std, teacher_std) or not teacher_std else 1 - policy_std / teacher_std
-    faster = None if not _both(policy, teacher) else 1 - policy / teacher
+    faster = None if not _both(policy, teacher) or not teacher else 1 - policy / teacher
     pairs = list(zip(policy_means, teacher_means, strict=True))
     per_seed = ", ".join(f"{fmt(p)} vs {fmt(t)}" for p, t in pairs)
     same = all(cell.same_initial_states) if cell.same_initial_states else None
