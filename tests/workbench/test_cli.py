@@ -46,13 +46,14 @@ def test_bench_sim_prints_a_table_row_and_appends_json(tmp_path: Path) -> None:
 def test_bench_learner_times_each_precision_with_fp32_first(tmp_path: Path) -> None:
     out = tmp_path / "learner.jsonl"
     preset = "presets/toy_push_cpu.json"
-    result = smpc2rl(
-        "bench", "learner", "--preset", preset, "--precisions", "fp32,bf16", "--updates", "3", "--out", str(out)
-    )
+    # batch 64: bf16 is timed as asked, also on a CPU where it is emulated and slow
+    flags = ["--precisions", "fp32,bf16", "--updates", "3", "--batch-size", "64", "--out", str(out)]
+    result = smpc2rl("bench", "learner", "--preset", preset, *flags)
     assert result.returncode == 0, result.stderr
     rows = [json.loads(line) for line in out.read_text().splitlines()]
     assert [row["precision"] for row in rows] == ["fp32", "bf16"]
-    assert all(row["updates_per_s"] > 0 and row["batch_size"] == 512 for row in rows)
+    assert all(row["updates_per_s"] > 0 and row["batch_size"] == 64 for row in rows)
+    assert rows[0]["training_runs_as"] == "fp32" and rows[1]["training_runs_as"] in ("fp32", "bf16")
     result = smpc2rl("bench", "learner", "--preset", preset, "--precisions", "fp32,fp16")
     assert result.returncode == 2 and "'fp16' is not one of fp32, tf32, bf16" in result.stderr
 
