@@ -9,10 +9,11 @@ from pathlib import Path
 
 import pytest
 
+from workbench.cli.ablate import figure_names
 from workbench.cli.main import build_parser
 from workbench.experiments.ablation_budgets import AblationBudget
-from workbench.experiments.ablations import run_figure
-from workbench.experiments.ablations.figures import FIGURES, build_figure
+from workbench.experiments.ablations import run_figure, run_figures
+from workbench.experiments.ablations.figures import ALL_FIGURES, FIGURES, build_figure
 from workbench.experiments.ablations.grid import cell_preset, dataset_id, ensure_dataset, run_key
 from workbench.experiments.ablations.teacher import evaluation_starts, start_distances
 from workbench.presets import Preset, load_preset
@@ -65,7 +66,12 @@ def test_every_figure_has_cells_and_a_cli_entry(tiny_preset: Preset) -> None:
     for name in FIGURES:
         assert build_figure(name, tiny_preset, TINY).cells
     args = build_parser().parse_args(["ablate", "q1-speed", "--preset", "p.json", "--budget", "small"])
-    assert (args.figure, args.seeds, args.budget) == ("q1-speed", 3, "small")
+    assert (args.figure, args.seeds, args.budget) == (["q1-speed"], 3, "small")
+    assert figure_names([ALL_FIGURES]) == list(FIGURES)
+    assert figure_names(["phase-out", "training"]) == ["training", "phase-out"]  # the paper's order
+    for wrong, field in ((["all", "training"], "alone"), (["training", "training"], "twice")):
+        with pytest.raises(ValueError, match=field):
+            figure_names(wrong)
 
 
 def test_multimodality_turns_the_tasks_mode_terms_off(tiny_preset: Preset) -> None:
@@ -172,3 +178,26 @@ def test_q1_times_teacher_and_policy_on_the_same_episodes(tiny_preset: Preset, t
     ]
     assert recorded == pytest.approx(starts, abs=1e-6)
     assert "Policy and teacher were timed on the same episodes. Rule:" in (out / "report.md").read_text()
+
+
+def test_figures_run_together_share_one_store_and_count_every_cell(
+    tiny_preset: Preset, training_grid: Path, tmp_path: Path
+) -> None:
+    """Two figures in one run: q1's cell reuses the training figure's expert run, so it is
+    scheduled after the runs are trained and trains nothing; each figure gets its report,
+    the same numbers as when run alone, and `progress.json` counts the cells of both."""
+    found = run_figures(["training", "q1-speed"], tiny_preset, TINY, "tiny", 1, "mujoco", tmp_path)
+    assert set(found) == {"training", "q1-speed"} and all(found.values())
+    assert sorted(path.name for path in (tmp_path / "store" / "runs").iterdir()) == sorted(
+        path.name for path in (training_grid / "runs").iterdir()
+    )
+    for figure in ("training", "q1-speed"):
+        assert (tmp_path / figure / "report.md").exists() and (tmp_path / figure / f"{figure}.png").exists()
+    (q1,) = [json.loads(line) for line in (tmp_path / "q1-speed" / "results.jsonl").read_text().splitlines()]
+    assert q1["trained_by_this_cell"] is False
+    alone = json.loads((training_grid / "cells" / "expert" / "seed-0" / "result.json").read_text())
+    together = json.loads((tmp_path / "training" / "cells" / "expert" / "seed-0" / "result.json").read_text())
+    assert (together["run_id"], together["curve"]) == (alone["run_id"], alone["curve"])
+    assert q1["run_id"] == together["run_id"]
+    progress = json.loads((tmp_path / "progress.json").read_text())
+    assert (progress["done"], progress["total"], progress["stage"]) == (3, 3, "report")

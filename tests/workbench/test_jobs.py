@@ -72,9 +72,14 @@ def test_the_ablation_starter_launches_smpc2rl_ablate_on_the_frozen_preset(tmp_p
             "ablate", "phase-out", "--preset", str(PRESET), "--seeds", "3", "--budget", "cpu",
             "--backend", "mujoco", "--out", str(folder / "ablation"),
         ]  # fmt: skip
+        panel.figure.value = "all"  # every figure in one pool, its progress file counting all cells
+        every = panel.ablate()
+        assert every is not None
+        manager.cancel(every)
+        assert every.args[:2] == ["ablate", "all"] and every.output == str(tmp_path / every.id / "ablation")
         panel.figure.value = "../../evil"  # a value the dropdown does not offer
         assert panel.ablate() is None and "Not started" in panel.message.content
-        assert len(manager.jobs()) == 1
+        assert len(manager.jobs()) == 2
     finally:
         server.stop()
 

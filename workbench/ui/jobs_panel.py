@@ -17,7 +17,7 @@ import viser
 import viser.uplot as uplot
 
 from workbench.experiments.ablation_budgets import ABLATION_BUDGETS
-from workbench.experiments.ablations.figures import FIGURES
+from workbench.experiments.ablations.figures import ALL_FIGURES, FIGURES
 from workbench.pipeline.jobs import Job, JobManager, JobProgress
 
 EXPORT_FORMATS = ("npz", "hdf5", "minari", "rerun")
@@ -47,7 +47,7 @@ class JobsPanel:
             self.format = gui.add_dropdown("Export format", options=EXPORT_FORMATS, initial_value="npz")
             gui.add_button("Export dataset").on_click(lambda _: self.export())
             with gui.add_folder("Ablation", expand_by_default=False):
-                self.figure = gui.add_dropdown("Figure", options=FIGURES, initial_value=FIGURES[0])
+                self.figure = gui.add_dropdown("Figure", options=(*FIGURES, ALL_FIGURES), initial_value=FIGURES[0])
                 self.seeds = gui.add_number(
                     "Seeds", initial_value=3, min=1, step=1, hint="training seeds per cell (the paper: 5)"
                 )
@@ -111,12 +111,13 @@ class JobsPanel:
         return self._launch("export", folder, args, target, 1)
 
     def ablate(self) -> Job | None:
-        """`smpc2rl ablate` of the chosen figure on the frozen live settings; the runner sizes
-        the grid, so the job's total comes from its progress file."""
+        """`smpc2rl ablate` of the chosen figure (or all of them, in one pool) on the frozen
+        live settings; the runner sizes the grid, so the job's total comes from its progress
+        file (for all figures, the one that counts every figure's cells)."""
         figure, budget = self.figure.value, self.budget.value
-        if figure not in FIGURES or budget not in ABLATION_BUDGETS:  # values the dropdowns do not offer
+        if figure not in (*FIGURES, ALL_FIGURES) or budget not in ABLATION_BUDGETS:  # values the dropdowns do not offer
             self.message.content = (
-                f"**Not started:** the figure must be one of {', '.join(FIGURES)} "
+                f"**Not started:** the figure must be one of {', '.join((*FIGURES, ALL_FIGURES))} "
                 f"and the budget one of {', '.join(ABLATION_BUDGETS)}."
             )
             return None

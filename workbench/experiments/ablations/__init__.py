@@ -3,7 +3,8 @@ ablations) re-measured on this code, one resumable grid of ordinary runs per fig
 
 `figures` says what each figure's cells change, `grid` runs them (collect, train, eval,
 and the teacher for Q1), `verdicts` turns the numbers into the paper's claims, `report`
-writes results.jsonl, the PNG and report.md. `run_figure` does all of it.
+writes results.jsonl, the PNG and report.md. `run_figure` does all of it for one figure,
+`run_figures` for several on one store with their cells scheduled together.
 """
 
 from __future__ import annotations
@@ -13,7 +14,7 @@ from pathlib import Path
 
 from tasks.sim import Backend
 from workbench.experiments.ablation_budgets import AblationBudget
-from workbench.experiments.ablations.grid import run_grid
+from workbench.experiments.ablations.grid import run_grid, run_grids
 from workbench.experiments.ablations.report import write_report
 from workbench.experiments.ablations.verdicts import Verdict
 from workbench.presets import Preset
@@ -36,3 +37,31 @@ def run_figure(
     started = time.perf_counter()
     figure, results = run_grid(figure_name, preset, budget, budget_name, seeds, backend, out, store, workers=workers)
     return write_report(out, figure, preset, results, command, time.perf_counter() - started)
+
+
+def run_figures(
+    figure_names: list[str],
+    preset: Preset,
+    budget: AblationBudget,
+    budget_name: str,
+    seeds: int,
+    backend: Backend,
+    out: Path,
+    store: Path | None = None,
+    command: str = "",
+    workers: int = 1,
+) -> dict[str, list[Verdict]]:
+    """Run or resume the figures into `out/<figure>/` on one store (default `out/store`),
+    their cells in one pool of `workers`, with `out/progress.json` counting every cell;
+    then write each figure's results and report."""
+    started = time.perf_counter()
+    outs = [out / name for name in figure_names]
+    store = store or out / "store"
+    grids = run_grids(
+        figure_names, preset, budget, budget_name, seeds, backend, outs, store, workers, overall=out / "progress.json"
+    )
+    wall_s = time.perf_counter() - started
+    return {
+        figure.name: write_report(folder, figure, preset, results, command, wall_s)
+        for (figure, results), folder in zip(grids, outs, strict=True)
+    }

@@ -49,6 +49,7 @@ FIGURES = (
     "phase-out",
     "bounded-critic",
 )
+ALL_FIGURES = "all"  # what `smpc2rl ablate` and the page take for every figure at once
 
 
 def build_figure(name: str, preset: Preset, budget: AblationBudget) -> Figure:

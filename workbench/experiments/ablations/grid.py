@@ -30,7 +30,7 @@ import time
 from collections.abc import Iterator
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from contextlib import contextmanager
-from dataclasses import asdict
+from dataclasses import asdict, dataclass
 from pathlib import Path
 
 import torch
@@ -54,6 +54,20 @@ EVAL_SEED = 100  # `smpc2rl eval`'s default; block b of an evaluation uses EVAL_
 EVALUATIONS_PER_CHECKPOINT = 2  # a killed training loses at most two curve points
 
 
+@dataclass
+class _Grid:
+    """One figure's folder in a run: its figure, the jobs (cell, seed) it plans, its progress."""
+
+    figure: Figure
+    out: Path
+    jobs: list[tuple[Cell, int]]
+    progress: _Progress
+    overall: _Progress | None = None  # the whole run's, when it runs several figures
+
+    def progresses(self) -> list[_Progress]:
+        return [self.progress] + ([self.overall] if self.overall else [])
+
+
 def run_grid(
     figure_name: str,
     preset: Preset,
@@ -68,12 +82,73 @@ def run_grid(
     """Run (or resume) every cell of the figure for seeds 0..seeds-1, `workers` cells at a
     time (each in its own process, one torch thread); returns the figure and one result
     per cell and seed, in grid order."""
+    (result,) = run_grids([figure_name], preset, budget, budget_name, seeds, backend, [out], store or out, workers)
+    return result
+
+
+def run_grids(
+    figure_names: list[str],
+    preset: Preset,
+    budget: AblationBudget,
+    budget_name: str,
+    seeds: int,
+    backend: Backend,
+    outs: list[Path],
+    store: Path,
+    workers: int = 1,
+    overall: Path | None = None,
+) -> list[tuple[Figure, list[dict]]]:
+    """`run_grid` of several figures (figure i into `outs[i]`) on one store, their cells
+    scheduled together: one pool keeps both cores busy where a figure alone would leave
+    one idle (an odd cell count, a cell waiting for a run another figure is training).
+    Each distinct training run is scheduled once, before the cells that only reuse it.
+    `overall` is a progress file counting the cells of every figure together."""
     if seeds < 1:
         raise ValueError(f"seeds={seeds} must be >= 1")
     if workers < 1:
         raise ValueError(f"workers={workers} must be >= 1")
+    if len(outs) != len(figure_names):
+        raise ValueError(f"{len(figure_names)} figures but {len(outs)} folders: give one folder per figure")
+    grids = [
+        _plan(name, preset, budget, budget_name, seeds, backend, out)
+        for name, out in zip(figure_names, outs, strict=True)
+    ]
+    if overall is not None:
+        total = _Progress(overall, sum(len(grid.jobs) for grid in grids))
+        for grid in grids:
+            grid.overall = total
+    first, reusing, claimed = [], [], set()
+    for grid in grids:
+        for cell, seed in grid.jobs:
+            if _done_marker(grid.out, cell, seed).exists():
+                for progress in grid.progresses():
+                    progress.finished(None)
+                continue
+            run = _run_folder_of(grid.figure, cell, seed, preset, budget, backend, store)
+            (reusing if run in claimed else first).append((grid, cell, seed))
+            claimed.add(run)
+    for batch in (first, reusing):
+        if workers == 1:
+            for grid, cell, seed in batch:
+                name, out = grid.figure.name, grid.out
+                result = _cell_job(name, cell.name, seed, preset, budget, backend, out, store, grid.progress)
+                _finished(grid, cell, seed, result)
+        elif batch:
+            _run_side_by_side(batch, preset, budget, backend, store, workers)
+    results = []
+    for grid in grids:
+        for progress in grid.progresses():
+            progress.stage("report")
+        cells = [json.loads(_done_marker(grid.out, cell, seed).read_text()) for cell, seed in grid.jobs]
+        results.append((grid.figure, cells))
+    return results
+
+
+def _plan(
+    figure_name: str, preset: Preset, budget: AblationBudget, budget_name: str, seeds: int, backend: Backend, out: Path
+) -> _Grid:
+    """The figure's folder claimed for these settings, with its jobs and a fresh progress file."""
     figure = build_figure(figure_name, preset, budget)
-    store = store or out
     out.mkdir(parents=True, exist_ok=True)
     _claim(
         out / "grid.json",
@@ -88,60 +163,65 @@ def run_grid(
         seeds,
     )
     jobs = [(cell, seed) for cell in figure.cells for seed in range(seeds)]
-    progress = _Progress(out / "progress.json", len(jobs))
-    pending = []
-    for cell, seed in jobs:
-        if _done_marker(out, cell, seed).exists():
-            progress.finished(None)
-        else:
-            pending.append((cell, seed))
-    if workers == 1:
-        for cell, seed in pending:
-            result = _cell_job(figure_name, cell.name, seed, preset, budget, backend, out, store, progress)
-            _finished(progress, figure_name, cell, seed, result)
-    elif pending:
-        _run_side_by_side(figure_name, pending, preset, budget, backend, out, store, workers, progress)
-    progress.stage("report")
-    results = [json.loads(_done_marker(out, cell, seed).read_text()) for cell, seed in jobs]
-    return figure, results
+    return _Grid(figure, out, jobs, _Progress(out / "progress.json", len(jobs)))
+
+
+def _run_folder_of(
+    figure: Figure, cell: Cell, seed: int, base: Preset, budget: AblationBudget, backend: Backend, store: Path
+) -> Path:
+    """The store folder of the training run this cell and seed will use, known before its
+    dataset is collected (the dataset's folder is named by its settings)."""
+    preset = cell_preset(base, figure, cell, budget)
+    dataset = None
+    if cell.samples is not None:
+        dataset = _dataset_folder(preset, cell.samples, budget.tiles, backend, store) / "data"
+    return _run_folder(preset, dataset, budget.train_steps, seed, backend, store)
 
 
 def _run_side_by_side(
-    figure_name: str,
-    pending: list[tuple[Cell, int]],
+    batch: list[tuple[_Grid, Cell, int]],
     preset: Preset,
     budget: AblationBudget,
     backend: Backend,
-    out: Path,
     store: Path,
     workers: int,
-    progress: _Progress,
 ) -> None:
-    """The pending cells on a pool of worker processes; the first failure cancels the cells
-    not yet started and is raised (finished cells keep their results, so a rerun resumes)."""
-    size = min(workers, len(pending))
-    progress.parallel = size
+    """The cells on a pool of worker processes; the first failure cancels the cells not yet
+    started and is raised (finished cells keep their results, so a rerun resumes)."""
+    size = min(workers, len(batch))
+    grids = {id(grid): grid for grid, _, _ in batch}.values()
+    for grid in grids:
+        pending = sum(1 for g, _, _ in batch if g is grid)
+        for progress in grid.progresses():
+            progress.parallel = size
+        grid.progress.stage(f"{pending} cells, {size} at a time")
+        if grid.overall:  # shared by every grid of the run
+            grid.overall.stage(f"{len(batch)} cells of {len(grids)} figures, {size} at a time")
     # spawn, not fork: torch and MuJoCo hold threads a forked child would inherit dead
     context = multiprocessing.get_context("spawn")
     with ProcessPoolExecutor(size, mp_context=context, initializer=configure_logging) as pool:
         futures = {
-            pool.submit(_cell_job, figure_name, cell.name, seed, preset, budget, backend, out, store): (cell, seed)
-            for cell, seed in pending
+            pool.submit(_cell_job, grid.figure.name, cell.name, seed, preset, budget, backend, grid.out, store): (
+                grid,
+                cell,
+                seed,
+            )
+            for grid, cell, seed in batch
         }
-        progress.stage(f"{len(pending)} cells, {size} at a time")
         for future in as_completed(futures):
-            cell, seed = futures[future]
+            grid, cell, seed = futures[future]
             try:
                 result = future.result()
             except Exception as error:
                 pool.shutdown(wait=False, cancel_futures=True)
-                raise RuntimeError(f"ablate {figure_name}: {cell.name} seed {seed} failed: {error}") from error
-            _finished(progress, figure_name, cell, seed, result)
+                raise RuntimeError(f"ablate {grid.figure.name}: {cell.name} seed {seed} failed: {error}") from error
+            _finished(grid, cell, seed, result)
 
 
-def _finished(progress: _Progress, figure_name: str, cell: Cell, seed: int, result: dict) -> None:
-    progress.finished(result["cell_wall_s"])
-    logger.info("ablate %s: %s seed %d: final success %s", figure_name, cell.name, seed, result["final_success"])
+def _finished(grid: _Grid, cell: Cell, seed: int, result: dict) -> None:
+    for progress in grid.progresses():
+        progress.finished(result["cell_wall_s"])
+    logger.info("ablate %s: %s seed %d: final success %s", grid.figure.name, cell.name, seed, result["final_success"])
 
 
 def _done_marker(out: Path, cell: Cell, seed: int) -> Path:
@@ -275,11 +355,15 @@ def dataset_id(preset: Preset, samples: int, tiles: int, backend: Backend) -> st
     return f"{preset.task}-n{samples}-k{preset.planner.samples_per_tile}-{digest}"
 
 
+def _dataset_folder(preset: Preset, samples: int, tiles: int, backend: Backend, store: Path) -> Path:
+    return store / "datasets" / dataset_id(preset, samples, tiles, backend)
+
+
 def ensure_dataset(preset: Preset, samples: int, tiles: int, backend: Backend, store: Path) -> tuple[Path, dict]:
     """The dataset of these settings, collected or resumed; with its teacher summary. A
     teacher that stalls (`TeacherStalled`) is recorded as the dataset's outcome, so a rerun
     does not try again."""
-    folder = store / "datasets" / dataset_id(preset, samples, tiles, backend)
+    folder = _dataset_folder(preset, samples, tiles, backend, store)
     done = folder / "done.json"
     with _exclusive(folder):
         if not done.exists():
@@ -327,13 +411,17 @@ def run_key(preset: Preset, dataset: Path | None, steps: int, seed: int, backend
     }
 
 
+def _run_folder(preset: Preset, dataset: Path | None, steps: int, seed: int, backend: Backend, store: Path) -> Path:
+    return store / "runs" / f"s{seed}-{_digest(run_key(preset, dataset, steps, seed, backend))}"
+
+
 def ensure_run(
     preset: Preset, dataset: Path | None, steps: int, seed: int, backend: Backend, store: Path
 ) -> tuple[Path, bool]:
     """The training run of these settings, trained or resumed from its checkpoint; and
     whether this call trained it (False: another cell of the store had)."""
     key = run_key(preset, dataset, steps, seed, backend)
-    run = store / "runs" / f"s{seed}-{_digest(key)}"
+    run = _run_folder(preset, dataset, steps, seed, backend, store)
     done = run / "done.json"
     with _exclusive(run):
         if done.exists():
