@@ -150,7 +150,8 @@ class TD3Agent:
         metrics = {"critic_loss": critic_loss.detach(), "q_mean": q.mean(), "q_min": q.min(), "q_max": q.max()}
         if actor_step:
             action = self.actor(batch["actor_obs"])
-            actor_loss = -self.critic(critic_obs, action)[0].mean() + config.action_regularization * (action**2).mean()
+            regularization = config.action_regularization * (action**2).mean()
+            actor_loss = -self.critic.first(critic_obs, action).mean() + regularization
             self.actor_optimizer.zero_grad(set_to_none=True)
             actor_loss.backward()
             self.group.average_gradients(self.actor)

@@ -95,3 +95,9 @@ class Critic(nn.Module):
     def forward(self, observation: torch.Tensor, action: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         x = torch.cat([self.normalizer(observation), action], dim=1)
         return self._bound(self.q1(x).float()).squeeze(1), self._bound(self.q2(x).float()).squeeze(1)
+
+    def first(self, observation: torch.Tensor, action: torch.Tensor) -> torch.Tensor:
+        """Q1 alone, what the actor's loss needs: the second network's forward pass would
+        be thrown away (a tenth of an update's matrix work)."""
+        x = torch.cat([self.normalizer(observation), action], dim=1)
+        return self._bound(self.q1(x).float()).squeeze(1)
