@@ -9,7 +9,7 @@ from pathlib import Path
 
 import pytest
 
-from workbench.cli.ablate import figure_names
+from workbench.cli.ablate import figure_names, figures_shown_by
 from workbench.cli.main import build_parser
 from workbench.experiments.ablation_budgets import AblationBudget
 from workbench.experiments.ablations import run_figure, run_figures
@@ -72,6 +72,8 @@ def test_every_figure_has_cells_and_a_cli_entry(tiny_preset: Preset) -> None:
     for wrong, field in ((["all", "training"], "alone"), (["training", "training"], "twice")):
         with pytest.raises(ValueError, match=field):
             figure_names(wrong)
+    reach = load_preset("presets/spot_reach_cpu.json")  # no contact-mode terms: `all` leaves q4 out
+    assert figures_shown_by(reach, TINY, list(FIGURES)) == [name for name in FIGURES if name != "q4-multimodality"]
 
 
 def test_multimodality_turns_the_tasks_mode_terms_off(tiny_preset: Preset) -> None:

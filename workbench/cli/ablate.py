@@ -10,12 +10,16 @@ import argparse
 import shlex
 import sys
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from tasks.sim import BACKENDS
 from workbench.cli.fields import add_field_flag
 from workbench.cli.options import Options
-from workbench.experiments.ablation_budgets import ABLATION_BUDGETS
-from workbench.experiments.ablations.figures import ALL_FIGURES, FIGURES
+from workbench.experiments.ablation_budgets import ABLATION_BUDGETS, AblationBudget
+from workbench.experiments.ablations.figures import ALL_FIGURES, FIGURES, build_figure
+
+if TYPE_CHECKING:
+    from workbench.presets import Preset
 
 
 def figure_names(chosen: list[str]) -> list[str]:
@@ -28,6 +32,20 @@ def figure_names(chosen: list[str]) -> list[str]:
     if repeated:
         raise ValueError(f"figure: {', '.join(repeated)} named twice; name each figure once")
     return [name for name in FIGURES if name in chosen]
+
+
+def figures_shown_by(preset: Preset, budget: AblationBudget, names: list[str]) -> list[str]:
+    """`all` on a preset whose task cannot show a figure (q4 without contact-mode terms)
+    runs the others and says which it left out; a figure named alone still fails."""
+    shown = []
+    for name in names:
+        try:
+            build_figure(name, preset, budget)
+        except ValueError as error:
+            print(f"smpc2rl: ablate all: not running {name}: {error}", file=sys.stderr)
+            continue
+        shown.append(name)
+    return shown
 
 
 def add_parser(subparsers: argparse._SubParsersAction) -> None:
@@ -72,6 +90,8 @@ def cmd_ablate(args: argparse.Namespace) -> int:
     preset = load_preset(args.preset)
     command = shlex.join(["smpc2rl", "ablate", *sys.argv[2:]]) if sys.argv[1:2] == ["ablate"] else "smpc2rl ablate"
     budget = ABLATION_BUDGETS[args.budget]
+    if args.figure == [ALL_FIGURES]:
+        names = figures_shown_by(preset, budget, names)
     if len(names) == 1:
         out = args.out or Path("runs") / f"ablate-{names[0]}-{preset.name}-{args.budget}"
         run = run_figure(
