@@ -24,9 +24,9 @@ class AblationBudget:
 
 
 ABLATION_BUDGETS = {
-    # Two CPU cores (--workers 2): all eight figures on toy_push_cpu with 3 seeds in 80
-    # minutes, long enough for the policy with expert data to learn the task
-    # (docs/reports/ablations/toy_push_cpu says what each took).
+    # Two CPU cores (--workers 2): all eight figures on toy_push_cpu with 3 seeds in 62
+    # minutes as one `ablate all`, long enough for the policy with expert data to learn
+    # the task (docs/reports/ablations/toy_push_cpu says what each took).
     "small": AblationBudget(
         samples=6000,
         tiles=16,
