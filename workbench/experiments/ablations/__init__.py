@@ -14,7 +14,7 @@ from pathlib import Path
 
 from tasks.sim import Backend
 from workbench.experiments.ablation_budgets import AblationBudget
-from workbench.experiments.ablations.grid import run_grid, run_grids
+from workbench.experiments.ablations.grid import run_grids
 from workbench.experiments.ablations.report import write_report
 from workbench.experiments.ablations.verdicts import Verdict
 from workbench.presets import Preset
@@ -35,7 +35,8 @@ def run_figure(
     """Run or resume the figure's grid into `out`, `workers` cells at a time, then write its
     results and report."""
     started = time.perf_counter()
-    figure, results = run_grid(figure_name, preset, budget, budget_name, seeds, backend, out, store, workers=workers)
+    grids = run_grids([figure_name], preset, budget, budget_name, seeds, backend, [out], store or out, workers)
+    ((figure, results),) = grids
     return write_report(out, figure, preset, results, command, time.perf_counter() - started)
 
 

@@ -1,4 +1,4 @@
-"""Run one figure's grid: every cell and seed as an ordinary collect / train / eval.
+"""Run figures' grids: every cell and seed as an ordinary collect / train / eval.
 
 Layout under the figure's folder `out`:
 
@@ -68,24 +68,6 @@ class _Grid:
         return [self.progress] + ([self.overall] if self.overall else [])
 
 
-def run_grid(
-    figure_name: str,
-    preset: Preset,
-    budget: AblationBudget,
-    budget_name: str,
-    seeds: int,
-    backend: Backend,
-    out: Path,
-    store: Path | None = None,
-    workers: int = 1,
-) -> tuple[Figure, list[dict]]:
-    """Run (or resume) every cell of the figure for seeds 0..seeds-1, `workers` cells at a
-    time (each in its own process, one torch thread); returns the figure and one result
-    per cell and seed, in grid order."""
-    (result,) = run_grids([figure_name], preset, budget, budget_name, seeds, backend, [out], store or out, workers)
-    return result
-
-
 def run_grids(
     figure_names: list[str],
     preset: Preset,
@@ -98,9 +80,12 @@ def run_grids(
     workers: int = 1,
     overall: Path | None = None,
 ) -> list[tuple[Figure, list[dict]]]:
-    """`run_grid` of several figures (figure i into `outs[i]`) on one store, their cells
-    scheduled together: one pool keeps both cores busy where a figure alone would leave
-    one idle (an odd cell count, a cell waiting for a run another figure is training).
+    """Run (or resume) every cell of each figure for seeds 0..seeds-1 (figure i into
+    `outs[i]`) on one store, `workers` cells at a time (each in its own process, one torch
+    thread); returns each figure with one result per cell and seed, in grid order. The
+    figures' cells are scheduled together: one pool keeps both cores busy where a figure
+    alone would leave one idle (an odd cell count, a cell waiting for a run another figure
+    is training).
     Each distinct training run is scheduled once, before the cells that only reuse it.
     `overall` is a progress file counting the cells of every figure together."""
     if seeds < 1:
@@ -195,8 +180,9 @@ def _run_side_by_side(
         for progress in grid.progresses():
             progress.parallel = size
         grid.progress.stage(f"{pending} cells, {size} at a time")
-        if grid.overall:  # shared by every grid of the run
-            grid.overall.stage(f"{len(batch)} cells of {len(grids)} figures, {size} at a time")
+    overall = batch[0][0].overall  # shared by every grid of the run
+    if overall:
+        overall.stage(f"{len(batch)} cells of {len(grids)} figures, {size} at a time")
     # spawn, not fork: torch and MuJoCo hold threads a forked child would inherit dead
     context = multiprocessing.get_context("spawn")
     with ProcessPoolExecutor(size, mp_context=context, initializer=configure_logging) as pool:
