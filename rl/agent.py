@@ -61,8 +61,10 @@ class TD3Agent:
         group.broadcast_module(self.critic)
         self.actor_target = copy.deepcopy(self.actor).requires_grad_(False)
         self.critic_target = copy.deepcopy(self.critic).requires_grad_(False)
-        adam = {"fused": True, "capturable": cuda_graph} if device.type == "cuda" else {}  # one kernel per step
-        self.actor_optimizer = torch.optim.Adam(self.actor.parameters(), lr=config.actor_lr, **adam)
+        # one fused kernel per step, on the CPU too (its per-tensor loop is slower)
+        adam = {"fused": True, "capturable": cuda_graph} if device.type == "cuda" else {"fused": True}
+        self.actor_parameters = list(self.actor.parameters())
+        self.actor_optimizer = torch.optim.Adam(self.actor_parameters, lr=config.actor_lr, **adam)
         self.critic_optimizer = torch.optim.Adam(self.critic.parameters(), lr=config.critic_lr, **adam)
         self.noise_std = torch.linspace(
             config.exploration_noise_min, config.exploration_noise_max, config.num_envs, device=device
@@ -153,7 +155,8 @@ class TD3Agent:
             regularization = config.action_regularization * (action**2).mean()
             actor_loss = -self.critic.first(critic_obs, action).mean() + regularization
             self.actor_optimizer.zero_grad(set_to_none=True)
-            actor_loss.backward()
+            # the actor's gradients alone: the critic's weight gradients would be thrown away
+            actor_loss.backward(inputs=self.actor_parameters)
             self.group.average_gradients(self.actor)
             self.actor_optimizer.step()
             metrics["actor_loss"] = actor_loss.detach()

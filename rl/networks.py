@@ -17,10 +17,13 @@ from torch import nn
 
 
 def mlp(inputs: int, hidden: tuple[int, ...], outputs: int) -> nn.Sequential:
+    """Linear layers with ReLU between them. The ReLU works in place on its layer's fresh
+    output (a linear layer's backward does not need that output), which saves one
+    allocation and one pass over the activations per hidden layer."""
     layers: list[nn.Module] = []
     size = inputs
     for width in hidden:
-        layers += [nn.Linear(size, width), nn.ReLU()]
+        layers += [nn.Linear(size, width), nn.ReLU(inplace=True)]
         size = width
     layers.append(nn.Linear(size, outputs))
     return nn.Sequential(*layers)
