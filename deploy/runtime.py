@@ -8,15 +8,20 @@ to a `RobotInterface`. A Spot or G1 bridge implements those two small interfaces
 loop does not change.
 
 Safety: the loop stops and sends `hold()` (zero velocity command, hold pose) on a state
-older than `max_state_age_s`; on a state or goal of the wrong size, non-finite, larger
-than `max_abs_state` or past a joint's limits by more than `JOINT_LIMIT_MARGIN`; on a
-non-finite policy output or one outside [-1, 1]; and on any exception inside a cycle.
-It never sends a command computed from input it did not check. A cycle that takes
-longer than its period is an overrun: counted and reported, not hidden.
+older than `max_state_age_s`, or whose stamp is not finite or lies ahead of the loop's
+clock by more than `CLOCK_SKEW_TOLERANCE_S` (its age is then unknown); on a state or
+goal of the wrong size, non-finite, larger than `max_abs_state` or past a joint's
+limits by more than `JOINT_LIMIT_MARGIN`; on a non-finite policy output or one outside
+[-1, 1]; and on any exception inside a cycle. It never sends a command computed from
+input it did not check. The reason is recorded before `hold()` is sent, so a `hold()`
+that raises still leaves it in the report, marked as a failed hold (the robot may still
+be moving: the bridge's own e-stop is next). A cycle that takes longer than its period
+is an overrun: counted and reported, not hidden.
 """
 
 from __future__ import annotations
 
+import math
 import time
 from dataclasses import dataclass, field
 from typing import Protocol
@@ -32,6 +37,10 @@ from tasks.robots.base import CONTROL_DT
 JOINT_LIMIT_MARGIN = 0.1
 # Exported actions are clamped to [-1, 1]; anything further out is a wrong policy.
 ACTION_TOLERANCE = 1e-3
+# How far (s) a state's stamp may lie ahead of the loop's clock: sources stamp on clocks
+# synchronised to it (PTP keeps them within microseconds, NTP within a few milliseconds).
+# A stamp further ahead is a broken clock or a corrupt sample, and its age is unknown.
+CLOCK_SKEW_TOLERANCE_S = 0.01
 
 
 @dataclass(frozen=True)
@@ -58,6 +67,7 @@ class RuntimeReport:
     overruns: int = 0
     worst_cycle_s: float = 0.0
     stopped: str | None = None  # why the loop stopped the robot, if it did
+    hold_failed: bool = False  # `hold()` itself raised: the robot may not be holding
     events: list[str] = field(default_factory=list)
 
 
@@ -90,10 +100,32 @@ class Runtime:
         self._sizes = {"qpos": model.nq, "qvel": model.nv, "goal": shadow.goal.shape[1]}
 
     def _stop(self, report: RuntimeReport, reason: str) -> RuntimeReport:
-        self.robot.hold()
+        """Record why, then hold. Never raises: a bridge whose `hold()` fails is reported
+        as such, not as a traceback that loses the reason the robot was stopped."""
         report.stopped = reason
+        try:
+            self.robot.hold()
+        except Exception as error:  # the report must survive a broken bridge
+            report.hold_failed = True
+            report.stopped = f"{reason}; hold failed: {type(error).__name__}: {error}"
+            report.events.append(f"cycle {report.cycles}: {report.stopped}")
+            return report
         report.events.append(f"cycle {report.cycles}: {reason}; robot told to hold")
         return report
+
+    def stamp_problem(self, stamp_s: float, now: float) -> str | None:
+        """Why a state stamped `stamp_s` is stale at `now`, or None if it is fresh. A stamp
+        that is NaN or ahead of the clock would pass an age test (`now - stamp` is NaN or
+        negative), so both are refused first."""
+        if not math.isfinite(stamp_s):
+            return f"stale state: stamp {stamp_s} is not finite"
+        if stamp_s - now > CLOCK_SKEW_TOLERANCE_S:
+            return (
+                f"stale state: stamped {stamp_s - now:.3f} s ahead of the clock (tolerance {CLOCK_SKEW_TOLERANCE_S} s)"
+            )
+        if now - stamp_s > self.max_state_age_s:
+            return "stale state"
+        return None
 
     def check(self, sample: StateSample) -> str | None:
         """Why `sample` must not be acted on, or None if it may."""
@@ -125,10 +157,9 @@ class Runtime:
     def _cycle(self, report: RuntimeReport) -> bool:
         sample = self.source.read()
         now = self.clock()
-        if sample is None or now - sample.stamp_s > self.max_state_age_s:
-            self._stop(report, "stale state")
-            return False
-        problem = self.check(sample)
+        problem = "stale state" if sample is None else self.stamp_problem(float(sample.stamp_s), now)
+        if problem is None:
+            problem = self.check(sample)
         if problem is not None:
             self._stop(report, problem)
             return False

@@ -42,7 +42,7 @@ class _Tampered:
         return sample if self.reads < 3 else self.tamper(sample)
 
 
-def _with(sample: StateSample, **changes: np.ndarray) -> StateSample:
+def _with(sample: StateSample, **changes: np.ndarray | float) -> StateSample:
     return StateSample(**{**sample.__dict__, **changes})
 
 
@@ -57,6 +57,8 @@ TAMPERS = {
     "qpos one short": (lambda s: _with(s, qpos=s.qpos[:-1]), "malformed state: qpos"),
     "goal one short": (lambda s: _with(s, goal=s.goal[:-1]), "malformed state: goal"),
     "source raises": (_raise, "exception in cycle: ConnectionError"),
+    "NaN stamp": (lambda s: _with(s, stamp_s=float("nan")), "stale state: stamp nan is not finite"),
+    "stamp from the future": (lambda s: _with(s, stamp_s=s.stamp_s + 1.0), "stale state: stamped 1.000 s ahead"),
 }
 
 
@@ -80,6 +82,20 @@ def test_an_exception_while_sending_holds_the_robot() -> None:
     robot.send = broken
     report = runtime.run(5, sleep=False)
     assert report.stopped == "exception in cycle: OSError: bus off" and robot.held and report.cycles == 0
+
+
+def test_a_failing_hold_is_reported_with_the_reason_the_robot_was_stopped() -> None:
+    runtime, robot = _setup()
+    runtime.source = _Tampered(robot, lambda s: _with(s, qpos=np.full_like(s.qpos, np.nan)))
+
+    def broken() -> None:
+        raise OSError("bus off")
+
+    robot.hold = broken
+    report = runtime.run(10, sleep=False)
+    assert report.stopped == "non-finite state; hold failed: OSError: bus off"
+    assert report.hold_failed and report.cycles == 2
+    assert report.events == ["cycle 2: non-finite state; hold failed: OSError: bus off"]
 
 
 class _Overshooting(torch.nn.Module):
