@@ -37,10 +37,12 @@ def evaluate(
     episodes: int,
     env_step: Callable[[torch.Tensor], StepResult] | None = None,
     log: EpisodeLog | None = None,
+    starts: torch.Tensor | None = None,
 ) -> Evaluation:
     """Run `episodes` episodes without exploration noise (batches of env.nworld), stepping
     with `env_step` (default `env.step`; a trainer passes its captured one), and, given a
-    `log`, keep a record of every episode in it.
+    `log`, keep a record of every episode in it (in episode order). With `starts` (one row
+    per episode, `tasks.episode_starts.draw`) the episodes are those, not the env's draws.
 
     Outcomes stay on the device until a batch ends: on a GPU, asking after every step
     whether a world has finished stalls the run at each step (a 64-world evaluation of a
@@ -50,10 +52,14 @@ def evaluate(
     device = next(actor.parameters()).device
     check_every = 1 if env.device.type == "cpu" else _FINISHED_CHECK_STEPS
     env_step = env_step or env.step
+    if starts is not None and starts.shape[0] != episodes:
+        raise ValueError(f"starts has {starts.shape[0]} rows for {episodes} episodes")
     worlds = torch.arange(env.nworld, device=env.device)
     while done_total < episodes:
         batch = min(env.nworld, episodes - done_total)
         actor_obs, _ = env.reset()
+        if starts is not None:
+            actor_obs, _ = env.start(starts[done_total : done_total + batch], worlds[:batch])
         running = worlds < batch
         ended_at = torch.zeros(env.nworld, dtype=torch.long, device=env.device)  # steps at the end
         won = torch.zeros(env.nworld, dtype=torch.bool, device=env.device)

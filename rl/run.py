@@ -22,8 +22,10 @@ from rl.episodes import EpisodeLog, slow_tail
 from rl.evaluation import evaluate
 from rl.networks import Actor
 from rl.trainer import Trainer
+from tasks import episode_starts
 from tasks.env import Env
 from tasks.files import write_atomic
+from tasks.ranges import merged, widened
 from tasks.registry import make_task
 from tasks.sim import Backend
 
@@ -81,23 +83,41 @@ def load_actor(checkpoint: Path, device: str = "cpu") -> tuple[Actor, dict]:
 
 
 def evaluate_checkpoint(
-    checkpoint: Path, episodes: int, backend: Backend = "mujoco", seed: int = 100, episodes_out: Path | None = None
+    checkpoint: Path,
+    episodes: int,
+    backend: Backend = "mujoco",
+    seed: int = 100,
+    episodes_out: Path | None = None,
+    task_config_changes: dict | None = None,
+    widen_ranges: float = 1.0,
 ) -> dict:
     """The policy's numbers next to the teacher's; with `episodes_out`, also one JSON line
-    per episode there and a summary of the slow tail (`rl.episodes`)."""
+    per episode there and a summary of the slow tail (`rl.episodes`).
+
+    The episodes are `tasks.episode_starts.draw(task, episodes, seed)`, so `smpc2rl plan`
+    with the same seed and ranges runs the teacher on the very same ones. By default they
+    come from the ranges the policy trained on; `task_config_changes` (merged over the
+    checkpoint's task config) and `widen_ranges` evaluate it beyond them."""
     actor, state = load_actor(checkpoint)
-    task = make_task(state["task"], state["task_config"])
+    config = merged(state["task_config"], task_config_changes or {})
+    task = make_task(state["task"], config)
+    if widen_ranges != 1.0:
+        task = make_task(state["task"], widened(task.config, widen_ranges))
+    starts = episode_starts.draw(task, episodes, seed)
     env = Env(task, backend, nworld=min(episodes, 64), seed=seed)
-    log = EpisodeLog() if episodes_out else None
-    result = evaluate(env, actor, episodes, log=log)
+    log = EpisodeLog()
+    result = evaluate(env, actor, episodes, log=log, starts=starts)
     tail = {}
-    if log is not None:
+    if episodes_out is not None:
         write_atomic(episodes_out, "".join(json.dumps(r.as_json()) + "\n" for r in log.records))
         tail = {"slow_tail": slow_tail(log.records)}
     run_file = checkpoint.parent / "run.json"
     teacher = json.loads(run_file.read_text()).get("teacher") if run_file.exists() else None
     return {
         "task": task.name,
+        "task_config": task.config.model_dump(mode="json"),
+        "ranges": "trained" if config == state["task_config"] and widen_ranges == 1.0 else "overridden",
+        "seed": seed,
         "checkpoint": checkpoint.name,
         "checkpoint_env_steps": state["env_steps"],
         "episodes": episodes,
@@ -105,6 +125,7 @@ def evaluate_checkpoint(
         "policy_completion_time_mean_s": result.completion_time_mean_s,
         "policy_completion_time_std_s": result.completion_time_std_s,
         "policy_completion_times_s": list(result.completion_times_s),
+        "policy_episode_times_s": [r.time_s if r.success else None for r in log.records],
         "policy_crash_rate": result.crash_rate,
         "teacher_success_rate": teacher["teacher_success_rate"] if teacher else None,
         "teacher_completion_time_mean_s": teacher["completion_time_mean_s"] if teacher else None,

@@ -130,9 +130,18 @@ class Env:
         self.steps[index] = 0
         return self.observe()
 
+    def start(self, starts: torch.Tensor, worlds: Worlds = None) -> tuple[torch.Tensor, torch.Tensor]:
+        """Start episodes in `worlds` from recorded start rows (`get_state` of freshly reset
+        worlds, e.g. `tasks.episode_starts.draw`): the object parameters come from the
+        rows' scales, so a policy and its teacher can face the very same episodes."""
+        index = self.sim.indices(worlds)
+        self.sim.reset(index)
+        self.set_state(starts, index)
+        self._apply_scales(index)
+        return self.observe()
+
     def _randomize(self, worlds: torch.Tensor) -> None:
-        body = self.task.object_body
-        if body is None or worlds.numel() == 0:
+        if self.task.object_body is None or worlds.numel() == 0:
             return
         settings = self.task.config.randomization
         n = worlds.numel()
@@ -141,6 +150,14 @@ class Env:
             dim=1,
         ).to(self.scales)
         self.scales[worlds] = scales
+        self._apply_scales(worlds)
+
+    def _apply_scales(self, worlds: torch.Tensor) -> None:
+        """Write the worlds' object scales (mass, size, friction) into their model fields."""
+        body = self.task.object_body
+        if body is None or worlds.numel() == 0:
+            return
+        scales = self.scales[worlds]
         body_id = self.model.body(body).id
         geoms = torch.nonzero(torch.as_tensor(self.model.geom_bodyid == body_id)).flatten().to(self.device)
         fields = self.sim.model_fields

@@ -220,6 +220,19 @@ def test_train_and_eval_commands_run_on_the_toy_task(tmp_path: Path, expert: Pat
     episodes = [json.loads(line) for line in (tmp_path / "episodes.jsonl").read_text().splitlines()]
     assert len(episodes) == 4 and sum(e["success"] for e in episodes) / 4 == report["policy_success_rate"]
     assert report["slow_tail"]["tail"]["episodes"] + report["slow_tail"]["rest"]["episodes"] == 4
+    assert report["ranges"] == "trained"
+
+    wider = subprocess.run(
+        [sys.executable, "-m", "workbench.cli", "eval", "--checkpoint", str(run / "checkpoint.pt"), "--episodes", "3",
+         "--widen-ranges", "1.5", "--teacher-preset", str(path), "--teacher-tiles", "2"],
+        capture_output=True, text=True, timeout=300, check=False,
+    )  # fmt: skip
+    assert wider.returncode == 0, wider.stderr
+    report = json.loads(wider.stdout[wider.stdout.index("{") :])
+    assert report["ranges"] == "overridden" and report["teacher_preset"] == "toy_cli"
+    teacher = report["teacher_on_same_episodes"]
+    assert teacher["episodes"] == 3 and len(teacher["episode_times_s"]) == 3 and teacher["seed"] == 100
+    assert 0 <= report["paired"]["episodes_both_solved"] <= 3
 
 
 def test_n_step_returns_stop_at_episode_ends() -> None:

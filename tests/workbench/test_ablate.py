@@ -173,7 +173,7 @@ def test_q1_times_teacher_and_policy_on_the_same_episodes(tiny_preset: Preset, t
     assert result["teacher"]["episodes"] == TINY.final_eval_episodes
     paired = result["teacher"]["paired"]
     assert 0 <= paired["episodes_both_solved"] <= TINY.final_eval_episodes
-    starts = start_distances(evaluation_starts(tiny_preset, "mujoco", TINY.final_eval_episodes, 100))
+    starts = start_distances(evaluation_starts(tiny_preset, TINY.final_eval_episodes, 100))
     recorded = [
         json.loads(line)["start_distance_m"]
         for line in (out / "cells/policy-vs-teacher/seed-0/eval_episodes_0.jsonl").read_text().splitlines()

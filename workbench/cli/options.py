@@ -47,3 +47,10 @@ class Options(BaseModel):
     substeps: int = Field(ge=1, description="physics steps per call")
     worlds: int = Field(ge=1, description="world counts, comma-separated")
     seeds: int = Field(ge=1, description="training seeds per cell (the paper: 5)")
+    widen_ranges: float = Field(
+        default=1.0,
+        gt=0,
+        le=10,
+        description="every start and randomisation range this many times as wide about its centre "
+        "(after --task-config): episodes beyond the training ranges",
+    )

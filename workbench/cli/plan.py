@@ -11,6 +11,7 @@ from workbench.cli.fields import add_field_flag
 from workbench.cli.options import Options
 from workbench.cli.output import emit
 from workbench.cli.planner_flags import add_planner_flags, add_rollout_flags, planner_config
+from workbench.cli.ranges import add_range_flags, task_config_changes
 from workbench.planning.smpc import PlannerConfig
 from workbench.presets import InvalidPreset, load_preset
 
@@ -27,6 +28,7 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
     add_field_flag(
         plan, Options, "max_wall_s", help="stop after this many seconds; running episodes count as unfinished"
     )
+    add_range_flags(plan)
     add_planner_flags(plan, from_preset=True)
     add_rollout_flags(plan)
     plan.set_defaults(run=cmd_plan)
@@ -34,6 +36,8 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
 
 def cmd_plan(args: argparse.Namespace) -> int:
     from costs.registry import cost_model
+    from tasks import episode_starts
+    from tasks.ranges import merged, widened
     from tasks.registry import make_task
     from workbench.benches.sim import device_name
     from workbench.planning.loop import PlanningLoop
@@ -48,8 +52,11 @@ def cmd_plan(args: argparse.Namespace) -> int:
     else:
         raise InvalidPreset("give --task or --preset")
     config = planner_config(args, base)
+    task = make_task(task_name, merged(task_config, task_config_changes(args)))
+    if args.widen_ranges != 1.0:
+        task = make_task(task_name, widened(task.config, args.widen_ranges))
     loop = PlanningLoop(
-        make_task(task_name, task_config),
+        task,
         cost_model(task_name, weights),
         config,
         args.backend,
@@ -58,9 +65,12 @@ def cmd_plan(args: argparse.Namespace) -> int:
         rollout_solver_iterations=args.rollout_iterations,
         rollout_substeps=args.rollout_substeps,
     )
-    stats = loop.run(args.episodes, max_wall_s=args.max_wall_s)
+    starts = episode_starts.draw(task, args.episodes, args.seed)  # those `eval --seed` runs too
+    stats = loop.run(args.episodes, max_wall_s=args.max_wall_s, starts=starts)
     summary = {
         "task": task_name,
+        "task_config": task.config.model_dump(mode="json"),
+        "seed": args.seed,
         "backend": args.backend,
         "device": device_name(args.backend, loop.plant.device),
         "date": datetime.now(UTC).strftime("%Y-%m-%d"),

@@ -9,7 +9,8 @@ from pathlib import Path
 from rl.config import TD3Config
 from workbench.cli.fields import add_field_flag
 from workbench.cli.options import Options
-from workbench.presets import load_preset
+from workbench.cli.ranges import add_range_flags, task_config_changes
+from workbench.presets import InvalidPreset, Preset, load_preset
 
 
 def add_parser(subparsers: argparse._SubParsersAction) -> None:
@@ -36,6 +37,14 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
     evaluation.add_argument(
         "--episodes-out", type=Path, help="write one JSON line per episode here (closest approach, stalls, contacts)"
     )
+    add_range_flags(evaluation)
+    evaluation.add_argument(
+        "--teacher-preset",
+        type=Path,
+        metavar="PRESET",
+        help="also run this preset's SMPC on the very same episodes and compare the two episode by episode",
+    )
+    add_field_flag(evaluation, Options, "tiles", default=8, flag="--teacher-tiles", dest="teacher_tiles")
     evaluation.set_defaults(run=cmd_eval)
 
     policy = subparsers.add_parser("export-policy", help="the trained actor as ONNX or TorchScript, with metadata")
@@ -68,9 +77,48 @@ def cmd_train(args: argparse.Namespace) -> int:
 def cmd_eval(args: argparse.Namespace) -> int:
     from rl.run import evaluate_checkpoint
 
-    result = evaluate_checkpoint(args.checkpoint, args.episodes, args.backend, args.seed, args.episodes_out)
+    teacher_preset = load_preset(args.teacher_preset) if args.teacher_preset else None  # refused before the run
+    result = evaluate_checkpoint(
+        args.checkpoint,
+        args.episodes,
+        args.backend,
+        args.seed,
+        args.episodes_out,
+        task_config_changes(args),
+        args.widen_ranges,
+    )
+    if teacher_preset is not None:
+        result.update(_teacher_on_same_episodes(teacher_preset, result, args))
     print(json.dumps(result, indent=1))
     return 0
+
+
+def _teacher_on_same_episodes(preset: Preset, policy: dict, args: argparse.Namespace) -> dict:
+    """The preset's SMPC on the policy's episodes (its task config as evaluated), and both
+    compared episode by episode."""
+    from costs.registry import cost_model
+    from tasks.registry import make_task
+    from workbench.planning.same_episodes import paired, teacher_on_episodes
+
+    if preset.task != policy["task"]:
+        raise InvalidPreset(
+            f"--teacher-preset {args.teacher_preset}: task {preset.task}, the policy's is {policy['task']}"
+        )
+    teacher = teacher_on_episodes(
+        make_task(preset.task, policy["task_config"]),
+        cost_model(preset.task, preset.weights),
+        preset.planner,
+        args.backend,
+        args.episodes,
+        args.seed,
+        args.teacher_tiles,
+    )
+    times = teacher.pop("episode_times_s")
+    return {
+        "teacher_preset": preset.name,
+        "teacher_on_same_episodes": {**teacher, "episode_times_s": times},
+        "paired": paired(policy["policy_episode_times_s"], times),
+    }
 
 
 def cmd_export_policy(args: argparse.Namespace) -> int:

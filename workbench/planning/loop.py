@@ -33,6 +33,7 @@ log = logging.getLogger(__name__)
 
 class EpisodeOutcome(NamedTuple):
     world: int  # the plant world it ran in
+    episode: int  # in the order episodes started: the row of `starts` where a run had them
     succeeded: bool
     length_s: float
 
@@ -131,26 +132,43 @@ class PlanningLoop:
         self.plant_step = self.assembly.plant_step
         self.parallel = parallel
 
-    def restart(self, worlds: torch.Tensor) -> None:
-        self.plant.reset(worlds)
+    def restart(self, worlds: torch.Tensor, starts: torch.Tensor | None = None) -> None:
+        """New episodes in `worlds`: drawn by the plant, or from `starts` rows (one each)."""
+        if starts is None:
+            self.plant.reset(worlds)
+        else:
+            self.plant.start(starts, worlds)
         self.smpc.reset_warm_start(worlds)
         self.assembly.share_objects(worlds)
 
-    def run(self, episodes: int, progress: bool = True, max_wall_s: float | None = None) -> PlanStats:
+    def run(
+        self,
+        episodes: int,
+        progress: bool = True,
+        max_wall_s: float | None = None,
+        starts: torch.Tensor | None = None,
+    ) -> PlanStats:
         """Run `episodes` episodes; `simulated_s` is plant time (all worlds advance together).
 
         `max_wall_s` stops at the first replan after that many seconds, with the episodes
         still running counted as unfinished: a CI job or any time-limited run has a fixed
-        end, and a cut-off run should still say what it measured."""
+        end, and a cut-off run should still say what it measured. With `starts` (one row
+        per episode, `tasks.episode_starts.draw`) the episodes are those, in that order,
+        so a policy evaluated on the same rows faces the same episodes."""
         if episodes < 1:
             raise ValueError(f"episodes={episodes} must be >= 1")
         if max_wall_s is not None and max_wall_s <= 0:
             raise ValueError(f"max_wall_s={max_wall_s} must be > 0")
+        if starts is not None and starts.shape[0] != episodes:
+            raise ValueError(f"starts has {starts.shape[0]} rows for {episodes} episodes")
         stats = PlanStats()
         plant, n_e = self.plant, self.smpc.config.execution_steps
         started_at = time.perf_counter()
-        started = self.parallel
+        started = min(self.parallel, episodes)
         active = torch.arange(self.parallel, device=plant.device) < episodes
+        self._episode_of = list(range(self.parallel))
+        if starts is not None:
+            self.restart(torch.arange(started, device=plant.device), starts[:started])
         bar = tqdm(total=episodes, unit="episode", disable=not progress, file=sys.stderr, dynamic_ncols=True)
         while active.any():
             if max_wall_s is not None and time.perf_counter() - started_at > max_wall_s:
@@ -169,16 +187,19 @@ class PlanningLoop:
                     stats.mode_counts[mode] += 1
                 diverged = ~torch.isfinite(result.critic_obs).all(dim=1) | plant.sim.unstable().to(active.device)
                 finished = (result.terminated | result.truncated | diverged) & counting
+                next_episode = started
                 for world in torch.nonzero(finished).flatten().tolist():
                     self._record(stats, world, result, bool(diverged[world]))
                     if started < episodes:
+                        self._episode_of[world] = started
                         started += 1
                         fresh[world] = True
                     else:
                         active[world] = False
                 restart = torch.nonzero(finished & fresh).flatten()
                 if restart.numel():
-                    self.restart(restart)
+                    rows = None if starts is None else starts[next_episode:started]
+                    self.restart(restart, rows)
             bar.update(stats.episodes - bar.n)
             bar.set_postfix_str(
                 f"success {stats.success_rate:.0%}, "
@@ -192,7 +213,8 @@ class PlanningLoop:
     def _record(self, stats: PlanStats, world: int, result: StepResult, diverged: bool) -> None:
         stats.episodes += 1
         succeeded = not diverged and bool(result.success[world])
-        stats.episode_outcomes.append(EpisodeOutcome(world, succeeded, float(self.plant.steps[world]) * CONTROL_DT))
+        length_s = float(self.plant.steps[world]) * CONTROL_DT
+        stats.episode_outcomes.append(EpisodeOutcome(world, self._episode_of[world], succeeded, length_s))
         if diverged:
             stats.diverged += 1
             log.warning("plant world %d diverged (unstable physics); episode invalid, reset", world)

@@ -1,0 +1,30 @@
+"""Episode start states drawn from a seed alone, so different runs face the same episodes.
+
+A policy's evaluation and its teacher's planning loop each used to draw their episodes
+from their own simulator's generator, interleaved with whatever else that generator fed
+(batch sizes, restarts, tiles): the same seed gave different episodes, and comparing a
+policy with its teacher compared two samples. Here episode i depends only on the task,
+its config, the seed and i: it is drawn in a one-world MuJoCo environment (resets only,
+no stepping, so drawing 100 costs well under a second) and handed over as the state row
+`Env.start` restarts a world from, on either backend. A longer run's first episodes are
+a shorter run's episodes.
+"""
+
+from __future__ import annotations
+
+import torch
+
+from tasks.base import Task
+from tasks.env import Env
+
+
+def draw(task: Task, episodes: int, seed: int) -> torch.Tensor:
+    """(episodes, state width) start rows for `Env.start`, in episode order."""
+    if episodes < 1:
+        raise ValueError(f"episodes={episodes} must be >= 1")
+    env = Env(task, "mujoco", nworld=1, seed=seed)  # its construction draws one episode; skipped
+    rows = []
+    for _ in range(episodes):
+        env.reset()
+        rows.append(env.get_state())
+    return torch.cat(rows)

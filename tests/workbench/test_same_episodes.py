@@ -1,0 +1,35 @@
+"""The teacher on a policy's very episodes, and the two compared episode by episode."""
+
+from __future__ import annotations
+
+import pytest
+import torch
+
+from costs.registry import cost_model
+from tasks import episode_starts
+from tasks.registry import make_task
+from workbench.planning.loop import PlanningLoop
+from workbench.planning.same_episodes import paired
+from workbench.planning.smpc import PlannerConfig
+
+
+def test_the_planning_loop_runs_the_given_starts_in_order_and_says_which_episode_ended() -> None:
+    task = make_task("toy_push")
+    starts = episode_starts.draw(task, 3, seed=5)
+    loop = PlanningLoop(task, cost_model("toy_push"), PlannerConfig(samples_per_tile=16, horizon_steps=20), parallel=2)
+    loop.restart(torch.arange(2), starts[:2])
+    assert torch.equal(loop.plant.get_state(), starts[:2])
+    stats = loop.run(3, progress=False, starts=starts)
+    assert sorted(outcome.episode for outcome in stats.episode_outcomes) == [0, 1, 2]
+    with pytest.raises(ValueError, match="starts has 3 rows for 4 episodes"):
+        loop.run(4, progress=False, starts=starts)
+
+
+def test_paired_compares_only_the_episodes_both_solved() -> None:
+    result = paired([1.0, None, 2.0, 3.0], [2.0, 2.0, None, 2.0])
+    assert result["episodes_both_solved"] == 2
+    assert result["policy_time_mean_s"] == 2.0 and result["teacher_time_mean_s"] == 2.0
+    assert result["policy_faster_share"] == 0.5 and result["policy_time_ratio"] == 1.0
+    assert paired([None], [1.0]) == {"episodes_both_solved": 0}
+    with pytest.raises(ValueError, match="2 policy episodes against 1"):
+        paired([1.0, 1.0], [1.0])

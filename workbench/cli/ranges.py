@@ -1,0 +1,42 @@
+"""`--task-config FILE` and `--widen-ranges F`: the episode ranges `eval` and `plan` run on.
+
+Both commands run on their preset's (or checkpoint's) ranges by default; these flags
+change them the same way in both (`tasks.ranges`), so a policy and its teacher can be
+measured beyond what the policy trained on, on the same episodes (same `--seed`).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+from workbench.cli.fields import add_field_flag
+from workbench.cli.options import Options
+from workbench.presets import InvalidPreset
+
+
+def add_range_flags(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument(
+        "--task-config",
+        type=Path,
+        metavar="FILE",
+        help="a JSON object of task-config fields (ranges, randomisation) laid over the preset's; "
+        "presets/ranges/ has examples",
+    )
+    add_field_flag(parser, Options, "widen_ranges")
+
+
+def task_config_changes(args: argparse.Namespace) -> dict:
+    """The override file's fields ({} without one), refused with the file's name when it
+    is not a JSON object."""
+    path: Path | None = args.task_config
+    if path is None:
+        return {}
+    try:
+        changes = json.loads(path.read_text())
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as error:
+        raise InvalidPreset(f"--task-config {path}: {error}") from None
+    if not isinstance(changes, dict):
+        raise InvalidPreset(f"--task-config {path}: must hold a JSON object of task-config fields")
+    return changes
