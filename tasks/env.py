@@ -82,6 +82,12 @@ class Env:
         self.goal = torch.zeros(nworld, 3, device=self.device)
         self.steps = torch.zeros(nworld, dtype=torch.long, device=self.device)
         self.scales = torch.ones(nworld, 3, device=self.device)  # mass, size, friction
+        # Deployment randomisation (`DeploymentRandomization`): per world, how many cycles
+        # old its actor observation is and its noise factor; the last observations.
+        self.latency = torch.zeros(nworld, dtype=torch.long, device=self.device)
+        self.noise_scale = torch.ones(nworld, 1, device=self.device)
+        self._history: torch.Tensor | None = None
+        self._worlds = torch.arange(nworld, device=self.device)
         self._nominal = {name: self.sim.model_fields[name][0].clone() for name in _OBJECT_FIELDS}
         self._sensors = {
             self.model.sensor(i).name: (int(self.model.sensor_adr[i]), int(self.model.sensor_dim[i]))
@@ -115,7 +121,7 @@ class Env:
                 draw = torch.randn(actor.shape, device=self.device)
             else:
                 draw = torch.randn(actor.shape, generator=self.generator)
-            actor = actor + noise * draw.to(actor)
+            actor = actor + noise * self.noise_scale * draw.to(actor)
         return actor, critic
 
     # --- episodes -----------------------------------------------------------------------
@@ -128,7 +134,9 @@ class Env:
         self.sim.forward()
         self.controller.reset(index)
         self.steps[index] = 0
-        return self.observe()
+        self._draw_deployment(index)
+        actor, critic = self.observe()
+        return self._begin_history(actor, index), critic
 
     def start(self, starts: torch.Tensor, worlds: Worlds = None) -> tuple[torch.Tensor, torch.Tensor]:
         """Start episodes in `worlds` from recorded start rows (`get_state` of freshly reset
@@ -138,7 +146,39 @@ class Env:
         self.sim.reset(index)
         self.set_state(starts, index)
         self._apply_scales(index)
-        return self.observe()
+        self._draw_deployment(index)
+        actor, critic = self.observe()
+        return self._begin_history(actor, index), critic
+
+    def _draw_deployment(self, worlds: torch.Tensor) -> None:
+        """A new episode's latency and noise factor; no draw at all where the preset has no
+        deployment randomisation, so such runs draw exactly what they drew before it existed."""
+        settings = self.task.config.deployment
+        if not settings.active or worlds.numel() == 0:
+            return
+        n = worlds.numel()
+        latency = torch.randint(0, settings.max_latency_cycles + 1, (n,), generator=self.generator)
+        self.latency[worlds] = latency.to(self.device)
+        self.noise_scale[worlds] = settings.noise_scale.sample(n, self.generator)[:, None].to(self.noise_scale)
+
+    def _begin_history(self, actor: torch.Tensor, worlds: torch.Tensor) -> torch.Tensor:
+        """A new episode has no past: its observation stands for every cycle before it."""
+        depth = self.task.config.deployment.max_latency_cycles
+        if depth == 0:
+            return actor
+        if self._history is None:
+            self._history = actor[:, None].repeat(1, depth + 1, 1)
+        self._history[worlds] = actor[worlds, None]
+        return self._history[self._worlds, self.latency]
+
+    def _delayed(self, actor: torch.Tensor) -> torch.Tensor:
+        """Push this cycle's observation and hand each world the one `latency` cycles old
+        (in place, so a captured step replays it)."""
+        if self._history is None:
+            return actor
+        self._history[:, 1:] = self._history[:, :-1].clone()
+        self._history[:, 0] = actor
+        return self._history[self._worlds, self.latency]
 
     def _randomize(self, worlds: torch.Tensor) -> None:
         if self.task.object_body is None or worlds.numel() == 0:
@@ -185,6 +225,8 @@ class Env:
         terminated = success | crashed
         truncated = ~terminated & (self.steps >= self.task.config.max_steps)
         actor, critic = self.observe() if observe else (None, None)
+        if actor is not None:
+            actor = self._delayed(actor)
         return StepResult(
             actor_obs=actor,
             critic_obs=critic,
