@@ -16,11 +16,11 @@ from pydantic import ValidationError
 from rl.dataset import DatasetError
 from tasks.assets import AssetError
 from tasks.logs import configure_logging
-from workbench.cli import ablate, assets, bench, collect, deploy, pipeline, plan, serve, train, tune
+from workbench.cli import ablate, assets, bench, collect, deploy, docs, pipeline, plan, serve, train, tune
 from workbench.presets import InvalidPreset, describe_errors
 
 # In the order `smpc2rl --help` lists them.
-GROUPS = (assets, serve, bench, plan, collect, train, pipeline, deploy, tune, ablate)
+GROUPS = (assets, serve, bench, plan, collect, train, pipeline, deploy, tune, ablate, docs)
 
 
 def build_parser() -> argparse.ArgumentParser:
