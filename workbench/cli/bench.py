@@ -1,4 +1,4 @@
-"""`smpc2rl bench sim|plan|learner|ui`: the measurements behind docs/BENCHMARKS.md."""
+"""`smpc2rl bench sim|plan|learner|agree|ui`: the measurements behind docs/BENCHMARKS.md."""
 
 from __future__ import annotations
 
@@ -62,6 +62,15 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
     learning.add_argument("--out", help="append JSON lines here")
     learning.set_defaults(run=cmd_bench_learner)
 
+    agree = bench_sub.add_parser("agree", help="classic MuJoCo against MuJoCo Warp: same start, same actions")
+    agree.add_argument("--tasks", type=lambda s: s.split(","), default=["toy_push", "spot_reach"])
+    add_field_flag(agree, Options, "steps", default=100, help="control steps (50 Hz) per action sequence")
+    add_field_flag(agree, Options, "seed")
+    agree.add_argument("--device", help="warp's device (default: cuda when there is one, else cpu)")
+    add_planner_flags(agree, from_preset=False)
+    agree.add_argument("--out", help="append JSON lines here")
+    agree.set_defaults(run=cmd_bench_agree, allowed={"tasks": TASKS})
+
     page = bench_sub.add_parser("ui", help="replan rate of the workbench with and without rendering")
     page.add_argument("--preset", type=Path, help="default: what serve starts with")
     add_field_flag(page, Options, "backend")
@@ -112,6 +121,15 @@ def cmd_bench_learner(args: argparse.Namespace) -> int:
 
     preset = load_preset(args.preset)
     bench_learner(preset, args.precisions, args.updates, args.out, args.batch_size, args.device, args.cuda_graph)
+    return 0
+
+
+def cmd_bench_agree(args: argparse.Namespace) -> int:
+    from workbench.benches.agree import DEFAULT_SAMPLES, bench_agree
+
+    for task in args.tasks:
+        config = planner_config(args, PlannerConfig(samples_per_tile=DEFAULT_SAMPLES))
+        bench_agree(task, args.steps, args.seed, config, args.device, args.out)
     return 0
 
 
