@@ -24,6 +24,8 @@ def test_toy_preset_runs_end_to_end_meets_its_thresholds_resumes_and_trains_on(t
     for plot in ("training", "completion_times", "contact_modes"):
         assert (out / "plots" / f"{plot}.png").stat().st_size > 1000
     assert "![training](plots/training.png)" in (out / "report.md").read_text()
+    assert report["command"] == "smpc2rl run-preset toy_push_cpu --budget small" and report["date"]
+    assert f"Made on {report['date']} by `{report['command']}`" in (out / "report.md").read_text()
     episodes = (out / "eval_episodes.jsonl").read_text().splitlines()
     assert len(episodes) == report["policy"]["episodes"] and "slow tail" in (out / "report.md").read_text()
     assert report["sim2sim"]["success_rate"] >= 0.8

@@ -11,12 +11,16 @@ import io
 import json
 from collections.abc import Iterator
 from contextlib import contextmanager
+from datetime import UTC, datetime
 from pathlib import Path
 
 from tasks.files import write_atomic, write_bytes_atomic
 
 
 def write_report(out: Path, report: dict, metrics: Path) -> None:
+    """`report` as it is, plus the command that makes it again and the day it was made, so
+    a number quoted from the report can be traced to both."""
+    report = {**report, "command": reproducing_command(report), "date": datetime.now(UTC).strftime("%Y-%m-%d")}
     write_atomic(out / "report.json", json.dumps(report, indent=1) + "\n")
     plots = out / "plots"
     plots.mkdir(exist_ok=True)
@@ -25,6 +29,12 @@ def write_report(out: Path, report: dict, metrics: Path) -> None:
     _times_plot(report, plots / "completion_times.png")
     _modes_plot(report, plots / "contact_modes.png")
     write_atomic(out / "report.md", _markdown(report))
+
+
+def reproducing_command(report: dict) -> str:
+    """The `run-preset` call that makes this report (into any folder: a rerun resumes)."""
+    backend = "" if report["backend"] == "mujoco" else f" --backend {report['backend']}"
+    return f"smpc2rl run-preset {report['preset']} --budget {report['budget']}{backend}"
 
 
 @contextmanager
@@ -115,6 +125,7 @@ def _markdown(report: dict) -> str:
 
 Task `{report["task"]}`, preset hash `{report["preset_hash"]}`, budget `{report["budget"]}`,
 backend `{report["backend"]}`. Verdict: **{_verdict(report)}**.
+Made on {report["date"]} by `{report["command"]}`.
 
 | | success | completion time (s) |
 |---|---|---|
