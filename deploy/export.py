@@ -20,7 +20,7 @@ import torch
 
 from rl.networks import NORMALIZER_EPSILON, Actor
 from rl.run import load_actor
-from tasks.files import replace_atomic, write_atomic
+from tasks.files import read_document, replace_atomic, write_atomic
 from tasks.registry import make_task
 from tasks.robots.base import CONTROL_RATE_HZ
 
@@ -42,7 +42,7 @@ def policy_metadata(checkpoint: Path, state: dict, fmt: str, out: Path, clip: fl
     task = make_task(state["task"], state["task_config"])
     actor_state = state["actor"]
     run_file = checkpoint.parent / "run.json"
-    run = json.loads(run_file.read_text()) if run_file.exists() else {}
+    run = json.loads(read_document(run_file)) if run_file.exists() else {}
     return {
         "format": fmt,
         "onnx_opset": ONNX_OPSET if fmt == "onnx" else None,

@@ -23,6 +23,7 @@ from pydantic import Field
 
 from deploy.runtime import Runtime, RuntimeReport, SimulatedRobot, StateSample
 from tasks.env import Env
+from tasks.files import read_document
 from tasks.registry import make_task
 from tasks.robots.base import CONTROL_DT
 from tasks.strict import StrictModel
@@ -96,7 +97,7 @@ def policy_metadata(policy: Path) -> dict:
     path = policy.with_name(policy.name + ".json")
     if not path.exists():
         raise FileNotFoundError(f"{path} is missing: export the policy with `smpc2rl export-policy`")
-    return json.loads(path.read_text())
+    return json.loads(read_document(path))
 
 
 def sim2sim(policy: Path, episodes: int, disturbances: Disturbances, seed: int = 1000) -> dict:

@@ -21,9 +21,9 @@ from typing import Any
 
 import numpy as np
 import torch
-from pydantic import BaseModel, ConfigDict, Field
+from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
-from tasks.files import write_atomic, write_bytes_atomic
+from tasks.files import FileRefused, read_document, write_atomic, write_bytes_atomic
 
 FORMAT_VERSION = 1
 MANIFEST = "manifest.json"
@@ -119,10 +119,26 @@ def code_version() -> str:
 
 
 def load_manifest(folder: Path) -> Manifest:
+    """The manifest of the dataset in `folder`; any reason it cannot be used (missing,
+    not a regular file, too large, truncated, not this schema) is a `DatasetError` naming
+    the file."""
     path = folder / MANIFEST
     if not path.exists():
         raise DatasetError(f"{folder} is not a dataset: {path} is missing")
-    return Manifest.model_validate_json(path.read_text())
+    try:
+        return Manifest.model_validate_json(read_document(path))
+    except FileRefused as error:
+        raise DatasetError(f"dataset manifest {error}") from None
+    except UnicodeDecodeError as error:
+        raise DatasetError(f"dataset manifest {path} is not UTF-8 text (byte {error.start})") from None
+    except OSError as error:
+        raise DatasetError(f"dataset manifest {path} cannot be read: {error.strerror or error}") from None
+    except ValidationError as error:
+        entries = error.errors()
+        if entries[0]["type"] == "json_invalid":
+            raise DatasetError(f"dataset manifest {path} is not valid JSON (truncated?): {entries[0]['msg']}") from None
+        problems = "; ".join(f"{'.'.join(map(str, entry['loc']))}: {entry['msg']}" for entry in entries[:3])
+        raise DatasetError(f"dataset manifest {path} is not a manifest this version reads: {problems}") from None
 
 
 def save_manifest(folder: Path, manifest: Manifest) -> None:

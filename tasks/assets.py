@@ -22,6 +22,8 @@ from dataclasses import dataclass
 from functools import cache
 from pathlib import Path
 
+from tasks.files import read_document
+
 CACHE_ENV = "SMPC2RL_ASSET_CACHE"
 MANIFEST_NAME = "smpc2rl-pack.json"
 FETCH_HINT = "run `smpc2rl assets fetch`"
@@ -205,9 +207,9 @@ def verify(name: str) -> Path:
     if not manifest_path.exists():
         raise AssetMissing(f"pack {pack.requirement} is not in the cache ({root}); {FETCH_HINT}")
     try:
-        manifest = json.loads(manifest_path.read_text())
+        manifest = json.loads(read_document(manifest_path))
         files: dict[str, str] = manifest["files"]
-    except (json.JSONDecodeError, KeyError) as error:
+    except (ValueError, KeyError) as error:  # bad JSON, not UTF-8, or not a regular file (FileRefused)
         raise AssetCorrupt(
             f"pack {pack.requirement}: unreadable manifest {manifest_path} ({error}); {FETCH_HINT} --force"
         ) from None

@@ -20,7 +20,7 @@ from pydantic import BaseModel, Field, ValidationError, model_validator
 
 from costs.registry import COST_MODELS, cost_model
 from rl.config import TD3Config
-from tasks.files import write_atomic
+from tasks.files import FileRefused, read_document, write_atomic
 from tasks.registry import TASKS, make_task
 from tasks.strict import StrictModel, field_at, interval, written_location
 from workbench.planning.optimizers import OLD_FLAT_DEFAULTS, flat_settings
@@ -168,11 +168,11 @@ def load_preset(path: str | Path) -> Preset:
     """The preset at `path`; any reason it cannot be read is an `InvalidPreset` naming the file."""
     path = find_preset(path)
     try:
-        text = path.read_text(encoding="utf-8")
+        text = read_document(path)
     except FileNotFoundError:
         raise InvalidPreset(f"preset {path} does not exist") from None
-    except IsADirectoryError:
-        raise InvalidPreset(f"preset {path} is a directory, not a preset file") from None
+    except FileRefused as error:
+        raise InvalidPreset(f"preset {error}") from None
     except UnicodeDecodeError as error:
         raise InvalidPreset(f"preset {path} is not UTF-8 text (byte {error.start}): not a preset file") from None
     except OSError as error:

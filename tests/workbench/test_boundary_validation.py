@@ -16,6 +16,7 @@ from rl.buffer import ReplayBuffer
 from rl.config import TD3Config
 from tasks import memory
 from tasks.env import Env
+from tasks.files import MAX_DOCUMENT_BYTES
 from tasks.memory import InsufficientMemory
 from tasks.registry import make_task
 from workbench.cli.main import main
@@ -103,7 +104,18 @@ def _bad_paths(tmp_path: Path) -> dict[str, tuple[Path, str]]:
     folder.mkdir()
     binary = tmp_path / "binary.json"
     binary.write_bytes(b'{"name": "\xff\xfe"}')
-    paths = {"directory": (folder, "is a directory"), "non-UTF-8": (binary, "is not UTF-8")}
+    pipe = tmp_path / "pipe.json"
+    os.mkfifo(pipe)  # an ordinary open waits for a writer forever
+    huge = tmp_path / "huge.json"
+    with open(huge, "wb") as stream:
+        stream.truncate(MAX_DOCUMENT_BYTES + 1)  # sparse: no disk is used
+    paths = {
+        "directory": (folder, "is a directory"),
+        "non-UTF-8": (binary, "is not UTF-8"),
+        "device": (Path("/dev/zero"), "is a character device, not a regular file"),  # endless
+        "named pipe": (pipe, "is a named pipe, not a regular file"),
+        "oversized": (huge, "is larger than the 64 MiB a document may be"),
+    }
     if os.geteuid() != 0:  # root reads anything
         locked = tmp_path / "locked.json"
         locked.write_text(SHIPPED.read_text())

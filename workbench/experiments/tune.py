@@ -38,7 +38,7 @@ from pydantic import BaseModel, ConfigDict, Field
 
 from costs.registry import COST_MODELS, cost_model
 from tasks.base import ContactMode
-from tasks.files import write_atomic, write_bytes_atomic
+from tasks.files import read_document, write_atomic, write_bytes_atomic
 from tasks.registry import make_task
 from workbench.planning.seeds import SEED_STRIDE
 from workbench.planning.smpc import PlannerConfig
@@ -367,7 +367,7 @@ def _check_same_search(folder: Path, settings: SearchSettings) -> None:
     if not path.exists():
         write_atomic(path, settings.model_dump_json(indent=1) + "\n")
         return
-    stored = json.loads(path.read_text())
+    stored = json.loads(read_document(path))
     if isinstance(stored.get("planner"), dict):  # in today's form (a search stored with a flat optimizer)
         stored["planner"] = json.loads(PlannerConfig(**stored["planner"]).model_dump_json())
     fresh = json.loads(settings.model_dump_json())

@@ -20,7 +20,7 @@ import time
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
-from tasks.files import write_atomic
+from tasks.files import read_document, write_atomic
 
 KINDS = ("collect", "train", "export", "tune", "ablate")
 LOG_TAIL_CHARS = 2000
@@ -93,7 +93,7 @@ class JobManager:
         found = []
         for path in sorted(self.runs.glob("*/job.json")):
             try:
-                found.append(Job(**json.loads(path.read_text())))
+                found.append(Job(**json.loads(read_document(path))))
             except (ValueError, TypeError):
                 continue  # a folder that is not a job
         return sorted(found, key=lambda job: job.started)
@@ -166,7 +166,7 @@ class JobManager:
 
 def _read_json(path: Path) -> dict | None:
     try:
-        return json.loads(path.read_text())
+        return json.loads(read_document(path))
     except (FileNotFoundError, ValueError):
         return None
 
@@ -199,7 +199,7 @@ def _tail(path: Path) -> str:
 
 def run_job(folder: Path) -> int:
     """The runner: run the job's subcommand in this process group and record its exit code."""
-    job = Job(**json.loads((folder / "job.json").read_text()))
+    job = Job(**json.loads(read_document(folder / "job.json")))
     command = [sys.executable, "-m", "workbench.cli", *job.args]
     print("$ smpc2rl " + " ".join(job.args), flush=True)
     code = subprocess.call(command)

@@ -24,7 +24,7 @@ from deploy.export import export_policy
 from deploy.sim2sim import Disturbances, sim2sim
 from rl.dataset import load_manifest
 from rl.run import evaluate_checkpoint
-from tasks.files import write_atomic
+from tasks.files import read_document, write_atomic
 from tasks.registry import make_task
 from tasks.sim import Backend
 from workbench.collection.collect import CollectSettings, collect
@@ -117,7 +117,7 @@ def _stage(path: Path, key: dict, work: Callable[[], dict]) -> dict:
     """Run a stage unless its output exists for the same key; return its output. An output
     saying `complete: false` (training stopped by its wall clock) is returned, not kept."""
     if path.exists():
-        saved = json.loads(path.read_text())
+        saved = json.loads(read_document(path))
         if all(saved.get(k) == v for k, v in key.items()):
             log.info("run-preset: %s exists for this preset and budget; skipped", path.name)
             return saved
@@ -132,7 +132,7 @@ def _refuse_other_dataset_size(done: Path, data_key: dict) -> None:
     another size would train on top of a policy from the first (make an ablation's own)."""
     if not done.exists():
         return
-    saved = json.loads(done.read_text())
+    saved = json.loads(read_document(done))
     earlier = saved.get("target_samples")
     same_preset = saved.get("preset_hash") == data_key["preset_hash"]
     if same_preset and earlier is not None and earlier != data_key["target_samples"]:

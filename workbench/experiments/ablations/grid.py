@@ -37,7 +37,7 @@ import torch
 
 from rl.dataset import load_manifest
 from rl.run import evaluate_checkpoint
-from tasks.files import write_atomic
+from tasks.files import read_document, write_atomic
 from tasks.logs import configure_logging
 from tasks.sim import Backend
 from workbench.collection.collect import CollectSettings, TeacherStalled, collect
@@ -124,7 +124,7 @@ def run_grids(
     for grid in grids:
         for progress in grid.progresses():
             progress.stage("report")
-        cells = [json.loads(_done_marker(grid.out, cell, seed).read_text()) for cell, seed in grid.jobs]
+        cells = [json.loads(read_document(_done_marker(grid.out, cell, seed))) for cell, seed in grid.jobs]
         results.append((grid.figure, cells))
     return results
 
@@ -354,7 +354,7 @@ def ensure_dataset(preset: Preset, samples: int, tiles: int, backend: Backend, s
     with _exclusive(folder):
         if not done.exists():
             _collect_dataset(preset, samples, tiles, backend, folder)
-    return folder / "data", json.loads(done.read_text())
+    return folder / "data", json.loads(read_document(done))
 
 
 def _collect_dataset(preset: Preset, samples: int, tiles: int, backend: Backend, folder: Path) -> None:
@@ -529,7 +529,7 @@ def _claim(path: Path, key: dict, seeds: int) -> None:
     """A figure folder serves one grid: rerunning it with other settings would mix cells."""
     key = json.loads(json.dumps(key))  # tuples as the file holds them
     if path.exists():
-        saved = json.loads(path.read_text())
+        saved = json.loads(read_document(path))
         differs = [name for name, value in key.items() if saved.get(name) != value]
         if differs:
             raise ValueError(

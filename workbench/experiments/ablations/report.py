@@ -23,7 +23,7 @@ import itertools
 
 import matplotlib.pyplot as plt
 
-from tasks.files import write_atomic, write_bytes_atomic
+from tasks.files import read_document, write_atomic, write_bytes_atomic
 from tasks.registry import TASKS
 from workbench.experiments.ablations.figures import Figure
 from workbench.experiments.ablations.verdicts import CellSummary, Verdict, fmt, verdicts
@@ -111,7 +111,7 @@ def _markdown(
     first = results[0]
     seeds = max(c.seeds for c in cells.values())
     cell_walls = sum(r.get("cell_wall_s", 0.0) for r in results)
-    budget = json.loads((out / "grid.json").read_text())["budget_settings"]
+    budget = json.loads(read_document(out / "grid.json"))["budget_settings"]
     lines = [
         f"# {figure.title}",
         "",
