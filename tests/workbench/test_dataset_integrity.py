@@ -7,6 +7,7 @@ from __future__ import annotations
 import os
 import shutil
 import signal
+import stat
 import subprocess
 import sys
 import time
@@ -125,6 +126,54 @@ def test_exports_never_overwrite_the_dataset_or_a_file_without_force(dataset: Pa
     assert existing.read_text() == "keep me"
     assert export_dataset(dataset, "hdf5", existing, force=True) == existing and existing.stat().st_size > 100
     assert not list(tmp_path.glob(".*partial"))
+
+
+def _device(tmp_path: Path) -> Path:
+    if os.geteuid() != 0:
+        pytest.skip("only root makes device nodes")
+    path = tmp_path / "null.npz"
+    os.mknod(path, 0o666 | stat.S_IFCHR, os.makedev(1, 3))  # /dev/null's numbers
+    return path
+
+
+def _pipe(tmp_path: Path) -> Path:
+    os.mkfifo(tmp_path / "pipe.npz")
+    return tmp_path / "pipe.npz"
+
+
+def _link(tmp_path: Path) -> Path:
+    (tmp_path / "link.npz").symlink_to("/dev/full")
+    return tmp_path / "link.npz"
+
+
+NOT_FILES = {"character device": _device, "named pipe": _pipe, "symbolic link": _link}
+
+
+@pytest.mark.parametrize("kind", list(NOT_FILES))
+def test_force_never_replaces_what_is_not_a_regular_file(
+    dataset: Path, tmp_path: Path, kind: str, capsys: pytest.CaptureFixture
+) -> None:
+    target = NOT_FILES[kind](tmp_path)
+    before = os.lstat(target)
+    assert main(["export", str(dataset), "--to", "npz", "--out", str(target), "--force"]) == 2
+    err = capsys.readouterr().err
+    assert f"export --out {target} is a {kind}, not a regular file: not replaced, --force or not" in err
+    assert "Traceback" not in err
+    after = os.lstat(target)
+    assert (after.st_mode, after.st_ino) == (before.st_mode, before.st_ino)
+
+
+def test_force_replaces_a_minari_export_but_no_other_folder(dataset: Path, tmp_path: Path) -> None:
+    out = tmp_path / "minari"
+    written = export_dataset(dataset, "minari", out)
+    assert export_dataset(dataset, "minari", out, force=True) == written  # an export of ours: replaced
+    foreign = tmp_path / "foreign"
+    mine = foreign / written.relative_to(out)
+    mine.mkdir(parents=True)
+    (mine / "notes.txt").write_text("keep me")
+    with pytest.raises(DatasetError, match=rf"export --out {mine} is a folder this program did not write"):
+        export_dataset(dataset, "minari", foreign, force=True)
+    assert (mine / "notes.txt").read_text() == "keep me"
 
 
 def test_npz_export_reports_the_path_it_wrote(dataset: Path, tmp_path: Path, capsys: pytest.CaptureFixture) -> None:

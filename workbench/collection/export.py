@@ -12,13 +12,17 @@
 h5py and minari are optional (`pip install smpc2rl[export]`).
 
 An export is written beside its target and renamed into place, never inside the
-dataset's own folder, and never over an existing file or folder unless `force`.
+dataset's own folder, and never over an existing file or folder unless `force`. Even
+with `force` it replaces only a regular file (npz, hdf5, rerun) or a folder an earlier
+export wrote (minari; it holds `EXPORT_MARKER`): a device, a pipe, a link or a folder
+of someone else's is refused, naming the path.
 """
 
 from __future__ import annotations
 
 import os
 import shutil
+import stat
 import tempfile
 from collections.abc import Callable
 from pathlib import Path
@@ -27,8 +31,11 @@ import numpy as np
 
 from rl.dataset import DatasetError, Manifest, read_dataset
 from tasks.base import ContactMode
-from tasks.files import replace_atomic
+from tasks.files import kind_of, replace_atomic
 from tasks.registry import make_task
+
+# The file every folder an export writes holds: what marks a folder as `--force`-replaceable.
+EXPORT_MARKER = ".smpc2rl-export"
 
 
 def _episodes(arrays: dict[str, np.ndarray]) -> list[np.ndarray]:
@@ -187,7 +194,8 @@ def export_dataset(dataset: str | Path, to: str, out: str | Path | None = None, 
     written = target / minari_id(manifest) if to == "minari" else target
     if to == "minari" and target.exists() and not target.is_dir():
         raise DatasetError(f"export --out {target} is a file; a Minari export is a folder: choose another path")
-    if written.exists() and not force:
+    _refuse_foreign(written, folder=to == "minari")
+    if os.path.lexists(written) and not force:
         raise DatasetError(f"{written} exists: pass --force to replace it, or choose another --out")
     try:
         if to == "minari":
@@ -199,13 +207,39 @@ def export_dataset(dataset: str | Path, to: str, out: str | Path | None = None, 
     return written
 
 
+def _refuse_foreign(path: Path, folder: bool) -> None:
+    """Refuse, `force` or not, to replace what is at `path` unless it is what an export
+    writes there: a regular file, or (`folder`) a folder holding `EXPORT_MARKER`. A
+    rename over a device node would turn it into a file; a folder of the user's own
+    would be deleted."""
+    try:
+        mode = os.lstat(path).st_mode
+    except FileNotFoundError:
+        return
+    if folder and stat.S_ISDIR(mode):
+        if (path / EXPORT_MARKER).is_file():
+            return
+        raise DatasetError(
+            f"export --out {path} is a folder this program did not write (no {EXPORT_MARKER} in it): "
+            "not replaced, --force or not; choose another --out"
+        )
+    if not folder and stat.S_ISREG(mode):
+        return
+    wanted = "a folder of an earlier export" if folder else "a regular file"
+    raise DatasetError(
+        f"export --out {path} is {kind_of(mode)}, not {wanted}: not replaced, --force or not; choose another --out"
+    )
+
+
 def _replace_folder(root: Path, inner: str, write: Callable[[Path], None]) -> None:
     """Have `write(scratch)` build a tree in a scratch folder beside `root`, then move its
-    `inner` folder to `root / inner` (replacing an older one: the caller asked to)."""
+    `inner` folder, marked with `EXPORT_MARKER`, to `root / inner` (replacing an older
+    export: the caller asked to, and checked it is one)."""
     root.mkdir(parents=True, exist_ok=True)
     scratch = Path(tempfile.mkdtemp(dir=root.parent, prefix=f".{root.name}.", suffix=".partial"))
     try:
         write(scratch)
+        (scratch / inner / EXPORT_MARKER).write_text("written by smpc2rl export; --force may replace this folder\n")
         folder = root / inner
         folder.parent.mkdir(parents=True, exist_ok=True)
         if folder.exists():
