@@ -15,6 +15,9 @@ import numpy as np
 import pytest
 
 from rl.dataset import DatasetError, load_manifest, load_replay, read_dataset
+from tasks.locks import LOCK_FILE
+from tests.workbench.polling import until
+from workbench.cli.main import main
 from workbench.collection.collect import CollectSettings, collect
 from workbench.collection.export import export_dataset
 from workbench.planning.smpc import PlannerConfig
@@ -129,6 +132,30 @@ def test_killed_collection_resumes_without_loss_or_duplicates(toy_preset: tuple[
     pairs = set(zip(arrays["episode_id"].tolist(), arrays["step"].tolist(), strict=True))
     assert len(pairs) == len(arrays["reward"]), "a sample was stored twice"
     assert not list((out / "shards").glob("*.partial"))
+
+
+def test_a_second_collection_into_a_folder_in_use_is_refused_until_the_first_dies(
+    toy_preset: tuple[Preset, Path], tmp_path: Path, capsys: pytest.CaptureFixture
+) -> None:
+    _, preset_path = toy_preset
+    out = tmp_path / "shared"
+    first = subprocess.Popen(
+        [sys.executable, "-m", "workbench.cli", "collect", "--preset", str(preset_path),
+         "--dataset-samples", "1000000", "--tiles", "2", "--out", str(out)],
+        stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+    )  # fmt: skip
+    try:
+        lock = out / LOCK_FILE
+        until(lambda: lock.is_file() and lock.read_text() == f"{first.pid}\n", 120, "the first collection's lock")
+        second = ["collect", "--preset", str(preset_path), "--dataset-samples", "20", "--tiles", "2", "--out", str(out)]
+        assert main(second) == 2
+        err = capsys.readouterr().err
+        assert f"error: {out} is in use by another process (pid {first.pid};" in err and "Traceback" not in err
+    finally:
+        first.kill()
+        first.wait()
+    assert main(second) == 0  # the dead holder's lock blocks no one
+    assert load_manifest(out).samples >= 20
 
 
 @pytest.mark.slow

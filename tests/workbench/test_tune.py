@@ -3,19 +3,20 @@
 from __future__ import annotations
 
 import json
+import os
 from dataclasses import asdict
 from pathlib import Path
 
 import pytest
 
 from costs.registry import COST_MODELS
+from tasks.locks import FolderInUse, folder_lock
 from workbench.cli.main import main
 from workbench.experiments.tune import (
     TRIALS_FILE,
     Objective,
     SearchRequest,
     TuneError,
-    _exclusive,
     append_line,
     candidate,
     planner_dimensions,
@@ -173,5 +174,5 @@ def test_searched_planner_settings_give_a_valid_planner_at_every_corner() -> Non
 
 
 def test_a_folder_already_being_searched_is_refused(tmp_path: Path) -> None:
-    with _exclusive(tmp_path), pytest.raises(TuneError, match="another process"):
+    with folder_lock(tmp_path), pytest.raises(FolderInUse, match=rf"in use by another process \(pid {os.getpid()};"):
         run_search(_request(tmp_path, 1), log=lambda _: None)

@@ -9,11 +9,13 @@ are kept only if it ended in success. Samples are staged with their episode id a
 written in shards once their episode is known to have succeeded, so a shard never
 holds part of an episode and a killed run loses only unfinished work.
 
-A resume first checks every stored shard against its checksum and refuses another
-preset or seed; a finished collection is left untouched. A tile whose every rollout
-went unstable ends its episode as invalid (counted, never stored), and a teacher that
-finishes `max_episodes_without_success` episodes in a row without a success stops the
-run with `TeacherStalled`: more of the same would never reach the target.
+One process collects into a folder at a time (`tasks.locks`): a second collection
+into it, from a terminal or the page, is refused while the first lives. A resume first
+checks every stored shard against its checksum and refuses another preset or seed; a
+finished collection is left untouched. A tile whose every rollout went unstable ends
+its episode as invalid (counted, never stored), and a teacher that finishes
+`max_episodes_without_success` episodes in a row without a success stops the run with
+`TeacherStalled`: more of the same would never reach the target.
 
 With rollout options (`rollout_substeps`, `rollout_solver_iterations`, as for
 `smpc2rl plan`) the sample worlds use coarser physics, and since the committed steps are
@@ -51,6 +53,7 @@ from rl.dataset import (
 from tasks.base import ContactMode
 from tasks.env import Env
 from tasks.files import write_atomic
+from tasks.locks import folder_lock
 from tasks.registry import make_task
 from tasks.robots.base import CONTROL_DT
 from tasks.sim import Backend
@@ -315,10 +318,12 @@ def open_dataset(preset: Preset, settings: CollectSettings, out: Path) -> Manife
 
 
 def collect(preset: Preset, settings: CollectSettings, out: Path) -> Manifest:
-    """Collect into `out` until it holds `settings.samples`; rerun after a kill to resume."""
-    manifest = open_dataset(preset, settings, out)
-    if manifest.samples >= settings.samples:
-        return manifest  # finished: nothing is simulated and nothing rewritten
-    manifest = Collector(preset, settings, out, manifest).run()
-    save_manifest(out, manifest)
-    return manifest
+    """Collect into `out` until it holds `settings.samples`; rerun after a kill to resume.
+    Holds `out`'s lock throughout: two writers would interleave shards and manifests."""
+    with folder_lock(out):
+        manifest = open_dataset(preset, settings, out)
+        if manifest.samples >= settings.samples:
+            return manifest  # finished: nothing is simulated and nothing rewritten
+        manifest = Collector(preset, settings, out, manifest).run()
+        save_manifest(out, manifest)
+        return manifest

@@ -5,7 +5,8 @@ Worker i runs `smpc2rl collect` into `DIR/workers/<i>/`, a complete dataset of i
 `i * WORKER_EPISODE_STRIDE`, its share of the samples and, given devices, only its GPU
 visible. When all have finished, `DIR/manifest.json` lists every worker's shards (paths
 relative to DIR) with their checksums and the merged teacher statistics, so DIR reads
-like any dataset. Rerunning the command resumes the workers and merges again.
+like any dataset. Rerunning the command resumes the workers and merges again. The
+parent holds DIR's lock and each worker its own folder's (`tasks.locks`).
 """
 
 from __future__ import annotations
@@ -16,6 +17,7 @@ import sys
 from pathlib import Path
 
 from rl.dataset import DatasetError, Manifest, ShardRecord, Statistics, load_manifest, save_manifest
+from tasks.locks import folder_lock
 from workbench.collection.collect import CollectSettings
 from workbench.planning.seeds import WORKER_SEED_STRIDE
 
@@ -44,6 +46,13 @@ def collect_parallel(
         raise ValueError(f"workers={workers} must be >= 2 (one worker: plain collect)")
     if devices is not None and len(devices) != workers:
         raise ValueError(f"devices lists {len(devices)} entries for {workers} workers; give one per worker")
+    with folder_lock(out):
+        return _collect_parallel(preset_path, settings, out, workers, devices)
+
+
+def _collect_parallel(
+    preset_path: Path, settings: CollectSettings, out: Path, workers: int, devices: list[str] | None
+) -> Manifest:
     parts = [out / "workers" / f"{i:02d}" for i in range(workers)]
     running = []
     for index, part in enumerate(parts):

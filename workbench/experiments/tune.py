@@ -22,14 +22,11 @@ prior mass) and otherwise spans three decades below its upper bound.
 
 from __future__ import annotations
 
-import fcntl
 import io
 import json
 import os
 import time
 import warnings
-from collections.abc import Iterator
-from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -39,6 +36,7 @@ from pydantic import BaseModel, ConfigDict, Field
 from costs.registry import COST_MODELS, cost_model
 from tasks.base import ContactMode
 from tasks.files import read_document, write_atomic, write_bytes_atomic
+from tasks.locks import folder_lock
 from tasks.registry import make_task
 from workbench.planning.seeds import SEED_STRIDE
 from workbench.planning.smpc import PlannerConfig
@@ -398,23 +396,9 @@ def run_search(request: SearchRequest, log=print) -> dict[str, Any]:
     optuna.logging.set_verbosity(optuna.logging.WARNING)
     settings = search_settings(request)
     request.out.mkdir(parents=True, exist_ok=True)
-    with _exclusive(request.out):
+    with folder_lock(request.out):  # one search per folder: a second would append the same trial numbers
         _check_same_search(request.out, settings)
         return _search(request, settings, log)
-
-
-@contextmanager
-def _exclusive(folder: Path) -> Iterator[None]:
-    """One search process per folder: a second would append the same trial numbers."""
-    with open(folder / ".lock", "w") as lock:
-        try:
-            fcntl.flock(lock, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except BlockingIOError:
-            raise TuneError(f"{folder} is being searched by another process; wait, or give another --out") from None
-        try:
-            yield
-        finally:
-            fcntl.flock(lock, fcntl.LOCK_UN)
 
 
 def _search(request: SearchRequest, settings: SearchSettings, log) -> dict[str, Any]:

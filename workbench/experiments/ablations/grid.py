@@ -21,15 +21,12 @@ run folder is built under an exclusive file lock, so cells running side by side
 
 from __future__ import annotations
 
-import fcntl
 import hashlib
 import json
 import logging
 import multiprocessing
 import time
-from collections.abc import Iterator
 from concurrent.futures import ProcessPoolExecutor, as_completed
-from contextlib import contextmanager
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
@@ -38,6 +35,7 @@ import torch
 from rl.dataset import load_manifest
 from rl.run import evaluate_checkpoint
 from tasks.files import read_document, write_atomic
+from tasks.locks import folder_lock
 from tasks.logs import configure_logging
 from tasks.sim import Backend
 from workbench.collection.collect import CollectSettings, TeacherStalled, collect
@@ -351,7 +349,7 @@ def ensure_dataset(preset: Preset, samples: int, tiles: int, backend: Backend, s
     does not try again."""
     folder = _dataset_folder(preset, samples, tiles, backend, store)
     done = folder / "done.json"
-    with _exclusive(folder):
+    with folder_lock(folder, wait=True):
         if not done.exists():
             _collect_dataset(preset, samples, tiles, backend, folder)
     return folder / "data", json.loads(read_document(done))
@@ -409,7 +407,7 @@ def ensure_run(
     key = run_key(preset, dataset, steps, seed, backend)
     run = _run_folder(preset, dataset, steps, seed, backend, store)
     done = run / "done.json"
-    with _exclusive(run):
+    with folder_lock(run, wait=True):
         if done.exists():
             return run, False
         started = time.perf_counter()
@@ -417,19 +415,6 @@ def ensure_run(
         wall = round(time.perf_counter() - started, 1)
         write_atomic(done, json.dumps({**key, **outcome, "train_wall_s": wall}) + "\n")
     return run, True
-
-
-@contextmanager
-def _exclusive(folder: Path) -> Iterator[None]:
-    """Hold `folder/.lock` exclusively: the one holder builds the folder, others wait for it.
-    The lock goes with the process, so a killed builder leaves nothing to clean up."""
-    folder.mkdir(parents=True, exist_ok=True)
-    with open(folder / ".lock", "w") as handle:
-        fcntl.flock(handle, fcntl.LOCK_EX)
-        try:
-            yield
-        finally:
-            fcntl.flock(handle, fcntl.LOCK_UN)
 
 
 def training_curve(metrics: Path) -> list[dict]:
