@@ -13,7 +13,6 @@ the run's last evaluation.
 from __future__ import annotations
 
 import json
-import statistics
 from collections import deque
 from pathlib import Path
 
@@ -22,6 +21,7 @@ import torch
 from pydantic import Field
 
 from deploy.runtime import Runtime, RuntimeReport, SimulatedRobot, StateSample
+from rl.completion import completion_times
 from tasks.env import Env
 from tasks.files import read_document
 from tasks.registry import make_task
@@ -138,8 +138,7 @@ def sim2sim(policy: Path, episodes: int, disturbances: Disturbances, seed: int =
         "disturbances": disturbances.model_dump(),
         "episodes": episodes,
         "success_rate": successes / episodes,
-        "completion_time_mean_s": round(statistics.fmean(times), 3) if times else None,
-        "completion_time_std_s": round(statistics.pstdev(times), 3) if len(times) > 1 else 0.0,
+        **completion_times(times).rounded(),
         "crashes": crashes,
         "safety_stops": stops,
         "training_simulator": training,

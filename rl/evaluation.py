@@ -13,6 +13,7 @@ from dataclasses import dataclass
 
 import torch
 
+from rl.completion import completion_times
 from rl.episodes import EpisodeLog
 from rl.networks import Actor
 from tasks.env import Env, StepResult
@@ -87,6 +88,5 @@ def evaluate(
         crashes += int(crashed.sum())
         times += (ended_at[won][order].float() * CONTROL_DT).tolist()
         done_total += batch
-    mean = sum(times) / len(times) if times else None
-    std = (sum((t - mean) ** 2 for t in times) / len(times)) ** 0.5 if times else None
-    return Evaluation(successes / episodes, mean, std, episodes, tuple(times), crashes / episodes)
+    stats = completion_times(times)
+    return Evaluation(successes / episodes, stats.mean_s, stats.std_s, episodes, tuple(times), crashes / episodes)

@@ -21,6 +21,7 @@ import torch
 from tqdm import tqdm
 
 from costs.base import CostModel
+from rl.completion import completion_times
 from tasks.base import ContactMode, Task
 from tasks.env import StepResult
 from tasks.robots.base import CONTROL_DT
@@ -72,8 +73,7 @@ class PlanStats:
         return {
             "episodes": self.episodes,
             "success_rate": round(self.success_rate, 4),
-            "completion_time_mean_s": round(statistics.fmean(times), 3) if times else None,
-            "completion_time_std_s": round(statistics.pstdev(times), 3) if len(times) > 1 else 0.0,
+            **completion_times(times).rounded(),
             "crashes": self.crashes,
             "diverged": self.diverged,
             "real_time_factor": round(self.real_time_factor, 3),

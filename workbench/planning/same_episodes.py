@@ -9,9 +9,8 @@ the two episode by episode.
 
 from __future__ import annotations
 
-import statistics
-
 from costs.base import CostModel
+from rl.completion import completion_times
 from tasks import episode_starts
 from tasks.base import Task
 from tasks.sim import Backend
@@ -52,13 +51,14 @@ def paired(policy_times_s: list[float | None], teacher_times_s: list[float | Non
     both = [(p, t) for p, t in zip(policy_times_s, teacher_times_s, strict=True) if p is not None and t is not None]
     if not both:
         return {"episodes_both_solved": 0}
-    policy, teacher = [p for p, _ in both], [t for _, t in both]
+    policy = completion_times(p for p, _ in both)
+    teacher = completion_times(t for _, t in both)
     return {
         "episodes_both_solved": len(both),
-        "policy_time_mean_s": round(statistics.fmean(policy), 3),
-        "policy_time_std_s": round(statistics.pstdev(policy), 3),
-        "teacher_time_mean_s": round(statistics.fmean(teacher), 3),
-        "teacher_time_std_s": round(statistics.pstdev(teacher), 3),
-        "policy_time_ratio": round(statistics.fmean(policy) / statistics.fmean(teacher), 3),
+        "policy_time_mean_s": round(policy.mean_s, 3),
+        "policy_time_std_s": round(policy.std_s, 3),
+        "teacher_time_mean_s": round(teacher.mean_s, 3),
+        "teacher_time_std_s": round(teacher.std_s, 3),
+        "policy_time_ratio": round(policy.mean_s / teacher.mean_s, 3),
         "policy_faster_share": round(sum(p < t for p, t in both) / len(both), 3),
     }

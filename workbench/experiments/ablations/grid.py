@@ -32,6 +32,7 @@ from pathlib import Path
 
 import torch
 
+from rl.completion import completion_times
 from rl.dataset import load_manifest
 from rl.run import evaluate_checkpoint
 from tasks.files import read_document, write_atomic
@@ -306,7 +307,7 @@ def _run_cell(
         result["dataset_id"], result["dataset"] = dataset.parent.name, summary
         if summary.get("stalled"):
             logger.warning("ablate %s: %s: the teacher stalled; the cell is not trained", figure.name, cell.name)
-            return {**result, "trained": False, "curve": [], "final_success": None, **_no_times()}
+            return {**result, "trained": False, "curve": [], "final_success": None, **_time_statistics([])}
     stage(f"train {cell.name} seed {seed}")
     run, trained_here = ensure_run(preset, dataset, budget.train_steps, seed, backend, store)
     result.update(run_id=run.name, trained_by_this_cell=trained_here)
@@ -318,10 +319,6 @@ def _run_cell(
         stage(f"teacher {cell.name} seed {seed}")
         result["teacher"] = teacher_blocks(preset, budget.final_eval_episodes, backend, seed, evaluation)
     return result
-
-
-def _no_times() -> dict:
-    return {"completion_time_mean_s": None, "completion_time_std_s": None}
 
 
 def dataset_id(preset: Preset, samples: int, tiles: int, backend: Backend) -> str:
@@ -499,11 +496,7 @@ def _blocks(episodes: int) -> list[int]:
 
 
 def _time_statistics(times: list[float]) -> dict:
-    if not times:
-        return _no_times()
-    mean = sum(times) / len(times)
-    std = (sum((t - mean) ** 2 for t in times) / len(times)) ** 0.5
-    return {"completion_time_mean_s": round(mean, 4), "completion_time_std_s": round(std, 4)}
+    return completion_times(times).rounded(4)
 
 
 def _digest(settings: dict) -> str:
