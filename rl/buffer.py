@@ -17,10 +17,22 @@ from rl.nstep import OUTPUT as FIELDS
 from tasks.memory import require_memory
 
 
+def transition_sizes(actor_size: int, critic_size: int, action_size: int) -> dict[str, int]:
+    """The online buffer's fields and their widths (0: a scalar per transition)."""
+    return {
+        "actor_obs": actor_size, "critic_obs": critic_size, "action": action_size, "reward": 0,
+        "next_actor_obs": actor_size, "next_critic_obs": critic_size, "terminated": 0, "discount": 0,
+    }  # fmt: skip
+
+
+def buffer_bytes(capacity: int, sizes: dict[str, int]) -> int:
+    """What a buffer of `capacity` transitions of these fields allocates (float32)."""
+    return 4 * capacity * sum(max(size, 1) for size in sizes.values())
+
+
 class ReplayBuffer:
     def __init__(self, capacity: int, sizes: dict[str, int], device: torch.device) -> None:
-        width = sum(max(size, 1) for size in sizes.values())
-        require_memory(4 * capacity * width, torch.device(device), f"buffer_size={capacity:,} transitions")
+        require_memory(buffer_bytes(capacity, sizes), torch.device(device), f"buffer_size={capacity:,} transitions")
         self.capacity = capacity
         self.device = device
         self.data = {

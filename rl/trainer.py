@@ -27,10 +27,11 @@ import torch
 from tqdm import tqdm
 
 from rl.agent import TD3Agent
-from rl.buffer import ExpertBuffer, MixedReplay, ReplayBuffer
+from rl.buffer import ExpertBuffer, MixedReplay, ReplayBuffer, transition_sizes
 from rl.config import TD3Config
 from rl.distributed import SINGLE, Group
 from rl.evaluation import Evaluation, evaluate
+from rl.footprint import require_training_memory
 from rl.nstep import NStepWindow, nstep_dataset
 from tasks.base import Task
 from tasks.env import Env
@@ -69,7 +70,10 @@ class Trainer:
         group: Group = SINGLE,
     ) -> None:
         """`expert`: the SMPC dataset's transitions (`rl.dataset.load_replay`), mixed in
-        while `config.expert_mixing`. `out` is the run folder of metrics and checkpoints."""
+        while `config.expert_mixing`. `out` is the run folder of metrics and checkpoints.
+        Nothing is built before the worlds and buffers are known to fit in memory
+        (`rl.footprint`); the first `train()`'s wall-clock limit counts from here."""
+        self._set_up_started: float | None = time.perf_counter()
         if abs(config.gamma - task.config.gamma) > 1e-12:
             raise ValueError(
                 f"td3.gamma={config.gamma} must equal the task's gamma={task.config.gamma}: "
@@ -82,7 +86,13 @@ class Trainer:
         torch.manual_seed(seed)
         seed += RANK_SEED_STRIDE * group.rank
         sim_device = str(self.device) if backend == "warp" and self.device.type == "cuda" else None
-        self.env = Env(task, backend, nworld=config.num_envs, seed=seed, device=sim_device)
+        # evaluation worlds: at most 64, or a quarter of the exploration worlds where there
+        # are more (a GPU run evaluates 256 episodes in one batch for the time of 64)
+        eval_worlds = min(config.eval_episodes, max(64, config.num_envs // 4))
+        model = task.build_model()
+        expert_transitions = len(expert["reward"]) if expert is not None and config.expert_mixing else 0
+        require_training_memory(task, config, backend, model, sim_device, self.device, eval_worlds, expert_transitions)
+        self.env = Env(task, backend, nworld=config.num_envs, seed=seed, device=sim_device, model=model)
         if config.random_episode_start:
             # as rsl_rl's init_at_random_ep_len: a time limit bootstraps, so an episode cut
             # short costs nothing, and the replay stops holding every world at the same phase
@@ -90,9 +100,6 @@ class Trainer:
                 0, task.config.max_steps, (config.num_envs,), generator=torch.Generator().manual_seed(seed)
             )
             self.env.steps.copy_(elapsed)
-        # evaluation worlds: at most 64, or a quarter of the exploration worlds where there
-        # are more (a GPU run evaluates 256 episodes in one batch for the time of 64)
-        eval_worlds = min(config.eval_episodes, max(64, config.num_envs // 4))
         eval_seed = seed + EVALUATION_SEED_OFFSET
         self.eval_env = Env(task, backend, nworld=eval_worlds, seed=eval_seed, model=self.env.model, device=sim_device)
         graphed = self.device.type == "cuda" and config.cuda_graph and not group.active
@@ -102,10 +109,7 @@ class Trainer:
         self.actor_obs, self.critic_obs = self.env.observe()
         actor_size, critic_size = self.actor_obs.shape[1], self.critic_obs.shape[1]
         action_size = self.env.action_size
-        sizes = {
-            "actor_obs": actor_size, "critic_obs": critic_size, "action": action_size, "reward": 0,
-            "next_actor_obs": actor_size, "next_critic_obs": critic_size, "terminated": 0, "discount": 0,
-        }  # fmt: skip
+        sizes = transition_sizes(actor_size, critic_size, action_size)
         self.window = NStepWindow(config.n_step, config.gamma)
         self.buffer = ReplayBuffer(config.buffer_size, sizes, self.device)
         self.expert: ExpertBuffer | None = None
@@ -142,14 +146,27 @@ class Trainer:
         self.phased_out_at: int | None = None  # the step at which this process phased the data out
 
     # --- the loop -----------------------------------------------------------------------------
-    def train(self, total_env_steps: int, progress: bool = True, max_wall_s: float | None = None) -> dict:
-        """Train up to `total_env_steps`; with `max_wall_s`, stop earlier, checkpointed, once this
-        call has run that long (a resume continues), so a run fits a machine's time slot.
+    def train(
+        self,
+        total_env_steps: int,
+        progress: bool = True,
+        max_wall_s: float | None = None,
+        clock_started: float | None = None,
+    ) -> dict:
+        """Train up to `total_env_steps`; with `max_wall_s`, stop earlier, checkpointed, once that
+        many seconds have passed (a resume continues), so a run fits a machine's time slot.
+        The clock starts at `clock_started` (a `time.perf_counter()` reading: where the
+        command began), else, on a trainer's first call, at its construction, so building
+        the worlds and buffers counts against the limit; later calls start it themselves.
+        A limit already spent when the loop would begin stops it before the first step.
         `progress` draws a bar over environment steps on stderr (rank 0); what the page and
         scripts read is `metrics.jsonl`, one line per evaluation."""
         config = self.config
         self.out.mkdir(parents=True, exist_ok=True)
         started = time.perf_counter()
+        if clock_started is None:
+            clock_started = self._set_up_started if self._set_up_started is not None else started
+        self._set_up_started = None
         steps_at_start, updates_at_start = self.env_steps, self.agent.updates
         metrics_path = self.out / "metrics.jsonl"
         self.stopped_early = False
@@ -158,7 +175,9 @@ class Trainer:
             disable=not (progress and self.group.leader), file=sys.stderr, dynamic_ncols=True,
         )  # fmt: skip
         with bar:
-            while self.env_steps < total_env_steps:
+            if self.env_steps < total_env_steps and self._out_of_time(clock_started, max_wall_s):
+                self.stopped_early = True  # set-up took the whole limit: not one step
+            while self.env_steps < total_env_steps and not self.stopped_early:
                 # The step after each evaluation is timed, phase by phase, with device syncs
                 # (timing every step would stall a GPU run); its numbers go in the next row.
                 timed = self.env_steps % config.eval_interval == 0
@@ -184,11 +203,7 @@ class Trainer:
                         self._keep_if_best(record)
                     bar.set_postfix(success=f"{record['success_rate']:.0%}", expert=f"{record['expert_fraction']:.2f}")
                 bar.update(1)
-                out_of_time = False
-                if max_wall_s is not None:  # rank 0's clock decides for every rank
-                    out_of_time = bool(
-                        self.group.broadcast_value(time.perf_counter() - started >= max_wall_s, self.device)
-                    )
+                out_of_time = self._out_of_time(clock_started, max_wall_s)
                 checkpoint_due = self.env_steps % config.checkpoint_interval == 0 or self.env_steps == total_env_steps
                 if (checkpoint_due or out_of_time) and self.group.leader:
                     self.save(self.out / "checkpoint.pt")
@@ -201,6 +216,12 @@ class Trainer:
         if self.stopped_early and self.group.leader:
             log.info("stopped at step %d/%d: wall-clock limit %.0f s", self.env_steps, total_env_steps, max_wall_s)
         return self.metrics()
+
+    def _out_of_time(self, clock_started: float, max_wall_s: float | None) -> bool:
+        """Whether `max_wall_s` has passed since `clock_started`; rank 0's clock decides for every rank."""
+        if max_wall_s is None:
+            return False
+        return bool(self.group.broadcast_value(time.perf_counter() - clock_started >= max_wall_s, self.device))
 
     @torch.no_grad()
     def explore(self) -> None:
