@@ -127,9 +127,9 @@ def _pair(episode: int, policy_s: float | None, teacher_s: float | None) -> Epis
 def test_the_table_counts_each_side_and_pairs_only_what_both_solved() -> None:
     pairs = [_pair(0, 1.0, 2.0), _pair(1, None, 1.5), _pair(2, 3.0, 2.0), _pair(3, 0.5, None)]
     summary = summarize(pairs)
-    assert (summary.episodes, summary.policy_successes, summary.teacher_successes) == (4, 3, 3)
-    assert summary.policy_time_s == pytest.approx((1.5, (3.5 / 3) ** 0.5))
-    assert summary.teacher_time_s[0] == pytest.approx(11 / 6)
+    assert (summary.episodes, summary.policy.count, summary.teacher.count) == (4, 3, 3)
+    assert (summary.policy.mean_s, summary.policy.std_s) == pytest.approx((1.5, (3.5 / 3) ** 0.5))
+    assert summary.teacher.mean_s == pytest.approx(11 / 6)
     assert summary.paired["episodes_both_solved"] == 2
     assert summary.paired["policy_time_ratio"] == 1.0 and summary.paired["policy_faster_share"] == 0.5
 

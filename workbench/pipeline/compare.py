@@ -14,7 +14,6 @@ Nothing here knows of viser: `tests/workbench/test_compare.py` drives it directl
 from __future__ import annotations
 
 import json
-import statistics
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
@@ -24,6 +23,7 @@ import torch
 
 from costs.base import CostModel
 from deploy.sim2sim import ExportedPolicy, policy_metadata
+from rl.completion import CompletionTimes, completion_times
 from rl.run import load_actor
 from tasks import episode_starts
 from tasks.base import Task
@@ -218,10 +218,8 @@ class Summary:
     """The running table: each side on its own successes, and both on the episodes both solved."""
 
     episodes: int
-    policy_successes: int
-    teacher_successes: int
-    policy_time_s: tuple[float, float] | None  # mean, std of its successes
-    teacher_time_s: tuple[float, float] | None
+    policy: CompletionTimes  # of its successes (their count is its successes)
+    teacher: CompletionTimes
     paired: dict  # `same_episodes.paired`: ratio and policy-first share on the episodes both solved
 
 
@@ -230,17 +228,10 @@ def summarize(pairs: list[EpisodePair]) -> Summary:
     teacher = [pair.teacher.completion_time_s for pair in pairs]
     return Summary(
         episodes=len(pairs),
-        policy_successes=sum(t is not None for t in policy),
-        teacher_successes=sum(t is not None for t in teacher),
-        policy_time_s=_spread(policy),
-        teacher_time_s=_spread(teacher),
+        policy=completion_times(t for t in policy if t is not None),
+        teacher=completion_times(t for t in teacher if t is not None),
         paired=paired(policy, teacher),
     )
-
-
-def _spread(times: list[float | None]) -> tuple[float, float] | None:
-    solved = [t for t in times if t is not None]
-    return (statistics.fmean(solved), statistics.pstdev(solved)) if solved else None
 
 
 def histogram(pairs: list[EpisodePair], bins: int = 12) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
