@@ -100,3 +100,31 @@ def test_an_ablation_reads_cells_done_of_the_total_its_progress_file_gives(tmp_p
     (folder / "exit.json").write_text(json.dumps({"code": 0}))
     progress = manager.progress(job)
     assert (progress.state, progress.done, progress.total, progress.fraction) == ("done", 8, 8, 1.0)
+
+
+def _finished_train_job(manager: JobManager, label: str, code: int) -> Job:
+    folder = manager.next_folder("train", label)
+    job = Job(id=folder.name, kind="train", args=["train"], output=str(folder / "run"), total=20, started=0.0)
+    (folder / "job.json").write_text(json.dumps(asdict(job)))
+    (folder / "exit.json").write_text(json.dumps({"code": code}))
+    return job
+
+
+def test_a_finished_train_job_offers_its_best_policy_to_the_compare_panel(tmp_path: Path) -> None:
+    server = viser.ViserServer(host="127.0.0.1", port=free_port(), verbose=False)
+    manager = JobManager(tmp_path)
+    panel = JobsPanel(server.gui, manager, "mujoco", "toy_push", freeze_preset=lambda: PRESET, compare=lambda _: None)
+    try:
+        failed = _finished_train_job(manager, "failed", 1)  # ended before its first checkpoint
+        done = _finished_train_job(manager, "done", 0)
+        run = Path(done.output)
+        run.mkdir()
+        (run / "checkpoint.pt").write_bytes(b"")
+        panel.refresh(force=True)
+        assert panel.panels[failed.id].compare_button.disabled
+        finished = panel.panels[done.id]
+        assert not finished.compare_button.disabled and finished.policy() == run / "checkpoint.pt"
+        (run / "best.pt").write_bytes(b"")
+        assert finished.policy() == run / "best.pt"  # the best evaluated policy, where there is one
+    finally:
+        server.stop()

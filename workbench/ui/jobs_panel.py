@@ -3,7 +3,9 @@
 Every launch first freezes the live settings (the same content gives the same file), so
 a job always cites an immutable preset; the app passes in that freeze as a callback, so
 the panel knows nothing else of the app. Jobs are read back from `runs/` once a second,
-so jobs started before a server restart, or from another tab, show up as well.
+so jobs started before a server restart, or from another tab, show up as well. A
+finished Train job's panel has a button that selects its run in the Compare panel (the
+app passes that in as a callback too).
 """
 
 from __future__ import annotations
@@ -32,10 +34,14 @@ class JobsPanel:
         backend: str,
         task: str,
         freeze_preset: Callable[[], Path | None],
+        compare: Callable[[Path], None] | None = None,
     ) -> None:
         """`task`: the page's task (it sizes the default collection); `freeze_preset`: freeze
-        the live settings, returning the preset file (None where they do not validate)."""
+        the live settings, returning the preset file (None where they do not validate);
+        `compare(policy)`: select a trained run's policy in the Compare panel (None: no
+        such panel, no button)."""
         self.gui, self.manager, self.backend, self.freeze_preset = gui, manager, backend, freeze_preset
+        self.compare = compare
         toy = task == "toy_push"
         self.folder = gui.add_folder("Jobs")
         with self.folder:
@@ -151,16 +157,19 @@ class JobsPanel:
         for job in self.manager.jobs():
             if job.id not in self.panels:
                 with self.folder:
-                    self.panels[job.id] = JobPanel(self.gui, self.manager, job)
+                    self.panels[job.id] = JobPanel(self.gui, self.manager, job, self.compare)
             panel = self.panels[job.id]
             if not panel.finished:  # an ended job's files no longer change
                 panel.update(self.manager.progress(job))
 
 
 class JobPanel:
-    def __init__(self, gui: viser.GuiApi, manager: JobManager, job: Job) -> None:
+    def __init__(
+        self, gui: viser.GuiApi, manager: JobManager, job: Job, compare: Callable[[Path], None] | None = None
+    ) -> None:
         self.job = job
         self.finished = False
+        self.compare_button = None
         with gui.add_folder(job.id, expand_by_default=True):
             self.bar = gui.add_progress_bar(0.0, animated=True)
             self.summary = gui.add_markdown("")
@@ -176,6 +185,11 @@ class JobPanel:
             self.log = gui.add_markdown("")
             self.cancel = gui.add_button("Cancel")
             self.cancel.on_click(lambda _: manager.cancel(job))
+            if job.kind == "train" and compare is not None:
+                self.compare_button = gui.add_button(
+                    "Compare with the teacher", disabled=True, hint="select this run in the Compare panel"
+                )
+                self.compare_button.on_click(lambda _: compare(self.policy()))
 
     def update(self, progress: JobProgress) -> None:
         self.bar.value = 100 * progress.fraction
@@ -198,3 +212,10 @@ class JobPanel:
         if progress.state != "running":
             self.cancel.disabled = True
             self.finished = True
+            if self.compare_button is not None:
+                self.compare_button.disabled = not self.policy().is_file()
+
+    def policy(self) -> Path:
+        """A train job's policy to compare: its best evaluated one, else its last checkpoint."""
+        run = Path(self.job.output)
+        return run / "best.pt" if (run / "best.pt").is_file() else run / "checkpoint.pt"
