@@ -22,7 +22,8 @@ from polling import PAGE_TIMEOUT_S, until
 
 playwright = pytest.importorskip("playwright.sync_api")
 
-from workbench.presets import load_preset  # noqa: E402
+from workbench.planning.smpc import PlannerConfig  # noqa: E402
+from workbench.presets import Preset, load_preset, save_preset  # noqa: E402
 from workbench.ui.app import WorkbenchApp  # noqa: E402
 
 CHROMIUM = shutil.which("chromium") or "/usr/bin/chromium"
@@ -185,6 +186,45 @@ def test_collect_button_starts_a_job_whose_progress_advances(
     )
     page.locator("p", has_text="/400").first.wait_for()  # the job panel's count
     page.screenshot(path=str(ARTIFACTS / "workbench-collect-job.png"))
+
+
+def test_a_trained_policy_plays_beside_its_teacher_and_the_table_fills(
+    app: WorkbenchApp, open_page: Callable[[], object]
+) -> None:
+    """A Train job of a few steps (`smpc2rl train`, no expert data), opened in the Compare
+    panel from its job panel, played against the live settings on two episodes."""
+    tiny = {
+        "num_envs": 8, "batch_size": 64, "gradient_steps": 1, "buffer_size": 10_000, "actor_hidden": (32,),
+        "critic_hidden": (32,), "eval_interval": 10, "eval_episodes": 4, "learning_starts": 2,
+        "checkpoint_interval": 10,
+    }  # fmt: skip
+    planner = PlannerConfig(samples_per_tile=16, horizon_steps=20)
+    preset = save_preset(
+        Preset(name="toy_compare_page", task="toy_push", planner=planner, training=tiny), app.presets.folder
+    )
+    manager = app.jobs.manager
+    folder = manager.next_folder("train", preset.stem)
+    args = ["train", "--preset", str(preset), "--no-expert", "--steps", "20", "--out", str(folder / "run")]
+    job = manager.launch("train", folder, args, folder / "run", 20)
+    page = open_page()
+    page.get_by_text(job.id, exact=False).first.wait_for()
+    until(lambda: manager.progress(job).state == "done", PAGE_TIMEOUT_S, "the training job")
+    page.get_by_role("button", name="Compare with the teacher").first.click()  # enabled once the job is done
+    run = f"{folder.name}/run/"
+    until(lambda: app.compare.choice.value.startswith(run), PAGE_TIMEOUT_S, "the run selected in the Compare panel")
+    _set_number(page, "Episodes to compare", 2)
+    until(lambda: app.compare.episodes.value == 2, PAGE_TIMEOUT_S, "the episode count")
+    page.get_by_role("button", name="Start", exact=True).click()
+    until(lambda: app.live.paused, PAGE_TIMEOUT_S, "the live planner to pause")
+    page.get_by_text("teacher (ghost)", exact=False).first.wait_for()  # a pair playing in the scene
+    ARTIFACTS.mkdir(parents=True, exist_ok=True)
+    page.screenshot(path=str(ARTIFACTS / "workbench-compare.png"))
+    page.get_by_text("Done: 2 episodes", exact=False).first.wait_for()
+    page.locator("strong", has_text="2 episodes").first.wait_for()  # the table's head
+    assert page.locator("td", has_text="policy").count() >= 1 and len(app.compare.pairs) == 2
+    until(lambda: not app.live.paused, PAGE_TIMEOUT_S, "the live planner to resume")
+    plans = app.live.plans
+    until(lambda: app.live.plans > plans, PAGE_TIMEOUT_S, "live replans again")
 
 
 def test_a_page_from_another_site_cannot_open_the_websocket(

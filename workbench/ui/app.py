@@ -4,9 +4,10 @@ The planner runs in its own thread (`workbench.ui.live`); this module draws its 
 and turns page edits into queued planner edits. GUI state lives on the server, so every
 open tab shows the same sliders, scene and jobs. Panels: planner readouts and buttons,
 cost weights and planner settings (generated from their pydantic models), rollout
-drawing, contact modes, presets, background jobs (collect, train, export, ablate) and
-the weight search. The presets, jobs and tune panels are handed plain callbacks built
-here (the live settings, apply a preset, freeze), never the app itself.
+drawing, contact modes, presets, a trained policy beside its teacher (Compare), background
+jobs (collect, train, export, ablate) and the weight search. The presets, compare, jobs
+and tune panels are handed plain callbacks built here (the live settings, apply a preset,
+freeze, hold the live planner, select a run to compare), never the app itself.
 """
 
 from __future__ import annotations
@@ -28,6 +29,7 @@ from workbench.pipeline.jobs import JobManager
 from workbench.planning.smpc import PlannerConfig
 from workbench.presets import Preset, describe_errors, shipped_presets_folder
 from workbench.ui.access import guard
+from workbench.ui.compare_panel import ComparePanel
 from workbench.ui.controls import add_field_widgets
 from workbench.ui.jobs_panel import JobsPanel
 from workbench.ui.live import LivePlanner, Snapshot
@@ -82,13 +84,24 @@ class WorkbenchApp:
         self._cost_history: deque[tuple[int, list[float]]] = deque(maxlen=COST_HISTORY)
         self._goal_episode = -1
         self.frozen: Path | None = None  # the preset file jobs launch with (set by freeze or load)
+        self._held = False  # the Compare panel is playing: the live planner waits, undrawn
+        self._scene_lock = threading.Lock()  # a live frame being drawn finishes before a hold hides it
         self._build_scene()
         self._build_planner_panel()
         gui, manager = self.server.gui, JobManager(runs_dir)
         self.presets = PresetsPanel(
             gui, presets_dir, shipped_presets_folder(), self.current_preset, self.apply_preset, self._on_frozen
         )
-        self.jobs = JobsPanel(gui, manager, backend, preset.task, self.presets.freeze)
+        self.compare = ComparePanel(
+            self.server,
+            self.live.plant.model,
+            runs_dir,
+            self.presets.folders,
+            backend,
+            self.current_preset,
+            self.hold_live,
+        )
+        self.jobs = JobsPanel(gui, manager, backend, preset.task, self.presets.freeze, self.compare.select)
         self.tune = TunePanel(gui, manager, backend, self.current_preset, self.apply_preset, self.presets.freeze)
         self._thread = threading.Thread(target=self._render_loop, name="render", daemon=True)
 
@@ -99,6 +112,7 @@ class WorkbenchApp:
 
     def stop(self) -> None:
         self._stop.set()
+        self.compare.stop()
         self.live.stop()
         self._thread.join(timeout=5)
         self.server.stop()
@@ -140,7 +154,7 @@ class WorkbenchApp:
         with gui.add_folder("Planner"):
             self.status = gui.add_markdown("starting…")
             self.paused = gui.add_checkbox("Pause", initial_value=False)
-            self.paused.on_update(lambda _: live.pause(self.paused.value))
+            self.paused.on_update(lambda _: live.pause(self.paused.value or self._held))
             step = gui.add_button("Step (plan once)")
             step.on_click(lambda _: live.single_step())
             reset = gui.add_button("Reset episode")
@@ -224,6 +238,20 @@ class WorkbenchApp:
             widget.value = getattr(preset.planner, name)
         self.optimizer_controls.show(preset.planner.optimizer)
 
+    def hold_live(self, holding: bool) -> None:
+        """While the Compare panel plays, the live planner pauses and its drawings (robot,
+        ghosts, traces, goal) hide; let go, both come back as they were (paused stays
+        paused)."""
+        with self._scene_lock, self.server.atomic():
+            self._held = holding
+            self.live.pause(holding or self.paused.value)
+            self.plant_drawing.set_visible(not holding)
+            for ghost in self.ghosts:
+                ghost.set_visible(not holding and self.show_ghosts.value)
+            self.goal.visible = not holding
+            if self.traces is not None:
+                self.traces.visible = not holding
+
     def _on_frozen(self, path: Path) -> None:
         self.frozen = path
 
@@ -248,9 +276,11 @@ class WorkbenchApp:
             snapshot = self.live.snapshot
             if self.live.error:
                 self.error.content = f"**{self.live.error}**"
-            if snapshot is not None and snapshot is not self._last_snapshot and self.render_enabled:
-                self._draw(snapshot)
-                self._last_snapshot = snapshot
+            with self._scene_lock:
+                drawing = self.render_enabled and not self._held
+                if snapshot is not None and snapshot is not self._last_snapshot and drawing:
+                    self._draw(snapshot)
+                    self._last_snapshot = snapshot
             self.jobs.refresh()
             time.sleep(max(0.0, 1 / RENDER_HZ - (time.perf_counter() - started)))
 
