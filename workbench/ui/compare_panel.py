@@ -228,7 +228,7 @@ class ComparePanel:
                     self._play(pair, comparison, episodes)
                 if self._stop.is_set():
                     raise Cancelled
-            self.status.content = f"Done: {episodes} episodes of `{path.name}` against the {teacher}."
+            self.status.content = f"Done: {episodes} episodes of `{path.name}` (teacher: {teacher})."
         except Cancelled:
             self.status.content = f"Stopped after {len(self.pairs)} episodes."
         except Exception as error:  # shown in the page; the server keeps serving
