@@ -17,13 +17,15 @@ import hashlib
 import io
 import subprocess
 from pathlib import Path
-from typing import Any
+from typing import Any, Literal, get_args
 
 import numpy as np
 import torch
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
+from rl.completion import completion_times
 from tasks.files import FileRefused, read_document, write_atomic, write_bytes_atomic
+from tasks.strict import StrictModel
 
 FORMAT_VERSION = 1
 MANIFEST = "manifest.json"
@@ -48,6 +50,22 @@ class ShardRecord(BaseModel):
     sha256: str
 
 
+FilterMode = Literal["arm", "legs", "body", "mixed"]  # ContactMode's names, less none
+FILTER_MODES: tuple[str, ...] = get_args(FilterMode)
+
+
+class ContactFilter(StrictModel):
+    """Which teacher episodes a dataset keeps, by contact mode (the paper's Q4: data that
+    mixes contact modes trains worse). An episode is kept when at least `min_share` of
+    its executed steps with contact are in `modes`; one that never touched the object is
+    not."""
+
+    modes: tuple[FilterMode, ...] = Field(min_length=1, description="the modes to keep")
+    min_share: float = Field(
+        default=0.8, gt=0, le=1, description="least share of an episode's contact steps in those modes"
+    )
+
+
 class Statistics(BaseModel):
     """The teacher's record, over every episode the collection finished."""
 
@@ -57,6 +75,9 @@ class Statistics(BaseModel):
     invalid_episodes: int = Field(default=0, description="ended by unstable physics in the plant (not successes)")
     completion_times_s: list[float] = Field(default_factory=list)
     contact_mode_counts: dict[str, int] = Field(default_factory=dict, description="over the stored steps only")
+    dropped_by_contact_filter: int = Field(
+        default=0, description="successful episodes left out by the dataset's contact filter"
+    )
 
     @property
     def success_rate(self) -> float:
@@ -72,10 +93,10 @@ class Statistics(BaseModel):
             "finished_episodes": self.finished_episodes,
             "successful_episodes": self.successful_episodes,
             "invalid_episodes": self.invalid_episodes,
-            "completion_time_mean_s": round(float(times.mean()), 3) if times.size else None,
-            "completion_time_std_s": round(float(times.std()), 3) if times.size else None,
+            **completion_times(self.completion_times_s).rounded(),
             "completion_time_histogram": {"counts": histogram.tolist(), "edges_s": np.round(edges, 3).tolist()},
             "contact_mode_shares": shares,
+            **({"dropped_by_contact_filter": self.dropped_by_contact_filter} if self.dropped_by_contact_filter else {}),
         }
 
 
@@ -93,6 +114,7 @@ class Manifest(BaseModel):
     code_version: str
     control_dt_s: float
     object_qpos_address: int | None = Field(description="first qpos index of the object's free joint, for replay")
+    contact_filter: ContactFilter | None = Field(default=None, description="the episodes kept by contact mode")
     fields: dict[str, FieldSpec]
     shards: list[ShardRecord] = Field(default_factory=list)
     next_episode_id: int = 0

@@ -11,6 +11,7 @@ can be split into several shorter ones.
 from __future__ import annotations
 
 import json
+import time
 from pathlib import Path
 
 import torch
@@ -24,7 +25,7 @@ from rl.networks import Actor
 from rl.trainer import Trainer
 from tasks import episode_starts
 from tasks.env import Env
-from tasks.files import write_atomic
+from tasks.files import read_document, write_atomic
 from tasks.ranges import merged, widened
 from tasks.registry import make_task
 from tasks.sim import Backend
@@ -51,6 +52,7 @@ def train(
     `provenance` (where the settings came from, e.g. the preset's name and hash) is
     recorded in `run.json` as given. `progress`: the bar on stderr (off where several runs
     share one terminal)."""
+    clock_started = time.perf_counter()  # `max_wall_s` covers loading the dataset and building the envs
     expert = load_replay(dataset) if dataset is not None and config.expert_mixing else None
     teacher = load_manifest(dataset).statistics.summary() if dataset is not None else None
     task = make_task(task_name, task_config)
@@ -67,7 +69,7 @@ def train(
     }
     if group.leader:
         write_atomic(out / "run.json", json.dumps({**run, "learners": group.world_size}, indent=1) + "\n")
-    metrics = trainer.train(env_steps, progress=progress, max_wall_s=max_wall_s)
+    metrics = trainer.train(env_steps, progress=progress, max_wall_s=max_wall_s, clock_started=clock_started)
     return {**metrics, "env_steps": trainer.env_steps, "complete": not trainer.stopped_early}
 
 
@@ -112,7 +114,7 @@ def evaluate_checkpoint(
         write_atomic(episodes_out, "".join(json.dumps(r.as_json()) + "\n" for r in log.records))
         tail = {"slow_tail": slow_tail(log.records)}
     run_file = checkpoint.parent / "run.json"
-    teacher = json.loads(run_file.read_text()).get("teacher") if run_file.exists() else None
+    teacher = json.loads(read_document(run_file)).get("teacher") if run_file.exists() else None
     return {
         "task": task.name,
         "task_config": task.config.model_dump(mode="json"),

@@ -20,6 +20,7 @@ from pydantic import BaseModel, Field, ValidationError, model_validator
 
 from costs.registry import COST_MODELS, cost_model
 from rl.config import TD3Config
+from rl.dataset import ContactFilter
 from tasks.files import FileRefused, read_document, write_atomic
 from tasks.registry import TASKS, make_task
 from tasks.strict import StrictModel, field_at, interval, written_location
@@ -49,6 +50,9 @@ class Preset(StrictModel):
     planner: PlannerConfig = PlannerConfig()
     training: dict[str, Any] = Field(default_factory=dict, description="overrides of the TD3 settings (rl.TD3Config)")
     thresholds: Thresholds = Thresholds()
+    contact_filter: ContactFilter | None = Field(
+        default=None, description="collect only episodes of these contact modes (`collect --contact-mode`)"
+    )
     metadata: dict[str, Any] = Field(
         default_factory=dict,
         description="where the preset came from (a weight search's scores and settings); not in the content hash",
@@ -83,6 +87,8 @@ class Preset(StrictModel):
         """Of what the preset does: its provenance (metadata) is left out, so a preset
         keeps its hash when metadata is added and old presets keep theirs."""
         content = self.model_dump(mode="json", exclude={"name", "metadata"})
+        if content["contact_filter"] is None:
+            del content["contact_filter"]  # presets from before the filter keep their hash
         content["planner"] = _flat_optimizer(content["planner"])
         canonical = json.dumps(content, sort_keys=True, separators=(",", ":"))
         return hashlib.sha256(canonical.encode()).hexdigest()[:16]

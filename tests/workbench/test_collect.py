@@ -9,16 +9,18 @@ import signal
 import subprocess
 import sys
 import time
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
 import pytest
 
-from rl.dataset import DatasetError, load_manifest, load_replay, read_dataset
+from rl.dataset import ContactFilter, DatasetError, load_manifest, load_replay, read_dataset
+from tasks.base import ContactMode
 from tasks.locks import LOCK_FILE
 from tests.workbench.polling import until
 from workbench.cli.main import main
-from workbench.collection.collect import CollectSettings, collect
+from workbench.collection.collect import CollectSettings, TeacherStalled, collect
 from workbench.collection.export import export_dataset
 from workbench.planning.smpc import PlannerConfig
 from workbench.presets import Preset, save_preset
@@ -163,3 +165,40 @@ def test_collects_spot_reach_on_cpu(tmp_path: Path) -> None:
     preset = Preset(name="reach_small", task="spot_reach", planner=PlannerConfig(samples_per_tile=16))
     manifest = collect(preset, CollectSettings(samples=200, tiles=2, progress=False), tmp_path / "reach")
     assert manifest.samples >= 200 and manifest.statistics.successful_episodes >= 1
+
+
+def test_a_contact_filter_keeps_only_episodes_mostly_in_its_modes(
+    toy_preset: tuple[Preset, Path], tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """The toy pushes with its one part ("arm"): filtering on it keeps episodes, each of
+    them mostly arm contact; the filter is recorded, shown and pinned for a resume."""
+    preset = toy_preset[0]
+    out = tmp_path / "arm"
+    settings = CollectSettings(samples=200, tiles=4, shard_samples=100, progress=False)
+    arm = ContactFilter(modes=("arm",), min_share=0.9)
+    manifest = collect(preset, replace(settings, contact_filter=arm), out)
+    assert manifest.contact_filter == arm and load_manifest(out).contact_filter == arm
+    _, data = read_dataset(out)
+    for episode in np.unique(data["episode_id"]):
+        modes = data["contact_mode"][data["episode_id"] == episode]
+        touching = modes[modes != ContactMode.NONE]
+        assert touching.size and np.mean(touching == ContactMode.ARM) >= 0.9
+    with pytest.raises(DatasetError, match="contact filter"):
+        collect(preset, replace(settings, samples=400, contact_filter=ContactFilter(modes=("arm", "body"))), out)
+    assert main(["dataset-info", str(out)]) == 0
+    shown = json.loads(capsys.readouterr().out)
+    assert shown["contact_filter"] == {"modes": ["arm"], "min_share": 0.9}
+    assert Preset(name="f", task="toy_push", contact_filter=arm).content_hash != preset.content_hash
+
+
+def test_a_filter_nothing_passes_stops_the_run_saying_how_many_it_dropped(
+    toy_preset: tuple[Preset, Path], tmp_path: Path
+) -> None:
+    legs = CollectSettings(
+        samples=200, tiles=4, progress=False, max_episodes_without_success=4,
+        contact_filter=ContactFilter(modes=("legs",)),
+    )  # fmt: skip
+    with pytest.raises(TeacherStalled, match=r"successes dropped by the contact filter \['legs'\] >= 80%"):
+        collect(toy_preset[0], legs, tmp_path / "legs")
+    with pytest.raises(ValueError, match="contact_filter: task spot_reach has no object"):
+        collect(Preset(name="r", task="spot_reach"), legs, tmp_path / "reach")

@@ -6,6 +6,7 @@ import argparse
 import json
 from pathlib import Path
 
+from rl.dataset import ContactFilter
 from workbench.cli.fields import add_field_flag
 from workbench.cli.options import Options
 from workbench.cli.planner_flags import add_rollout_flags
@@ -29,6 +30,19 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
         collect, Options, "max_episodes_without_success", default=CollectSettings.max_episodes_without_success
     )
     add_rollout_flags(collect)
+    add_field_flag(
+        collect, ContactFilter, "modes", flag="--contact-mode", dest="contact_modes", many=True, default=None,
+        help="keep only episodes mostly in these contact modes, comma-separated (default: the preset's filter)",
+    )  # fmt: skip
+    add_field_flag(
+        collect,
+        ContactFilter,
+        "min_share",
+        flag="--min-mode-share",
+        dest="min_mode_share",
+        default=None,
+        shown_default="0.8",
+    )
     collect.add_argument("--out", type=Path, help="dataset folder (resumed if it exists)")
     collect.set_defaults(run=cmd_collect)
 
@@ -63,6 +77,7 @@ def cmd_collect(args: argparse.Namespace) -> int:
         max_episodes_without_success=args.max_episodes_without_success,
         rollout_substeps=args.rollout_substeps,
         rollout_solver_iterations=args.rollout_iterations,
+        contact_filter=_contact_filter(args),
     )
     workers, devices = args.workers, args.devices.split(",") if args.devices else None
     if args.gpus is not None:
@@ -82,6 +97,15 @@ def cmd_collect(args: argparse.Namespace) -> int:
     return 0
 
 
+def _contact_filter(args: argparse.Namespace) -> ContactFilter | None:
+    if args.contact_modes is None:
+        if args.min_mode_share is not None:
+            raise ValueError("--min-mode-share needs --contact-mode")
+        return None
+    share = {} if args.min_mode_share is None else {"min_share": args.min_mode_share}
+    return ContactFilter(modes=tuple(args.contact_modes), **share)
+
+
 def cmd_dataset_info(args: argparse.Namespace) -> int:
     from rl.dataset import load_manifest, read_dataset
 
@@ -94,6 +118,7 @@ def cmd_dataset_info(args: argparse.Namespace) -> int:
         "episodes": manifest.episodes,
         "shards": len(manifest.shards),
         "code_version": manifest.code_version,
+        "contact_filter": manifest.contact_filter.model_dump(mode="json") if manifest.contact_filter else None,
         **manifest.statistics.summary(),
     }
     print(json.dumps(info, indent=1))

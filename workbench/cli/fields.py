@@ -173,9 +173,12 @@ def _parse(text: str, kind: type) -> Any:
 
 
 def _scalar(annotation: Any) -> Any:
-    """`int | None` -> int: an optional setting's flag takes the setting's type."""
+    """`int | None` -> int: an optional setting's flag takes the setting's type;
+    `tuple[X, ...]` -> X: a list setting's flag (`many`) takes its items' type."""
     if get_origin(annotation) in (Union, types.UnionType):
         members = [a for a in get_args(annotation) if a is not type(None)]
         if len(members) == 1:
-            return members[0]
+            return _scalar(members[0])
+    if get_origin(annotation) is tuple and get_args(annotation)[1:] == (Ellipsis,):
+        return get_args(annotation)[0]
     return annotation

@@ -11,6 +11,7 @@ import argparse
 import json
 from pathlib import Path
 
+from tasks.files import read_document
 from workbench.cli.fields import add_field_flag
 from workbench.cli.options import Options
 from workbench.presets import InvalidPreset
@@ -34,8 +35,8 @@ def task_config_changes(args: argparse.Namespace) -> dict:
     if path is None:
         return {}
     try:
-        changes = json.loads(path.read_text())
-    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as error:
+        changes = json.loads(read_document(path))
+    except (OSError, ValueError) as error:  # a refused file, bad UTF-8 or bad JSON
         raise InvalidPreset(f"--task-config {path}: {error}") from None
     if not isinstance(changes, dict):
         raise InvalidPreset(f"--task-config {path}: must hold a JSON object of task-config fields")

@@ -41,6 +41,7 @@ from tqdm import tqdm
 
 from costs.registry import cost_model
 from rl.dataset import (
+    ContactFilter,
     DatasetError,
     FieldSpec,
     Manifest,
@@ -81,6 +82,7 @@ class CollectSettings:
     max_episodes_without_success: int = 100
     rollout_substeps: int | None = None  # physics steps per control step in the sample worlds
     rollout_solver_iterations: int | None = None  # the sample worlds' solver iteration cap
+    contact_filter: ContactFilter | None = None  # keep only episodes of these contact modes (default: the preset's)
 
     @property
     def rollout(self) -> RolloutOptions:
@@ -130,6 +132,8 @@ class Collector:
                 self.manifest.object_qpos_address = int(self.starts.model.jnt_qposadr[joint])
         self.tile_state = self.starts.get_state()
         self.actor, self.critic = self.starts.observe()
+        self.contact_filter = manifest.contact_filter
+        self.mode_steps = torch.zeros(m, len(ContactMode), device=self.starts.device)  # this episode's, per tile
         self.episode = self._new_episode_ids(m)
         self.episode_steps = torch.zeros(m, dtype=torch.long, device=self.starts.device)
         self.staged: list[dict[str, torch.Tensor]] = []
@@ -167,12 +171,18 @@ class Collector:
         if self.manifest.shards:
             save_manifest(self.out, self.manifest)
         statistics = self.manifest.statistics
+        filtered = ""
+        if self.contact_filter is not None:
+            filtered = (
+                f", {statistics.dropped_by_contact_filter} successes dropped by the contact filter "
+                f"{list(self.contact_filter.modes)} >= {self.contact_filter.min_share:.0%}"
+            )
         raise TeacherStalled(
             f"the teacher of preset {self.preset.name} finished {self.episodes_since_success} episodes in a row "
-            f"without a success ({statistics.successful_episodes} of {statistics.finished_episodes} so far, "
-            f"{statistics.invalid_episodes} invalid); {self.manifest.samples} of {self.settings.samples} samples "
-            f"stored in {self.out}. Tune the preset (`smpc2rl plan --preset ...`) or raise "
-            f"--max-episodes-without-success"
+            f"without a kept success ({statistics.successful_episodes} of {statistics.finished_episodes} "
+            f"succeeded so far, {statistics.invalid_episodes} invalid{filtered}); {self.manifest.samples} of "
+            f"{self.settings.samples} samples stored in {self.out}. Tune the preset (`smpc2rl plan --preset ...`), "
+            f"loosen the filter or raise --max-episodes-without-success"
         )
 
     def _replan(self) -> None:
@@ -205,17 +215,21 @@ class Collector:
             "qpos": steps["qpos"],
         }
         self.staged.append({key: value[valid].cpu() for key, value in chunk.items()})
+        modes = torch.nn.functional.one_hot(steps["contact_mode"].long(), len(ContactMode)) * valid[..., None]
+        self.mode_steps += modes.sum(dim=1).to(self.mode_steps)
         statistics = self.manifest.statistics
         # Episode outcomes of tiles that finished within this chunk.
         last = torch.argmax(done.int(), dim=1)
         success = finished & ~invalid & steps["success"][rows, last]
+        kept = success & self._in_filter()
         lengths = self.episode_steps + last + 1
         statistics.finished_episodes += int(finished.sum())
         statistics.successful_episodes += int(success.sum())
         statistics.invalid_episodes += int(invalid.sum())
+        statistics.dropped_by_contact_filter += int((success & ~kept).sum())
         statistics.completion_times_s.extend((lengths[success].float() * CONTROL_DT).tolist())
-        self.succeeded.extend(self.episode[success].tolist())
-        self.episodes_since_success = 0 if success.any() else self.episodes_since_success + int(finished.sum())
+        self.succeeded.extend(self.episode[kept].tolist())
+        self.episodes_since_success = 0 if kept.any() else self.episodes_since_success + int(finished.sum())
         if invalid.any():
             log.warning("%d episode(s) invalid: every rollout went unstable", int(invalid.sum()))
         # Advance: finished tiles start new episodes, the others continue from the elite.
@@ -229,8 +243,18 @@ class Collector:
             self.actor[restart], self.critic[restart] = actor[restart], critic[restart]
             self.episode[restart] = self._new_episode_ids(restart.numel())
             self.episode_steps[restart] = 0
+            self.mode_steps[restart] = 0
             self.smpc.reset_warm_start(restart)
             self.assembly.share_objects(restart)
+
+    def _in_filter(self) -> torch.Tensor:
+        """Per tile: whether its episode so far passes the dataset's contact filter."""
+        if self.contact_filter is None:
+            return torch.ones(len(self.mode_steps), dtype=torch.bool, device=self.mode_steps.device)
+        chosen = [ContactMode[name.upper()] for name in self.contact_filter.modes]
+        contact = self.mode_steps[:, ContactMode.NONE + 1 :].sum(dim=1)
+        share = self.mode_steps[:, chosen].sum(dim=1) / contact.clamp_min(1)
+        return (contact > 0) & (share >= self.contact_filter.min_share)
 
     def _staged_success_samples(self) -> int:
         if not self.staged or not self.succeeded:
@@ -279,7 +303,10 @@ class Collector:
 
 def open_dataset(preset: Preset, settings: CollectSettings, out: Path) -> Manifest:
     """The manifest to collect into: a new one, or the one at `out` once its shards are
-    verified and its preset and seed are this run's."""
+    verified and its preset, seed and contact filter are this run's."""
+    contact_filter = settings.contact_filter or preset.contact_filter
+    if contact_filter is not None and make_task(preset.task, preset.task_config).object_body is None:
+        raise ValueError(f"contact_filter: task {preset.task} has no object, so every step's contact mode is none")
     if not (out / "manifest.json").exists():
         out.mkdir(parents=True, exist_ok=True)
         return Manifest(
@@ -292,6 +319,7 @@ def open_dataset(preset: Preset, settings: CollectSettings, out: Path) -> Manife
             code_version=code_version(),
             control_dt_s=CONTROL_DT,
             object_qpos_address=None,
+            contact_filter=contact_filter,
             fields={},
             next_episode_id=settings.first_episode_id,
         )
@@ -312,6 +340,11 @@ def open_dataset(preset: Preset, settings: CollectSettings, out: Path) -> Manife
         raise DatasetError(
             f"{out} was collected with rollout options {recorded}, not {asked}: resume it with those "
             f"or choose another --out"
+        )
+    if manifest.contact_filter != contact_filter:
+        raise DatasetError(
+            f"{out} was collected with contact filter {manifest.contact_filter}, not {contact_filter}: resume it "
+            "with that filter or choose another --out"
         )
     verify_shards(out, manifest)
     return manifest

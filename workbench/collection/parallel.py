@@ -108,6 +108,7 @@ def merge_workers(out: Path, parts: list[Path]) -> Manifest:
         finished_episodes=sum(m.statistics.finished_episodes for m in manifests),
         successful_episodes=sum(m.statistics.successful_episodes for m in manifests),
         invalid_episodes=sum(m.statistics.invalid_episodes for m in manifests),
+        dropped_by_contact_filter=sum(m.statistics.dropped_by_contact_filter for m in manifests),
         completion_times_s=[t for m in manifests for t in m.statistics.completion_times_s],
         contact_mode_counts={
             mode: sum(m.statistics.contact_mode_counts.get(mode, 0) for m in manifests)

@@ -431,7 +431,7 @@ class LivePlanner:
                 self._outcomes.append(f"episode {self.episode}: {status}")
                 self._episode_over = True  # the planner thread starts the next one
             self.snapshot = Snapshot(
-                qpos=self.plant.sim.qpos[0].double().cpu().numpy(),
+                qpos=self.plant.sim.qpos[0].double().cpu().numpy().copy(),  # a view of the live state on the CPU
                 goal=self.plant.goal[0].cpu().numpy(),
                 episode=self.episode,
                 episode_time_s=time_s,
