@@ -69,6 +69,9 @@ def policy_metadata(checkpoint: Path, state: dict, fmt: str, out: Path, clip: fl
         "preset_hash": run.get("preset_hash"),
         "training_run": os.path.relpath(checkpoint.parent.resolve(), out.parent.resolve()),
         "env_steps": state["env_steps"],
+        # The training's commit, seed, backend and library versions (None: a checkpoint
+        # from before they were recorded).
+        "provenance": state.get("provenance"),
     }
 
 

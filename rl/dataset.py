@@ -15,7 +15,6 @@ from __future__ import annotations
 
 import hashlib
 import io
-import subprocess
 from pathlib import Path
 from typing import Any, Literal, get_args
 
@@ -112,6 +111,9 @@ class Manifest(BaseModel):
     planner: dict[str, Any]
     seed: int
     code_version: str
+    libraries: dict[str, str | None] = Field(
+        default_factory=dict, description="physics and learning library versions it was collected with (rl.provenance)"
+    )
     control_dt_s: float
     object_qpos_address: int | None = Field(description="first qpos index of the object's free joint, for replay")
     contact_filter: ContactFilter | None = Field(default=None, description="the episodes kept by contact mode")
@@ -127,17 +129,6 @@ class Manifest(BaseModel):
     @property
     def episodes(self) -> int:
         return sum(shard.episodes for shard in self.shards)
-
-
-def code_version() -> str:
-    here = Path(__file__).resolve().parent
-    try:
-        described = subprocess.run(
-            ["git", "-C", str(here), "describe", "--always", "--dirty"], capture_output=True, text=True, check=True
-        )
-        return described.stdout.strip()
-    except (OSError, subprocess.CalledProcessError):
-        return "unknown"
 
 
 def load_manifest(folder: Path) -> Manifest:

@@ -11,17 +11,19 @@ can be split into several shorter ones.
 from __future__ import annotations
 
 import json
+import logging
 import time
 from pathlib import Path
 
 import torch
 
 from rl.config import TD3Config
-from rl.dataset import load_manifest, load_replay
+from rl.dataset import Manifest, load_manifest, load_replay
 from rl.distributed import SINGLE, Group
 from rl.episodes import EpisodeLog, slow_tail
 from rl.evaluation import evaluate
 from rl.networks import Actor
+from rl.provenance import physics_changes
 from rl.trainer import Trainer
 from tasks import episode_starts
 from tasks.env import Env
@@ -29,6 +31,8 @@ from tasks.files import read_document, write_atomic
 from tasks.ranges import merged, widened
 from tasks.registry import make_task
 from tasks.sim import Backend
+
+log = logging.getLogger(__name__)
 
 
 def train(
@@ -54,7 +58,16 @@ def train(
     share one terminal)."""
     clock_started = time.perf_counter()  # `max_wall_s` covers loading the dataset and building the envs
     expert = load_replay(dataset) if dataset is not None and config.expert_mixing else None
-    teacher = load_manifest(dataset).statistics.summary() if dataset is not None else None
+    manifest = load_manifest(dataset) if dataset is not None else None
+    teacher = manifest.statistics.summary() if manifest is not None else None
+    changed = physics_changes(manifest.libraries) if manifest is not None else []
+    if changed and group.leader:
+        log.warning(
+            "the dataset %s was collected on other physics than this training runs on (%s): its transitions may "
+            "not be what this simulator does from the same states",
+            dataset,
+            ", ".join(changed),
+        )
     task = make_task(task_name, task_config)
     trainer = Trainer(task, config, out, expert=expert, backend=backend, seed=seed, device=device, group=group)
     checkpoint = out / "checkpoint.pt"
@@ -63,7 +76,9 @@ def train(
     out.mkdir(parents=True, exist_ok=True)
     run = {
         **(provenance or {}),
+        **trainer.provenance,
         "dataset": str(dataset) if dataset else None,
+        "dataset_provenance": _dataset_provenance(manifest) if manifest is not None else None,
         "teacher": teacher,
         "config": config.model_dump(mode="json"),
     }
@@ -71,6 +86,16 @@ def train(
         write_atomic(out / "run.json", json.dumps({**run, "learners": group.world_size}, indent=1) + "\n")
     metrics = trainer.train(env_steps, progress=progress, max_wall_s=max_wall_s, clock_started=clock_started)
     return {**metrics, "env_steps": trainer.env_steps, "complete": not trainer.stopped_early}
+
+
+def _dataset_provenance(manifest: Manifest) -> dict:
+    return {
+        "preset": manifest.preset_name,
+        "preset_hash": manifest.preset_hash,
+        "seed": manifest.seed,
+        "code_version": manifest.code_version,
+        "libraries": manifest.libraries,
+    }
 
 
 def load_actor(checkpoint: Path, device: str = "cpu") -> tuple[Actor, dict]:

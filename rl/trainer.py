@@ -33,6 +33,7 @@ from rl.distributed import SINGLE, Group
 from rl.evaluation import Evaluation, evaluate
 from rl.footprint import require_training_memory
 from rl.nstep import NStepWindow, nstep_dataset
+from rl.provenance import provenance
 from tasks.base import Task
 from tasks.env import Env
 from tasks.files import replace_atomic
@@ -84,6 +85,7 @@ class Trainer:
         self.group = group
         self.device = torch.device(device or ("cuda" if torch.cuda.is_available() else "cpu"))
         torch.manual_seed(seed)
+        self.provenance = {**provenance(), "seed": seed, "backend": backend}  # what every checkpoint records
         seed += RANK_SEED_STRIDE * group.rank
         sim_device = str(self.device) if backend == "warp" and self.device.type == "cuda" else None
         # evaluation worlds: at most 64, or a quarter of the exploration worlds where there
@@ -320,6 +322,7 @@ class Trainer:
             "mixing": self.mixing,
             "buffer": self.buffer.state_dict() if keep_buffer else None,
             "best": self.best,
+            "provenance": self.provenance,
         }
         replace_atomic(path, lambda scratch: torch.save(state, scratch))
 

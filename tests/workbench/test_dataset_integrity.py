@@ -87,7 +87,7 @@ def test_a_teacher_that_never_succeeds_stops_with_a_message(tmp_path: Path) -> N
         task_config={"success_radius_m": 1e-6, "time_limit_s": 0.4},  # 20 steps, never close enough
     )
     settings = CollectSettings(samples=50, tiles=4, progress=False, max_episodes_without_success=8)
-    with pytest.raises(TeacherStalled, match="finished 8 episodes in a row without a success"):
+    with pytest.raises(TeacherStalled, match="finished 8 episodes in a row without a kept success"):
         collect(hopeless, settings, tmp_path / "hopeless")
 
 

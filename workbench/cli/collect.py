@@ -117,7 +117,9 @@ def cmd_dataset_info(args: argparse.Namespace) -> int:
         "samples": manifest.samples,
         "episodes": manifest.episodes,
         "shards": len(manifest.shards),
+        "seed": manifest.seed,
         "code_version": manifest.code_version,
+        "libraries": manifest.libraries,
         "contact_filter": manifest.contact_filter.model_dump(mode="json") if manifest.contact_filter else None,
         **manifest.statistics.summary(),
     }

@@ -45,12 +45,12 @@ from rl.dataset import (
     DatasetError,
     FieldSpec,
     Manifest,
-    code_version,
     load_manifest,
     save_manifest,
     verify_shards,
     write_shard,
 )
+from rl.provenance import provenance
 from tasks.base import ContactMode
 from tasks.env import Env
 from tasks.files import write_atomic
@@ -316,7 +316,7 @@ def open_dataset(preset: Preset, settings: CollectSettings, out: Path) -> Manife
             preset_hash=preset.content_hash,
             planner={**preset.planner.model_dump(), **settings.rollout.record()},
             seed=settings.seed,
-            code_version=code_version(),
+            **provenance(),
             control_dt_s=CONTROL_DT,
             object_qpos_address=None,
             contact_filter=contact_filter,
