@@ -13,6 +13,7 @@ from polling import PAGE_TIMEOUT_S, until
 from tabs import free_port
 
 from deploy.export import export_policy
+from rl.provenance import library_versions
 from tasks.registry import make_task
 from workbench.pipeline.compare import EpisodePair, Side, summarize
 from workbench.pipeline.training import train_preset
@@ -79,6 +80,11 @@ def test_the_runs_policies_are_listed_and_only_those_load(page: Page, runs: Path
 def test_selecting_a_run_chooses_it_and_a_file_elsewhere_is_refused(page: Page, runs: Path, tmp_path: Path) -> None:
     page.panel.select(runs / "train-toy_panel" / "run" / "best.pt")
     assert page.panel.choice.value == "train-toy_panel/run/best.pt"
+    shown = page.panel.provenance.content
+    assert "Trained at `" in shown and f"mujoco {library_versions()['mujoco']}" in shown
+    page.panel.select(runs / "train-toy_panel" / "run" / "policy.onnx")
+    assert "seed 0, mujoco;" in page.panel.provenance.content
+    page.panel.select(runs / "train-toy_panel" / "run" / "best.pt")
     page.panel.select(tmp_path / "best.pt")
     assert "Not selected" in page.panel.status.content
     assert page.panel.choice.value == "train-toy_panel/run/best.pt"

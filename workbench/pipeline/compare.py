@@ -97,6 +97,17 @@ def load_policy(path: Path) -> Policy:
     return Policy(path, _no_grad(actor), state["task"], state["task_config"], run.get("preset"), run.get("preset_hash"))
 
 
+def provenance_of(path: Path) -> dict | None:
+    """What trained a policy file (commit, seed, backend, library versions; `rl.provenance`),
+    read from its run's `run.json` or its export metadata without loading the policy;
+    None where it predates the record."""
+    if path.name.endswith(EXPORTED_SUFFIXES):
+        return policy_metadata(path).get("provenance")
+    run_file = path.parent / "run.json"
+    run = json.loads(read_document(run_file)) if run_file.exists() else {}
+    return {key: run[key] for key in ("code_version", "seed", "backend", "libraries") if key in run} or None
+
+
 def _no_grad(module: Callable[[torch.Tensor], torch.Tensor]) -> Callable[[torch.Tensor], torch.Tensor]:
     """The actor on the host, as loaded (one world's observation is too small to move to a GPU)."""
 

@@ -37,6 +37,7 @@ from workbench.pipeline.compare import (
     Summary,
     histogram,
     load_policy,
+    provenance_of,
     summarize,
     trained_preset,
 )
@@ -92,6 +93,18 @@ def table_markdown(summary: Summary) -> str:
     return f"**{n} episode{'s' if n != 1 else ''}**\n\n" + "\n".join(rows) + f"\n\n{pair}"
 
 
+def provenance_markdown(provenance: dict | None) -> str:
+    """One line of what trained the policy, so a comparison names the code and physics behind it."""
+    if not provenance:
+        return "Trained before provenance was recorded."
+    libraries = provenance.get("libraries") or {}
+    versions = ", ".join(f"{name} {version}" for name, version in libraries.items() if version)
+    return (
+        f"Trained at `{provenance.get('code_version', '?')}`, seed {provenance.get('seed', '?')}, "
+        f"{provenance.get('backend', '?')}; {versions}"
+    )
+
+
 def episodes_markdown(pairs: list[EpisodePair]) -> str:
     """The latest pairs' completion times (a dash with the outcome where a side failed)."""
 
@@ -138,6 +151,7 @@ class ComparePanel:
         gui = server.gui
         with gui.add_folder("Compare"):
             self.choice = gui.add_dropdown("Policy", options=self._options(), initial_value=NONE)
+            self.choice.on_update(lambda _: self._show_provenance())
             gui.add_button("Refresh runs").on_click(lambda _: self.refresh())
             self.teacher = gui.add_dropdown("Teacher", options=TEACHERS, initial_value=TEACHERS[0])
             self.episodes = gui.add_number("Episodes to compare", initial_value=10, min=1, max=MAX_EPISODES, step=1)
@@ -148,6 +162,7 @@ class ComparePanel:
             self.stop_button = gui.add_button("Stop", disabled=True)
             self.stop_button.on_click(lambda _: self._stop.set())
             self.status = gui.add_markdown("")
+            self.provenance = gui.add_markdown("")
             self.table = gui.add_markdown("")
             self.times = gui.add_markdown("")
             self.plot = gui.add_uplot(
@@ -181,6 +196,14 @@ class ComparePanel:
             return
         self.choice.value = name
         self.status.content = f"Selected `{name}`: choose the episodes and press **Start**."
+        self._show_provenance()
+
+    def _show_provenance(self) -> None:
+        path = self.policy_file(self.choice.value)
+        try:
+            self.provenance.content = provenance_markdown(provenance_of(path)) if path is not None else ""
+        except (OSError, ValueError) as error:
+            self.provenance.content = f"provenance unreadable: {error}"
 
     def policy_file(self, name: str) -> Path | None:
         """The file a page-sent name stands for: one of those listed, else None (the page
