@@ -7,6 +7,10 @@ phases share the machine with the browser, as a user's laptop would; headless Ch
 renders WebGL in software on the CPU, so on a machine without a GPU the browser's own
 drawing is part of the cost. `--no-browser` measures the server's side alone. The gaps
 between plant snapshots (median, 95th percentile) say how steadily the scene moves.
+
+Then the page as `serve` runs it (paced to real time, adaptive K on the CPU), for the
+figures a user reads off its status line: the planner's "could run at" factor, the
+plant's rate and the K in use, as medians over the snapshots of one window.
 """
 
 from __future__ import annotations
@@ -96,6 +100,40 @@ def bench_ui(
         "plant_update_gap_median_ms": round(1000 * statistics.median(gaps), 1) if gaps else None,
         "plant_update_gap_p95_ms": round(1000 * sorted(gaps)[int(0.95 * len(gaps))], 1) if gaps else None,
     }
+    row.update(_as_served(preset_path, backend, seconds, port, browser))
     print(json.dumps(row))
     append_row(out, row)
     return row
+
+
+def _as_served(preset_path: Path, backend: Backend, seconds: float, port: int, browser: bool) -> dict:
+    """The status line's own numbers on the page `serve` starts (paced, adaptive K)."""
+    app = WorkbenchApp(load_preset(preset_path), backend, port=port, idle_without_clients=False)
+    app.start()
+    readouts: list[tuple[float, float, int]] = []
+    try:
+        with _browser_tab(app.url, browser):
+            time.sleep(min(5.0, seconds))  # page load; adaptive K settles
+            started, last = time.perf_counter(), None
+            while time.perf_counter() - started < seconds:
+                snapshot = app.live.snapshot
+                if snapshot is not None and snapshot is not last:
+                    readouts.append(
+                        (snapshot.real_time_factor, min(1.0, snapshot.plant_rate), snapshot.samples_per_tile)
+                    )
+                    last = snapshot
+                time.sleep(0.01)
+        asked = app.live.config.samples_per_tile
+    finally:
+        app.stop()
+    if not readouts:
+        return {"served_readouts": 0}
+    planner, plant, samples = (sorted(column) for column in zip(*readouts, strict=True))
+    middle = len(readouts) // 2
+    return {
+        "served_readouts": len(readouts),
+        "served_planner_real_time_factor": round(planner[middle], 3),
+        "served_plant_real_time_factor": round(plant[middle], 3),
+        "served_samples_per_tile": samples[middle],
+        "served_samples_per_tile_asked": asked,
+    }
