@@ -2,13 +2,16 @@
 
 from __future__ import annotations
 
+import json
 import subprocess
 import sys
 from pathlib import Path
+from subprocess import PIPE
 
 import numpy as np
 import pytest
 import torch
+from tabs import free_port
 
 from rl.dataset import load_manifest, read_dataset
 from workbench.collection.collect import CollectSettings
@@ -63,3 +66,29 @@ def test_workers_get_the_rollout_options_and_no_flags_when_none_are_set() -> Non
     assert _rollout_flags(CollectSettings(samples=10, tiles=1)) == []
     coarse = CollectSettings(samples=10, tiles=1, rollout_substeps=1, rollout_solver_iterations=4)
     assert _rollout_flags(coarse) == ["--rollout-substeps", "1", "--rollout-iterations", "4"]
+
+
+@pytest.mark.slow
+def test_torchrun_on_two_nodes_collects_one_dataset_that_rank_0_merges(tmp_path: Path) -> None:
+    """Two "nodes" on localhost, one rank each, joined by torchrun's static rendezvous: each
+    rank is one worker with its seed and episode ids, and rank 0 merges the manifest."""
+    out = tmp_path / "torchrun"
+    port = free_port()
+    collect = ["-m", "workbench.cli", "collect", "--preset", str(PRESET), "--dataset-samples", "200",
+               "--tiles", "4", "--shard-samples", "100", "--out", str(out)]  # fmt: skip
+    launch = [sys.executable, "-m", "torch.distributed.run", "--nnodes", "2", "--nproc-per-node", "1",
+              "--master-addr", "127.0.0.1", "--master-port", str(port)]  # fmt: skip
+    nodes = [
+        subprocess.Popen([*launch, "--node-rank", str(rank), *collect], stdout=PIPE, stderr=PIPE, text=True)
+        for rank in (0, 1)
+    ]
+    outputs = [node.communicate(timeout=600) for node in nodes]
+    assert [node.returncode for node in nodes] == [0, 0], [err[-2000:] for _, err in outputs]
+    merged = json.loads(outputs[0][0][outputs[0][0].index("{") :])
+    assert merged["workers"] == 2 and "{" not in outputs[1][0]
+    workers = [load_manifest(out / "workers" / f"{i:02d}") for i in range(2)]
+    manifest, arrays = read_dataset(out)
+    assert manifest.samples == merged["samples"] == sum(w.samples for w in workers) >= 200
+    assert workers[0].seed != workers[1].seed
+    episodes = np.unique(arrays["episode_id"])
+    assert (episodes < WORKER_EPISODE_STRIDE).any() and (episodes >= WORKER_EPISODE_STRIDE).any()

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 from pathlib import Path
 
 from rl.dataset import ContactFilter
@@ -11,7 +12,7 @@ from workbench.cli.fields import add_field_flag
 from workbench.cli.options import Options
 from workbench.cli.planner_flags import add_rollout_flags
 from workbench.collection.collect import CollectSettings
-from workbench.presets import load_preset
+from workbench.presets import Preset, load_preset
 
 
 def add_parser(subparsers: argparse._SubParsersAction) -> None:
@@ -79,6 +80,8 @@ def cmd_collect(args: argparse.Namespace) -> int:
         rollout_solver_iterations=args.rollout_iterations,
         contact_filter=_contact_filter(args),
     )
+    if int(os.environ.get("WORLD_SIZE", "1")) > 1:
+        return _collect_as_torchrun_rank(preset, settings, out, args)
     workers, devices = args.workers, args.devices.split(",") if args.devices else None
     if args.gpus is not None:
         from workbench.collection.parallel import gpu_devices
@@ -94,6 +97,19 @@ def cmd_collect(args: argparse.Namespace) -> int:
     else:
         manifest = collect(preset, settings, out)
     print(json.dumps({"dataset": str(out), "samples": manifest.samples, **manifest.statistics.summary()}, indent=1))
+    return 0
+
+
+def _collect_as_torchrun_rank(preset: Preset, settings: CollectSettings, out: Path, args: argparse.Namespace) -> int:
+    """Under torchrun every rank is one worker (`workbench.collection.parallel`); rank 0 prints."""
+    from workbench.collection.parallel import collect_as_torchrun_rank
+
+    if args.workers > 1 or args.gpus is not None or args.devices:
+        raise ValueError("under torchrun each rank is one worker: leave out --workers, --gpus and --devices")
+    manifest = collect_as_torchrun_rank(preset, settings, out)
+    if manifest is not None:
+        summary = {"dataset": str(out), "workers": int(os.environ["WORLD_SIZE"]), "samples": manifest.samples}
+        print(json.dumps({**summary, **manifest.statistics.summary()}, indent=1))
     return 0
 
 

@@ -83,6 +83,7 @@ class CollectSettings:
     rollout_substeps: int | None = None  # physics steps per control step in the sample worlds
     rollout_solver_iterations: int | None = None  # the sample worlds' solver iteration cap
     contact_filter: ContactFilter | None = None  # keep only episodes of these contact modes (default: the preset's)
+    device: str | None = None  # warp's CUDA device (a torchrun rank's own); None: the default one
 
     @property
     def rollout(self) -> RolloutOptions:
@@ -121,7 +122,14 @@ class Collector:
         seed = settings.seed + SEED_STRIDE * len(self.manifest.shards)  # a resumed run draws new episodes
         cost = cost_model(preset.task, preset.weights)
         self.assembly = assemble(
-            task, cost, preset.planner, tiles=m, backend=settings.backend, seed=seed, rollout=settings.rollout
+            task,
+            cost,
+            preset.planner,
+            tiles=m,
+            backend=settings.backend,
+            seed=seed,
+            rollout=settings.rollout,
+            device=settings.device,
         )
         self.starts, self.rollouts, self.smpc = self.assembly.plant, self.assembly.rollouts, self.assembly.smpc
         if not self.manifest.fields:

@@ -1,12 +1,17 @@
-"""Collection spread over processes (one per GPU): disjoint seeds and episode ids, one dataset.
+"""Collection spread over processes: disjoint seeds and episode ids, one dataset.
 
-Worker i runs `smpc2rl collect` into `DIR/workers/<i>/`, a complete dataset of its own
-(so each resumes on its own), with seed `seed + i * WORKER_SEED_STRIDE`, episode ids from
-`i * WORKER_EPISODE_STRIDE`, its share of the samples and, given devices, only its GPU
-visible. When all have finished, `DIR/manifest.json` lists every worker's shards (paths
-relative to DIR) with their checksums and the merged teacher statistics, so DIR reads
-like any dataset. Rerunning the command resumes the workers and merges again. The
-parent holds DIR's lock and each worker its own folder's (`tasks.locks`).
+Worker i collects into `DIR/workers/<i>/`, a complete dataset of its own (so each resumes
+on its own), with seed `seed + i * WORKER_SEED_STRIDE`, episode ids from
+`i * WORKER_EPISODE_STRIDE` and its share of the samples. When all have finished,
+`DIR/manifest.json` lists every worker's shards (paths relative to DIR) with their
+checksums and the merged teacher statistics, so DIR reads like any dataset. Rerunning
+the command resumes the workers and merges again. Each worker holds its own folder's
+lock (`tasks.locks`), the merger DIR's.
+
+Two launchers: `collect --workers N` starts the workers as subprocesses on this host
+(given devices, each sees only its GPU), and `torchrun ... -m workbench.cli collect`
+makes every rank a worker, on as many nodes as the rendezvous joins (DIR on a folder they
+share); rank 0 merges once all ranks are done.
 """
 
 from __future__ import annotations
@@ -14,14 +19,22 @@ from __future__ import annotations
 import os
 import subprocess
 import sys
+from dataclasses import replace
+from datetime import timedelta
 from pathlib import Path
+
+import torch
+import torch.distributed as dist
 
 from rl.dataset import DatasetError, Manifest, ShardRecord, Statistics, load_manifest, save_manifest
 from tasks.locks import folder_lock
-from workbench.collection.collect import CollectSettings
+from workbench.collection.collect import CollectSettings, collect
 from workbench.planning.seeds import WORKER_SEED_STRIDE
+from workbench.presets import Preset
 
 WORKER_EPISODE_STRIDE = 1_000_000_000
+# A rank that finishes early waits at the barrier for the slowest: collection can take days.
+RANK_BARRIER_TIMEOUT = timedelta(days=7)
 
 
 def gpu_devices(spec: str, available: int) -> list[str]:
@@ -50,22 +63,36 @@ def collect_parallel(
         return _collect_parallel(preset_path, settings, out, workers, devices)
 
 
+def worker_folder(out: Path, index: int) -> Path:
+    return out / "workers" / f"{index:02d}"
+
+
+def worker_settings(settings: CollectSettings, index: int, workers: int) -> CollectSettings:
+    """Worker `index`'s share of the samples, its own seed and its own episode ids."""
+    share = settings.samples // workers + (1 if index < settings.samples % workers else 0)
+    return replace(
+        settings,
+        samples=share,
+        seed=settings.seed + index * WORKER_SEED_STRIDE,
+        first_episode_id=index * WORKER_EPISODE_STRIDE,
+    )
+
+
 def _collect_parallel(
     preset_path: Path, settings: CollectSettings, out: Path, workers: int, devices: list[str] | None
 ) -> Manifest:
-    parts = [out / "workers" / f"{i:02d}" for i in range(workers)]
+    parts = [worker_folder(out, i) for i in range(workers)]
     running = []
     for index, part in enumerate(parts):
-        share = settings.samples // workers + (1 if index < settings.samples % workers else 0)
+        mine = worker_settings(settings, index, workers)
         command = [
             sys.executable, "-m", "workbench.cli", "collect", "--preset", str(preset_path),
-            "--dataset-samples", str(share), "--tiles", str(settings.tiles), "--backend", settings.backend,
-            "--seed", str(settings.seed + index * WORKER_SEED_STRIDE),
-            "--first-episode-id", str(index * WORKER_EPISODE_STRIDE),
-            "--shard-samples", str(settings.shard_samples), "--out", str(part),
-            "--max-episodes-without-success", str(settings.max_episodes_without_success),
+            "--dataset-samples", str(mine.samples), "--tiles", str(mine.tiles), "--backend", mine.backend,
+            "--seed", str(mine.seed), "--first-episode-id", str(mine.first_episode_id),
+            "--shard-samples", str(mine.shard_samples), "--out", str(part),
+            "--max-episodes-without-success", str(mine.max_episodes_without_success),
         ]  # fmt: skip
-        command += _rollout_flags(settings)
+        command += _rollout_flags(settings) + _filter_flags(settings)
         environment = dict(os.environ)
         if devices is not None:
             environment["CUDA_VISIBLE_DEVICES"] = devices[index].removeprefix("cuda:")
@@ -92,13 +119,42 @@ def _rollout_flags(settings: CollectSettings) -> list[str]:
     return [part for flag, value in flags.items() if value is not None for part in (flag, str(value))]
 
 
+def _filter_flags(settings: CollectSettings) -> list[str]:
+    """The collect command's flags for a contact filter given on the command line."""
+    chosen = settings.contact_filter
+    if chosen is None:
+        return []
+    return ["--contact-mode", ",".join(chosen.modes), "--min-mode-share", str(chosen.min_share)]
+
+
+def collect_as_torchrun_rank(preset: Preset, settings: CollectSettings, out: Path) -> Manifest | None:
+    """This process's part of a collection launched by torchrun (RANK, WORLD_SIZE and the
+    rendezvous in the environment): collect into its worker folder, wait for every rank,
+    and on rank 0 merge the manifest (None on the other ranks). On a GPU each rank plans on
+    `cuda:<LOCAL_RANK>`; gloo carries only the barrier, so the ranks need no GPU link."""
+    rank, workers = int(os.environ["RANK"]), int(os.environ["WORLD_SIZE"])
+    if settings.backend == "warp" and torch.cuda.is_available():
+        settings = replace(settings, device=f"cuda:{int(os.environ.get('LOCAL_RANK', '0'))}")
+    dist.init_process_group("gloo", timeout=RANK_BARRIER_TIMEOUT)
+    try:
+        collect(preset, worker_settings(settings, rank, workers), worker_folder(out, rank))
+        dist.barrier()
+        if rank != 0:
+            return None
+        with folder_lock(out):
+            return merge_workers(out, [worker_folder(out, i) for i in range(workers)])
+    finally:
+        dist.destroy_process_group()
+
+
 def merge_workers(out: Path, parts: list[Path]) -> Manifest:
     """Write DIR/manifest.json over the workers' datasets (atomic; the workers' stay)."""
     manifests = [load_manifest(part) for part in parts]
     first = manifests[0]
     for part, manifest in zip(parts, manifests, strict=True):
-        if manifest.preset_hash != first.preset_hash or manifest.fields != first.fields:
-            raise DatasetError(f"{part} was collected with another preset or schema than {parts[0]}")
+        same = (manifest.preset_hash, manifest.fields, manifest.contact_filter)
+        if same != (first.preset_hash, first.fields, first.contact_filter):
+            raise DatasetError(f"{part} was collected with another preset, schema or filter than {parts[0]}")
     shards = [
         ShardRecord(**{**record.model_dump(), "file": str(part.relative_to(out) / record.file)})
         for part, manifest in zip(parts, manifests, strict=True)
