@@ -17,11 +17,15 @@ collection jobs), and a browser lets any web page the user visits open a websock
 A refusal is HTTP 403 during the handshake, before any state is sent. viser has no hook
 for this, so `guard` wraps the `process_request` hook of this one server's websockets
 listener, found by its event loop; other servers in the process are untouched.
-Connections that opened before the guard was in place are cut.
+Connections that opened before the guard was in place are cut. The same hook holds the
+admitted websockets to the connection budget (`workbench.ui.budget`): too many tabs or
+too many handshakes at once are refused with HTTP 503, and each connection's incoming
+messages are read no faster than its budget.
 """
 
 from __future__ import annotations
 
+import asyncio
 import dataclasses
 import gc
 import hmac
@@ -35,12 +39,16 @@ from urllib.parse import urlsplit
 import viser
 from websockets.asyncio.server import Server, ServerConnection
 from websockets.http11 import Request, Response
+from websockets.protocol import State
+
+from workbench.ui.budget import ConnectionBudget, TokenBucket
 
 ANY_INTERFACE = ("", "0.0.0.0", "::")
 LOOPBACK_NAMES = ("localhost", "127.0.0.1", "::1")
 DEFAULT_PORTS = {"http": 80, "https": 443}
 NO_TOKEN = "The workbench opens only at the address `smpc2rl serve` printed: it carries this launch's access token.\n"
 FOREIGN_ORIGIN = "Refused: a page from another site cannot use the workbench.\n"
+RETRY_AFTER_S = 2
 
 
 @dataclass(frozen=True)
@@ -50,6 +58,7 @@ class AccessPolicy:
     token: str
     host: str
     port: int
+    budget: ConnectionBudget = dataclasses.field(default_factory=ConnectionBudget, compare=False)
 
     def page_path(self, path: str) -> str | None:
         """The path below the token (what viser serves), or None when the token is not there."""
@@ -88,14 +97,24 @@ class AccessPolicy:
             return connection.respond(http.HTTPStatus.FORBIDDEN, NO_TOKEN), request
         return None, request if websocket else dataclasses.replace(request, path=below)
 
+    def budgeted(self, connection: ServerConnection, open_clients: int) -> Response | None:
+        """A 503 when the budget refuses one more websocket; else its reads are metered."""
+        reason = self.budget.admit(open_clients)
+        if reason is not None:
+            refusal = connection.respond(http.HTTPStatus.SERVICE_UNAVAILABLE, f"Refused for now: {reason}.\n")
+            refusal.headers["Retry-After"] = str(RETRY_AFTER_S)
+            return refusal
+        _meter_reads(connection, self.budget.messages())
+        return None
+
 
 def new_token() -> str:
     return secrets.token_urlsafe(24)
 
 
-def guard(server: viser.ViserServer, token: str | None = None) -> AccessPolicy:
+def guard(server: viser.ViserServer, token: str | None = None, budget: ConnectionBudget | None = None) -> AccessPolicy:
     """Screen every request to `server` from now on, and cut any connection already open."""
-    policy = AccessPolicy(token or new_token(), server.get_host(), server.get_port())
+    policy = AccessPolicy(token or new_token(), server.get_host(), server.get_port(), budget or ConnectionBudget())
     loop = server._websock_server._background_event_loop
     listener = _listener(loop)
     installed: Future[None] = Future()
@@ -106,6 +125,8 @@ def guard(server: viser.ViserServer, token: str | None = None) -> AccessPolicy:
 
             def process_request(connection: ServerConnection, request: Request):
                 refusal, request = policy.screen(connection, request)
+                if refusal is None and "websocket" in request.headers.get("Upgrade", "").lower():
+                    refusal = policy.budgeted(connection, _open_websockets(listener))
                 if refusal is not None:
                     return refusal
                 return original(connection, request) if original is not None else None
@@ -120,6 +141,32 @@ def guard(server: viser.ViserServer, token: str | None = None) -> AccessPolicy:
     loop.call_soon_threadsafe(install)
     installed.result(timeout=30)
     return policy
+
+
+def _open_websockets(listener: Server) -> int:
+    """Websockets accepted and not closed, counting those whose handshake is still being sent."""
+    return sum(
+        1
+        for connection in listener.handlers
+        if connection.response is not None
+        and connection.response.status_code == http.HTTPStatus.SWITCHING_PROTOCOLS
+        and connection.state is not State.CLOSED
+    )
+
+
+def _meter_reads(connection: ServerConnection, bucket: TokenBucket) -> None:
+    """viser reads a connection's messages with `recv`: past the bucket, each read waits
+    (meanwhile unread frames fill the socket and TCP slows the sender)."""
+    receive = connection.recv
+
+    async def recv(*args, **kwargs):
+        message = await receive(*args, **kwargs)
+        wait_s = bucket.wait_s()
+        if wait_s:
+            await asyncio.sleep(wait_s)
+        return message
+
+    connection.recv = recv
 
 
 def _listener(loop: object) -> Server:
