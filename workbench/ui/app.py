@@ -29,8 +29,10 @@ from workbench.pipeline.jobs import JobManager
 from workbench.planning.smpc import PlannerConfig
 from workbench.presets import Preset, describe_errors, shipped_presets_folder
 from workbench.ui.access import guard
+from workbench.ui.budget import ConnectionBudget
 from workbench.ui.compare_panel import ComparePanel
 from workbench.ui.controls import add_field_widgets
+from workbench.ui.heap import HeapTrim, freeze_startup, unfreeze
 from workbench.ui.jobs_panel import JobsPanel
 from workbench.ui.live import LivePlanner, Snapshot
 from workbench.ui.optimizer_controls import OptimizerControls
@@ -62,14 +64,17 @@ class WorkbenchApp:
         adaptive_samples: bool | None = None,
         shadows: bool | None = None,
         idle_without_clients: bool = True,
+        connection_budget: ConnectionBudget | None = None,
     ) -> None:
         """`adaptive_samples`: adapt K to real time (default: on for the CPU backend).
         `shadows`: cast shadows in the scene (default: only with the GPU backend, since a
         machine without a GPU draws the page in software, where shadows multiply the cost
-        of every frame). `idle_without_clients`: the planner rests while no tab is open."""
+        of every frame). `idle_without_clients`: the planner rests while no tab is open.
+        `connection_budget`: what connections may cost (default: `workbench.ui.budget`'s)."""
         with contextlib.redirect_stdout(io.StringIO()):  # viser's banner shows an address without the token
             self.server = viser.ViserServer(host=host, port=port, verbose=False)
-        self.access = guard(self.server)  # before anything is drawn: a foreign page never sees state
+        # Before anything is drawn: a foreign page never sees state.
+        self.access = guard(self.server, budget=connection_budget)
         self.requested_port = port
         self.live = LivePlanner(
             preset, backend, realtime=realtime, rollout_substeps=rollout_substeps, adaptive_samples=adaptive_samples
@@ -86,6 +91,7 @@ class WorkbenchApp:
         self.frozen: Path | None = None  # the preset file jobs launch with (set by freeze or load)
         self._held = False  # the Compare panel is playing: the live planner waits, undrawn
         self._scene_lock = threading.Lock()  # a live frame being drawn finishes before a hold hides it
+        self.heap = HeapTrim()  # closed connections' memory goes back to the system
         self._build_scene()
         self._build_planner_panel()
         gui, manager = self.server.gui, JobManager(runs_dir)
@@ -107,6 +113,7 @@ class WorkbenchApp:
 
     # --- lifecycle ----------------------------------------------------------------------
     def start(self) -> None:
+        freeze_startup()  # later collections walk only what came after (workbench.ui.heap)
         self.live.start()
         self._thread.start()
 
@@ -116,6 +123,7 @@ class WorkbenchApp:
         self.live.stop()
         self._thread.join(timeout=5)
         self.server.stop()
+        unfreeze()
 
     @property
     def port(self) -> int:
@@ -282,6 +290,7 @@ class WorkbenchApp:
                     self._draw(snapshot)
                     self._last_snapshot = snapshot
             self.jobs.refresh()
+            self.heap.after_handshakes(self.access.budget.admitted, self.access.budget.last_handshake)
             time.sleep(max(0.0, 1 / RENDER_HZ - (time.perf_counter() - started)))
 
     def _draw(self, snapshot: Snapshot) -> None:
