@@ -142,7 +142,7 @@ class LivePlanner:
         self._install(assembly.smpc)
         self._episode_start = self.plant.get_state()
         self.episode = 0
-        self._pending: deque[Callable[[], None]] = deque()
+        self._pending: deque[tuple[str | None, Callable[[], None]]] = deque()  # (what it sets, edit)
         self._lock = threading.Lock()  # guards the edit queue
         self._plant_lock = threading.Lock()  # the plant is shared by executor and planner
         self._plant_step = 0  # executed plant steps, over all episodes
@@ -216,9 +216,13 @@ class LivePlanner:
             self._build(config.model_copy(update={"samples_per_tile": wanted}), keep_plans=True)
 
     # --- edits from the page (any thread; applied at the next replan) ----------------------
-    def _enqueue(self, edit: Callable[[], None]) -> None:
+    def _enqueue(self, edit: Callable[[], None], sets: str | None = None) -> None:
+        """An edit that `sets` a whole value (all weights, the goal) replaces a queued one
+        that sets the same: a slider dragged, or flooded, costs one edit per replan."""
         with self._lock:
-            self._pending.append(edit)
+            if sets is not None:
+                self._pending = deque(item for item in self._pending if item[0] != sets)
+            self._pending.append((sets, edit))
 
     def set_weights(self, weights: dict[str, float]) -> None:
         """Validated now (a bad value raises here, naming the field), applied at the next replan."""
@@ -228,7 +232,7 @@ class LivePlanner:
         def apply() -> None:
             self.smpc.set_weights(validated.model_dump())
 
-        self._enqueue(apply)
+        self._enqueue(apply, sets="weights")
 
     def set_planner(self, **changes: object) -> None:
         """Validated now against the user's settings so far, applied at the next replan."""
@@ -262,7 +266,7 @@ class LivePlanner:
             with self._plant_lock:
                 self.plant.goal[0] = goal.to(self.plant.goal)
 
-        self._enqueue(apply)
+        self._enqueue(apply, sets="goal")
 
     def reset(self, randomize: bool) -> None:
         """Restart: the same episode again, or a newly sampled one (object, start, goal)."""
@@ -285,7 +289,7 @@ class LivePlanner:
         with self._lock:
             edits = list(self._pending)
             self._pending.clear()
-        for edit in edits:
+        for _, edit in edits:
             edit()
 
     # --- episodes -------------------------------------------------------------------------
