@@ -1,4 +1,4 @@
-"""`smpc2rl bench sim|plan|learner|agree|ui`: the measurements behind docs/BENCHMARKS.md."""
+"""`smpc2rl bench sim|plan|learner|agree|ui|serve-load|serve-soak`: the measurements behind docs/BENCHMARKS.md."""
 
 from __future__ import annotations
 
@@ -14,6 +14,7 @@ from workbench.cli.options import Options
 from workbench.cli.planner_flags import add_planner_flags, add_rollout_flags, planner_config
 from workbench.cli.serve import default_serve_preset
 from workbench.planning.smpc import PlannerConfig
+from workbench.ui.budget import MAX_CLIENTS
 
 
 def add_parser(subparsers: argparse._SubParsersAction) -> None:
@@ -80,6 +81,45 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
     page.add_argument("--out", help="append JSON lines here")
     page.set_defaults(run=cmd_bench_ui)
 
+    load = bench_sub.add_parser(
+        "serve-load", help="the page on loopback under many tabs, connection churn and a slider flood"
+    )
+    load.add_argument(
+        "--presets",
+        type=lambda s: s.split(","),
+        default=["toy_push_cpu", "spot_box_push_cpu"],
+        help="comma-separated preset files or shipped preset names",
+    )
+    # The flood phase opens two tabs beside --clients, within the page's connection budget.
+    load.add_argument("--clients", type=_within(1, MAX_CLIENTS - 2), default=20, help="tabs open at once")
+    load.add_argument(
+        "--cycles", type=_within(1, 10_000), default=1200, help="connect/disconnect cycles (bursts of --clients)"
+    )
+    load.add_argument(
+        "--flood-per-s", type=_within(1, 10_000, float), default=1000.0, help="slider updates per second from one tab"
+    )
+    add_field_flag(load, Options, "seconds", default=20.0, help="per phase")
+    load.add_argument("--out", help="append JSON lines here")
+    load.set_defaults(run=cmd_bench_serve_load)
+
+    soak = bench_sub.add_parser("serve-soak", help="the page for a while, one tab moving a slider every second")
+    soak.add_argument("--preset", default="toy_push_cpu", help="a preset file or a shipped preset's name")
+    add_field_flag(soak, Options, "seconds", default=600.0)
+    soak.add_argument("--out", help="append JSON lines here")
+    soak.set_defaults(run=cmd_bench_serve_soak)
+
+
+def _within(low: float, high: float, kind: type = int):
+    """An argparse type: a number of `kind` in [low, high], else an error naming the range."""
+
+    def parse(text: str):
+        value = kind(text)
+        if not low <= value <= high:
+            raise argparse.ArgumentTypeError(f"{text} is not in [{low}, {high}]")
+        return value
+
+    return parse
+
 
 def cmd_bench_sim(args: argparse.Namespace) -> int:
     from workbench.benches import sim as bench_sim
@@ -138,4 +178,21 @@ def cmd_bench_ui(args: argparse.Namespace) -> int:
 
     preset = args.preset or default_serve_preset(None, args.backend)
     bench_ui(preset, args.backend, args.seconds, args.port, args.out, browser=not args.no_browser)
+    return 0
+
+
+def cmd_bench_serve_load(args: argparse.Namespace) -> int:
+    from workbench.benches.serve_load import bench_serve_load
+    from workbench.presets import find_preset
+
+    presets = [find_preset(name) for name in args.presets]
+    bench_serve_load(presets, args.clients, args.cycles, args.flood_per_s, args.seconds, args.out)
+    return 0
+
+
+def cmd_bench_serve_soak(args: argparse.Namespace) -> int:
+    from workbench.benches.serve_load import bench_serve_soak
+    from workbench.presets import find_preset
+
+    bench_serve_soak(find_preset(args.preset), args.seconds, args.out)
     return 0
