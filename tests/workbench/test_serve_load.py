@@ -8,6 +8,7 @@ here are the server's), as `smpc2rl bench serve-load` drives them.
 from __future__ import annotations
 
 import gc
+import json
 import logging
 from collections.abc import Iterator
 from pathlib import Path
@@ -25,6 +26,7 @@ from workbench.benches.serve_load import (
     resident_mb,
     start_app,
 )
+from workbench.cli.main import main
 from workbench.ui.app import WorkbenchApp
 from workbench.ui.budget import LOG_EVERY_S, ConnectionBudget
 from workbench.ui.heap import QUIET_S
@@ -163,3 +165,15 @@ def test_a_soak_with_a_slider_moved_every_second_grows_nothing_and_logs_nothing(
     assert row["slider_moves"] >= 50 and row["clients_with_scene_updates"] == 1
     assert row["threads_end"] - row["threads_start"] <= 2
     assert row["resident_mb_end"] - row["resident_mb_start"] < 10.0
+
+
+@pytest.mark.slow
+def test_the_serve_load_command_writes_one_row_per_preset_with_every_phase(tmp_path: Path) -> None:
+    out = tmp_path / "load.jsonl"
+    command = "bench serve-load --presets toy_push_cpu --clients 4 --cycles 40 --seconds 2"
+    main([*command.split(), "--out", str(out)])
+    (row,) = [json.loads(line) for line in out.read_text().splitlines()]
+    for phase in ("one_client", "many_clients", "many_clients_after_burst", "flood"):
+        assert row[phase]["clients_with_scene_updates"] == row[phase]["clients"] > 0
+    assert row["burst"]["opened"] + row["burst"]["refused"] == 40
+    assert row["churn_unmetered"]["opened"] == 40 and row["churn_unmetered"]["heap_trims"] >= 1
