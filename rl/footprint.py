@@ -67,6 +67,13 @@ def _stepped(task: Task, backend: Backend, nworld: int, model: mujoco.MjModel, d
 def measure_world(task: Task, backend: Backend, model: mujoco.MjModel, device: str | None) -> WorldCost:
     """One world's memory on its device, from probes (see the module docstring); never
     less than its state row."""
+    # The probes build robots whose networks draw from torch's global generator: forked, so
+    # a run draws the same weights whether or not it was measured.
+    with torch.random.fork_rng(devices=[]):
+        return _measure_world(task, backend, model, device)
+
+
+def _measure_world(task: Task, backend: Backend, model: mujoco.MjModel, device: str | None) -> WorldCost:
     warm, small, large = PROBE_WORLDS
     probes = [_stepped(task, backend, warm, model, device)]
     where = _on(probes[0].device)

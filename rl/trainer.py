@@ -179,6 +179,14 @@ class Trainer:
         with bar:
             if self.env_steps < total_env_steps and self._out_of_time(clock_started, max_wall_s):
                 self.stopped_early = True  # set-up took the whole limit: not one step
+                if self.group.leader:
+                    self.save(self.out / "checkpoint.pt")  # a run folder always holds a checkpoint
+                    log.warning(
+                        "set-up took %.0f s of the %.0f s limit (max_wall_s): no step was taken; "
+                        "a rerun with the same limit would take none either",
+                        time.perf_counter() - clock_started,
+                        max_wall_s,
+                    )
             while self.env_steps < total_env_steps and not self.stopped_early:
                 # The step after each evaluation is timed, phase by phase, with device syncs
                 # (timing every step would stall a GPU run); its numbers go in the next row.

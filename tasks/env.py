@@ -144,8 +144,9 @@ class Env:
         rows' scales, so a policy and its teacher can face the very same episodes."""
         index = self.sim.indices(worlds)
         self.sim.reset(index)
-        self.set_state(starts, index)
+        self.scales[index] = starts[:, -3:].to(self.scales)  # the row's object scales, before its physics
         self._apply_scales(index)
+        self.set_state(starts, index)
         self._draw_deployment(index)
         actor, critic = self.observe()
         return self._begin_history(actor, index), critic

@@ -14,7 +14,7 @@ from typing import Any
 
 from pydantic import BaseModel
 
-from tasks.base import Range, TaskConfig
+from tasks.base import DeploymentRandomization, Range, TaskConfig
 
 MAX_WIDEN_FACTOR = 10.0
 
@@ -40,6 +40,8 @@ def widened(config: TaskConfig, factor: float) -> TaskConfig:
 def _widen(model: BaseModel, factor: float) -> dict[str, Any]:
     out = model.model_dump()
     for name, value in model:
+        if isinstance(value, DeploymentRandomization):
+            continue  # the robot's latency and noise, not where episodes start
         if isinstance(value, Range):
             centre, half = (value.low + value.high) / 2, (value.high - value.low) / 2 * factor
             out[name] = {"low": centre - half, "high": centre + half}

@@ -28,6 +28,17 @@ def test_a_world_is_measured_on_its_backend_and_costs_at_least_its_state_row() -
     assert cost.sizes["actor_obs"] > 0 and cost.sizes["action"] == 2
 
 
+def test_measuring_leaves_torchs_generator_where_it_was() -> None:
+    """Spot's probes build its walking network, whose layers draw their initial weights:
+    a measured run must start from the weights an unmeasured one would."""
+    import torch
+
+    task = make_task("spot_reach")
+    before = torch.random.get_rng_state()
+    measure_world(task, "mujoco", task.build_model(), None)
+    assert torch.equal(torch.random.get_rng_state(), before)
+
+
 def test_a_million_worlds_that_do_not_fit_are_refused_before_any_is_built(
     tmp_path: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:
