@@ -7,12 +7,15 @@ from /proc/self/status are the server's. While each phase runs, a sampler record
 server's resident memory, its thread count and the time of every replan (`live.plans`),
 whose longest gap says whether connection handling starved the planner.
 
-serve-load, per preset: one tab (the baseline); N tabs; C connect/disconnect cycles in
-bursts of N; N tabs again; then N tabs while one more floods a cost-weight slider and
-another keeps dropping connections halfway through a frame. Each phase is bounded by
-its seconds (or its cycle count). serve-soak: one tab moving a slider every second for
-S seconds; memory and threads at the start and the end, and anything logged at warning
-level or above, or printed as a traceback.
+serve-load, per preset, with the page's connection budget (`workbench.ui.budget`): one
+tab (the baseline); N tabs; C connect/disconnect cycles in bursts of N (most refused
+past the budget's burst); N tabs again; then N tabs while one more floods a cost-weight
+slider and another keeps dropping connections halfway through a frame. Then, on a fresh
+page whose handshakes are not metered, C cycles that all go through: the memory they
+leave behind once the page has cleaned up (`workbench.ui.heap`), resident and in use by
+the C allocator. Each phase is bounded by its seconds (or its cycle count). serve-soak:
+one tab moving a slider every second for S seconds; memory and threads at the start and
+the end, and anything logged at warning level or above, or printed as a traceback.
 """
 
 from __future__ import annotations

@@ -5,7 +5,7 @@ interpreter with it. A handshake is not free: viser builds a client handle and r
 the whole scene (meshes, GUI) to the new tab, and each message a tab sends runs its
 handlers there and, for a widget, a callback on viser's thread pool. Measured on a
 two-core CPU, bursts of reconnecting tabs cut the planner to a fraction of its replans
-and a tab flooding a slider at 1,000 updates/s halved them (docs/BENCHMARKS.md). So
+and a tab flooding a slider at 1,000 updates/s cut them by more than half (docs/BENCHMARKS.md). So
 the access guard (`workbench.ui.access`) holds connections to a budget:
 
 - at most `MAX_CLIENTS` page websockets open at once; one more is refused (HTTP 503);
