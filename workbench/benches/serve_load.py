@@ -262,8 +262,8 @@ def served_phases(app: WorkbenchApp, clients: int, cycles: int, flood_per_s: flo
 
 
 def unmetered_churn(app: WorkbenchApp, clients: int, cycles: int, seconds: float) -> dict:
-    """C handshakes that all go through (no handshake rate): the memory a connection leaves
-    behind, before and after the page's heap trim has had its pause."""
+    """C handshakes that all go through (no handshake rate): the memory they leave behind
+    once the page has cleaned up after them (or QUIET_WAIT_S has passed)."""
     hold_phase(app, 1, min(seconds, 5.0))  # warm-up, as above
     trims, in_use = app.heap.trims, heap_in_use_mb()
     churn = churn_phase(app, cycles, clients, seconds)
@@ -308,6 +308,7 @@ class _Tee(io.TextIOBase):
 def bench_serve_soak(preset: Path, seconds: float, out: str | None) -> dict:
     errors, tee = _Errors(), _Tee(sys.stderr)
     logging.getLogger().addHandler(errors)
+    logging.captureWarnings(True)  # a Python warning (viser warns of writes to closed tabs) counts too
     with tempfile.TemporaryDirectory(prefix="serve-soak-") as folder, contextlib.redirect_stderr(tee):
         app = start_app(preset, Path(folder), adaptive_samples=None)  # exactly as `serve` plans
         try:
@@ -319,6 +320,7 @@ def bench_serve_soak(preset: Path, seconds: float, out: str | None) -> dict:
             threads_end = threading.active_count()
         finally:
             app.stop()
+            logging.captureWarnings(False)
             logging.getLogger().removeHandler(errors)
     tracebacks = tee.copy.getvalue().count("Traceback")
     row = {
