@@ -13,7 +13,7 @@ import pytest
 import torch
 from tabs import free_port
 
-from rl.dataset import load_manifest, read_dataset
+from rl.dataset import DatasetError, load_manifest, read_dataset
 from workbench.collection.collect import CollectSettings
 from workbench.collection.parallel import WORKER_EPISODE_STRIDE, _rollout_flags, collect_parallel, gpu_devices
 
@@ -92,3 +92,19 @@ def test_torchrun_on_two_nodes_collects_one_dataset_that_rank_0_merges(tmp_path:
     assert workers[0].seed != workers[1].seed
     episodes = np.unique(arrays["episode_id"])
     assert (episodes < WORKER_EPISODE_STRIDE).any() and (episodes >= WORKER_EPISODE_STRIDE).any()
+
+
+def test_workers_collected_on_other_physics_are_not_merged_into_one_dataset(tmp_path: Path) -> None:
+    from rl.dataset import save_manifest
+    from workbench.collection.collect import collect
+    from workbench.collection.parallel import merge_workers, worker_folder, worker_settings
+    from workbench.presets import load_preset
+
+    settings = CollectSettings(samples=60, tiles=4, shard_samples=60, progress=False)
+    parts = [worker_folder(tmp_path, i) for i in range(2)]
+    for index, part in enumerate(parts):
+        collect(load_preset(PRESET), worker_settings(settings, index, 2), part)
+    other = load_manifest(parts[1])
+    save_manifest(parts[1], other.model_copy(update={"libraries": {**other.libraries, "mujoco-warp": "0.0.1"}}))
+    with pytest.raises(DatasetError, match="on other physics"):
+        merge_workers(tmp_path, parts)

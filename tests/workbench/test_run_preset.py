@@ -49,3 +49,23 @@ def test_missed_thresholds_are_named() -> None:
     verdicts = {v.name: v for v in _verdicts(strict, teacher, policy)}
     assert verdicts["teacher_success"].passed and verdicts["policy_success"].passed
     assert not verdicts["policy_time_ratio"].passed and verdicts["policy_time_ratio"].measured == pytest.approx(0.75)
+
+
+def test_the_reports_command_names_every_flag_that_changed_its_numbers() -> None:
+    from dataclasses import asdict
+
+    from workbench.pipeline.budgets import BUDGETS
+    from workbench.pipeline.report import reproducing_command
+
+    shipped = load_preset(PRESET)
+    report = {
+        "preset": shipped.name, "preset_hash": shipped.content_hash, "budget": "cpu", "backend": "mujoco",
+        "budget_settings": asdict(BUDGETS["cpu"]),
+    }  # fmt: skip
+    assert reproducing_command(report) == f"smpc2rl run-preset {shipped.name} --budget cpu"
+    changed = {**asdict(BUDGETS["cpu"]), "samples": 123, "train_steps": 456}
+    edited = {**report, "preset_hash": "another", "backend": "warp", "budget_settings": changed, "train_wall_s": 60.0}
+    assert reproducing_command(edited) == (
+        "smpc2rl run-preset <run folder>/preset.json --budget cpu --backend warp --dataset-samples 123 "
+        "--train-steps 456 --train-wall-s 60"
+    )

@@ -27,6 +27,7 @@ import torch
 import torch.distributed as dist
 
 from rl.dataset import DatasetError, Manifest, ShardRecord, Statistics, load_manifest, save_manifest
+from rl.provenance import PHYSICS
 from tasks.locks import folder_lock
 from workbench.collection.collect import CollectSettings, collect
 from workbench.planning.seeds import WORKER_SEED_STRIDE
@@ -137,8 +138,16 @@ def collect_as_torchrun_rank(preset: Preset, settings: CollectSettings, out: Pat
         settings = replace(settings, device=f"cuda:{int(os.environ.get('LOCAL_RANK', '0'))}")
     dist.init_process_group("gloo", timeout=RANK_BARRIER_TIMEOUT)
     try:
-        collect(preset, worker_settings(settings, rank, workers), worker_folder(out, rank))
-        dist.barrier()
+        failed = torch.zeros(1)
+        try:
+            collect(preset, worker_settings(settings, rank, workers), worker_folder(out, rank))
+        except Exception:
+            failed += 1  # told to every rank below, so none waits on a barrier the failed one never reaches
+            dist.all_reduce(failed)
+            raise
+        dist.all_reduce(failed)  # the barrier: every rank's outcome
+        if failed.item():
+            raise DatasetError(f"{int(failed.item())} collection rank(s) failed; see their logs; rerun to resume")
         if rank != 0:
             return None
         with folder_lock(out):
@@ -155,6 +164,12 @@ def merge_workers(out: Path, parts: list[Path]) -> Manifest:
         same = (manifest.preset_hash, manifest.fields, manifest.contact_filter)
         if same != (first.preset_hash, first.fields, first.contact_filter):
             raise DatasetError(f"{part} was collected with another preset, schema or filter than {parts[0]}")
+        physics = {name: manifest.libraries.get(name) for name in PHYSICS}
+        if physics != {name: first.libraries.get(name) for name in PHYSICS}:
+            raise DatasetError(
+                f"{part} was collected on {physics}, {parts[0]} on other physics: one dataset is one simulator; "
+                "install the same versions on every node"
+            )
     shards = [
         ShardRecord(**{**record.model_dump(), "file": str(part.relative_to(out) / record.file)})
         for part, manifest in zip(parts, manifests, strict=True)

@@ -15,6 +15,8 @@ from datetime import UTC, datetime
 from pathlib import Path
 
 from tasks.files import write_atomic, write_bytes_atomic
+from workbench.pipeline.budgets import BUDGETS
+from workbench.presets import load_preset, shipped_presets_folder
 
 
 def write_report(out: Path, report: dict, metrics: Path) -> None:
@@ -32,9 +34,23 @@ def write_report(out: Path, report: dict, metrics: Path) -> None:
 
 
 def reproducing_command(report: dict) -> str:
-    """The `run-preset` call that makes this report (into any folder: a rerun resumes)."""
-    backend = "" if report["backend"] == "mujoco" else f" --backend {report['backend']}"
-    return f"smpc2rl run-preset {report['preset']} --budget {report['budget']}{backend}"
+    """The `run-preset` call that makes this report: the shipped preset by name, any other
+    by the copy the run folder keeps (`preset.json`), with every flag that changed the
+    budget or the training's wall clock."""
+    shipped = shipped_presets_folder() / f"{report['preset']}.json"
+    same = shipped.is_file() and load_preset(shipped).content_hash == report["preset_hash"]
+    parts = ["smpc2rl run-preset", report["preset"] if same else "<run folder>/preset.json"]
+    parts.append(f"--budget {report['budget']}")
+    if report["backend"] != "mujoco":
+        parts.append(f"--backend {report['backend']}")
+    budget, settings = BUDGETS[report["budget"]], report["budget_settings"]
+    if settings["samples"] != budget.samples:
+        parts.append(f"--dataset-samples {settings['samples']}")
+    if settings["train_steps"] != budget.train_steps:
+        parts.append(f"--train-steps {settings['train_steps']}")
+    if report.get("train_wall_s") is not None:
+        parts.append(f"--train-wall-s {report['train_wall_s']:g}")
+    return " ".join(parts)
 
 
 @contextmanager

@@ -101,6 +101,7 @@ def run_preset(
         "preset": preset.name,
         "task": preset.task,
         "budget_settings": asdict(budget),
+        "train_wall_s": train_wall_s,
         "teacher": teacher,
         "dataset": load_manifest(dataset).statistics.summary(),
         "training": training,
