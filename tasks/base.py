@@ -90,7 +90,9 @@ class DeploymentRandomization(StrictModel):
     policy meets it in training (`deploy sim2sim` adds the same at run time: a policy
     trained without it falls in a fifth of its reach episodes at three cycles of latency).
     Off by default, as in the paper; the actor's observations only, never the critic's or
-    the planner's."""
+    the planner's. An expert dataset holds the teacher's observations as its sample worlds
+    recorded them, without latency: mixed in, they teach the mapping the deployed policy
+    starts from, and the online transitions the delayed one."""
 
     max_latency_cycles: int = Field(
         default=0,

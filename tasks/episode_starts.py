@@ -1,9 +1,9 @@
 """Episode start states drawn from a seed alone, so different runs face the same episodes.
 
-A policy's evaluation and its teacher's planning loop each used to draw their episodes
-from their own simulator's generator, interleaved with whatever else that generator fed
-(batch sizes, restarts, tiles): the same seed gave different episodes, and comparing a
-policy with its teacher compared two samples. Here episode i depends only on the task,
+Drawn from a simulator's own generator, episodes depend on whatever else that generator
+feeds (batch sizes, restarts, tiles): the same seed would give a policy's evaluation and
+its teacher's planning loop different episodes, and comparing them would compare two
+samples. Here episode i depends only on the task,
 its config, the seed and i: it is drawn in a one-world MuJoCo environment (resets only,
 no stepping, so drawing 100 costs well under a second) and handed over as the state row
 `Env.start` restarts a world from, on either backend. A longer run's first episodes are

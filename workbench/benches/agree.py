@@ -16,22 +16,22 @@ from __future__ import annotations
 import json
 import platform
 from datetime import UTC, datetime
-from pathlib import Path
 
 import mujoco
 import torch
 
 from costs.registry import cost_model
+from rl.provenance import library_versions
 from tasks import episode_starts
 from tasks.env import Env
 from tasks.registry import make_task
 from tasks.robots.base import CONTROL_DT
+from workbench.benches.sim import append_row
 from workbench.planning.loop import PlanningLoop
 from workbench.planning.smpc import PlannerConfig
 
 RANDOM_HOLD_STEPS = 10  # a random action is held this long (one spline segment's worth)
 REPORT_EVERY_S = 0.5
-DEFAULT_SAMPLES = 32  # K: the CPU presets'; the check is of the physics, not of the plan
 
 
 def random_actions(steps: int, size: int, seed: int) -> torch.Tensor:
@@ -111,7 +111,7 @@ def bench_agree(
     device: str | None = None,
     out: str | None = None,
 ) -> dict:
-    config = config or PlannerConfig(samples_per_tile=DEFAULT_SAMPLES)
+    config = config or PlannerConfig(samples_per_tile=32)  # the CPU presets' K
     start = episode_starts.draw(make_task(task_name), 1, seed)
     size = make_task(task_name).robot.limits.size
     random = replay(task_name, start, random_actions(steps, size, seed), device)
@@ -123,28 +123,17 @@ def bench_agree(
         "warp_device": random.pop("warp_device"),
         "host": platform.processor() or platform.machine(),
         "mujoco": mujoco.__version__,
-        "mujoco_warp": _version("mujoco-warp"),
-        "warp": _version("warp-lang"),
+        "mujoco_warp": library_versions()["mujoco-warp"],
+        "warp": library_versions()["warp-lang"],
         "seed": seed,
         "samples_per_tile": config.samples_per_tile,
         "random": random,
         "teacher": _without_device(replay(task_name, start, teacher, device)),
         "first_plan": first_plan_gap(task_name, start, config, seed, device),
     }
-    if out:
-        with Path(out).open("a") as handle:
-            handle.write(json.dumps(row) + "\n")
+    append_row(out, row)
     print(json.dumps(row, indent=1))
     return row
-
-
-def _version(distribution: str) -> str | None:
-    from importlib.metadata import PackageNotFoundError, version
-
-    try:
-        return version(distribution)
-    except PackageNotFoundError:
-        return None
 
 
 def _without_device(result: dict) -> dict:

@@ -16,6 +16,8 @@ from workbench.cli.serve import default_serve_preset
 from workbench.planning.smpc import PlannerConfig
 from workbench.ui.budget import MAX_CLIENTS
 
+AGREE_PLANNER = PlannerConfig(samples_per_tile=32)  # the CPU presets' K: the check is of the physics
+
 
 def add_parser(subparsers: argparse._SubParsersAction) -> None:
     bench = subparsers.add_parser("bench", help="benchmarks (results go to docs/BENCHMARKS.md)")
@@ -64,11 +66,13 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
     learning.set_defaults(run=cmd_bench_learner)
 
     agree = bench_sub.add_parser("agree", help="classic MuJoCo against MuJoCo Warp: same start, same actions")
-    agree.add_argument("--tasks", type=lambda s: s.split(","), default=["toy_push", "spot_reach"])
+    agree.add_argument(
+        "--tasks", type=lambda s: s.split(","), default=["toy_push", "spot_reach"], help="comma-separated"
+    )
     add_field_flag(agree, Options, "steps", default=100, help="control steps (50 Hz) per action sequence")
     add_field_flag(agree, Options, "seed")
     agree.add_argument("--device", help="warp's device (default: cuda when there is one, else cpu)")
-    add_planner_flags(agree, from_preset=False)
+    add_planner_flags(agree, from_preset=False, base=AGREE_PLANNER)
     agree.add_argument("--out", help="append JSON lines here")
     agree.set_defaults(run=cmd_bench_agree, allowed={"tasks": TASKS})
 
@@ -165,10 +169,10 @@ def cmd_bench_learner(args: argparse.Namespace) -> int:
 
 
 def cmd_bench_agree(args: argparse.Namespace) -> int:
-    from workbench.benches.agree import DEFAULT_SAMPLES, bench_agree
+    from workbench.benches.agree import bench_agree
 
     for task in args.tasks:
-        config = planner_config(args, PlannerConfig(samples_per_tile=DEFAULT_SAMPLES))
+        config = planner_config(args, AGREE_PLANNER)
         bench_agree(task, args.steps, args.seed, config, args.device, args.out)
     return 0
 

@@ -23,9 +23,10 @@ _PLANNER_FLAGS = {
 }
 
 
-def add_planner_flags(parser: argparse.ArgumentParser, *, from_preset: bool) -> None:
-    """`from_preset`: the command overrides a preset's planner (plan, tune), not
-    `PlannerConfig()` (bench plan), so the help's defaults are the preset's."""
+def add_planner_flags(parser: argparse.ArgumentParser, *, from_preset: bool, base: PlannerConfig | None = None) -> None:
+    """`from_preset`: the command overrides a preset's planner (plan, tune), not `base`
+    (default `PlannerConfig()`; bench plan), so the help's defaults are the preset's."""
+    base = base or PlannerConfig()
 
     def shown(default: object) -> str:
         return f"the preset's, else {default}" if from_preset else str(default)
@@ -37,7 +38,7 @@ def add_planner_flags(parser: argparse.ArgumentParser, *, from_preset: bool) -> 
             PlannerConfig,
             name,
             default=None,
-            shown_default=shown(PlannerConfig.model_fields[name].default),
+            shown_default=shown(getattr(base, name)),
             metavar=metavar,
             deprecated=deprecated,
         )

@@ -113,11 +113,10 @@ def _teacher_on_same_episodes(preset: Preset, policy: dict, args: argparse.Names
         args.seed,
         args.teacher_tiles,
     )
-    times = teacher.pop("episode_times_s")
     return {
         "teacher_preset": preset.name,
-        "teacher_on_same_episodes": {**teacher, "episode_times_s": times},
-        "paired": paired(policy["policy_episode_times_s"], times),
+        "teacher_on_same_episodes": teacher,
+        "paired": paired(policy["policy_episode_times_s"], teacher["episode_times_s"]),
     }
 
 

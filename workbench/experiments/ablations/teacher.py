@@ -18,7 +18,7 @@ from workbench.planning.same_episodes import teacher_on_episodes as plan_on_epis
 from workbench.presets import Preset
 
 # A figure's evaluation runs in blocks of at most this many episodes, block b on seed
-# EVAL_SEED + b, as its earlier reports did.
+# EVAL_SEED + b, so a larger evaluation keeps the episodes of a smaller one.
 EVALUATION_WORLDS = 64
 
 
