@@ -17,6 +17,10 @@ import torch
 from tasks.base import Task
 from tasks.env import Env
 
+DRAW = "episode_starts-1"
+"""How evaluations draw their episodes, for stores whose numbers depend on it (a grid
+folder refuses to mix cells evaluated on another draw). Changes with `draw`'s rule."""
+
 
 def draw(task: Task, episodes: int, seed: int) -> torch.Tensor:
     """(episodes, state width) start rows for `Env.start`, in episode order."""

@@ -35,6 +35,7 @@ import torch
 from rl.completion import completion_times
 from rl.dataset import load_manifest
 from rl.run import evaluate_checkpoint
+from tasks import episode_starts
 from tasks.files import read_document, write_atomic
 from tasks.locks import folder_lock
 from tasks.logs import configure_logging
@@ -143,6 +144,7 @@ def _plan(
             "budget": budget_name,
             "budget_settings": asdict(budget),
             "backend": backend,
+            "episodes": episode_starts.DRAW,
         },
         seeds,
     )
