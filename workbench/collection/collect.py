@@ -360,7 +360,10 @@ def open_dataset(preset: Preset, settings: CollectSettings, out: Path) -> Manife
 
 def collect(preset: Preset, settings: CollectSettings, out: Path) -> Manifest:
     """Collect into `out` until it holds `settings.samples`; rerun after a kill to resume.
-    Holds `out`'s lock throughout: two writers would interleave shards and manifests."""
+    Holds `out`'s lock throughout: two writers would interleave shards and manifests. A
+    finished dataset is only checked, without the lock, so a read-only store serves too."""
+    if (out / "manifest.json").exists() and load_manifest(out).samples >= settings.samples:
+        return open_dataset(preset, settings, out)
     with folder_lock(out):
         manifest = open_dataset(preset, settings, out)
         if manifest.samples >= settings.samples:
