@@ -19,7 +19,17 @@ def test_the_planning_loop_runs_the_given_starts_in_order_and_says_which_episode
     loop = PlanningLoop(task, cost_model("toy_push"), PlannerConfig(samples_per_tile=16, horizon_steps=20), parallel=2)
     loop.restart(torch.arange(2), starts[:2])
     assert torch.equal(loop.plant.get_state(), starts[:2])
+    begun: list[torch.Tensor] = []
+    restart = loop.restart
+
+    def recording(worlds: torch.Tensor, rows: torch.Tensor | None = None) -> None:
+        restart(worlds, rows)
+        assert torch.equal(loop.plant.get_state(worlds), rows)  # each new episode starts from its row
+        begun.append(rows)
+
+    loop.restart = recording
     stats = loop.run(3, progress=False, starts=starts)
+    assert torch.equal(torch.cat(begun), starts)  # the first two side by side, then the third
     assert sorted(outcome.episode for outcome in stats.episode_outcomes) == [0, 1, 2]
     with pytest.raises(ValueError, match="starts has 3 rows for 4 episodes"):
         loop.run(4, progress=False, starts=starts)
