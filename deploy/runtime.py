@@ -81,15 +81,20 @@ class Runtime:
         clock=time.monotonic,
         max_state_age_s: float = 0.1,
         max_abs_state: float = 1e3,
+        low_level_source: StateSource | None = None,
     ) -> None:
         """`max_abs_state` bounds every qpos, qvel and goal entry (m, rad, m/s, rad/s): no
-        robot of these tasks is a kilometre away or turning a thousand radians a second."""
+        robot of these tasks is a kilometre away or turning a thousand radians a second.
+        `low_level_source`: the state the frozen low-level controller acts on, where it is
+        not the policy's (a walking controller on board reads the robot's own fresh state,
+        while the policy's arrives late); None: the same sample."""
         if shadow.nworld != 1:
             raise ValueError(f"the shadow model must have 1 world, not {shadow.nworld}")
         self.shadow = shadow
         self.policy = policy.eval()
         self.robot = robot
         self.source = source
+        self.low_level_source = low_level_source
         self.clock = clock
         self.max_state_age_s = max_state_age_s
         self.max_abs_state = max_abs_state
@@ -176,6 +181,13 @@ class Runtime:
         if float(action.abs().max()) > 1.0 + ACTION_TOLERANCE:
             self._stop(report, "policy output out of range [-1, 1]")
             return False
+        if self.low_level_source is not None:
+            fresh = self.low_level_source.read()
+            if fresh is None:
+                self._stop(report, "no state for the low-level controller")
+                return False
+            sim.qpos[0] = torch.as_tensor(fresh.qpos, dtype=sim.dtype)
+            sim.qvel[0] = torch.as_tensor(fresh.qvel, dtype=sim.dtype)
         targets = self.shadow.controller.act(sim.qpos, sim.qvel, action.clamp(-1.0, 1.0))
         self.robot.send(targets[0].double().cpu().numpy())
         return True

@@ -47,6 +47,11 @@ class Disturbances(StrictModel):
         le=4,
         description="how many control cycles old the state the policy sees is (the runtime stops at 0.1 s)",
     )
+    low_level_on_board: bool = Field(
+        default=False,
+        description="the frozen walking controller acts on the robot's fresh state, as one running on board "
+        "does, so noise and latency reach the policy only (default: it acts on the policy's late, noisy state)",
+    )
 
 
 class ExportedPolicy(torch.nn.Module):
@@ -115,7 +120,8 @@ def sim2sim(policy: Path, episodes: int, disturbances: Disturbances, seed: int =
         shadow.controller.reset(torch.arange(1))
         robot = SimulatedRobot(plant, clock=clock)
         source = DisturbedSource(robot, disturbances, seed + episode)
-        runtime = Runtime(shadow, actor, robot, source, clock=clock)
+        fresh = robot if disturbances.low_level_on_board else None
+        runtime = Runtime(shadow, actor, robot, source, clock=clock, low_level_source=fresh)
         report = RuntimeReport()
         for step in range(1, task.config.max_steps + 1):
             if not runtime.cycle(report):

@@ -8,7 +8,7 @@ import time
 import numpy as np
 import torch
 
-from deploy.runtime import Runtime, SimulatedRobot, StateSample
+from deploy.runtime import Runtime, RuntimeReport, SimulatedRobot, StateSample
 from rl.networks import Actor
 from tasks.env import Env
 from tasks.registry import make_task
@@ -79,3 +79,56 @@ def test_overruns_are_counted_and_reported() -> None:
     report = runtime.run(3, sleep=False)
     assert report.overruns == 3 and report.worst_cycle_s > 0.02
     assert "overran its 20 ms" in report.events[0]
+
+
+class _Sent:
+    """The simulated robot, keeping what it was sent."""
+
+    def __init__(self, robot: SimulatedRobot) -> None:
+        self.robot, self.targets = robot, []
+
+    def send(self, targets: np.ndarray) -> None:
+        self.targets.append(targets.copy())
+        self.robot.send(targets)
+
+    def hold(self) -> None:
+        self.robot.hold()
+
+
+def test_an_on_board_low_level_controller_acts_on_the_fresh_state_not_the_policys() -> None:
+    """Spot's walking controller maps state to joint targets: given a fresh source, the
+    targets follow the robot's state now, while the policy still sees its late sample."""
+    task = make_task("spot_reach", {"observation_noise": 0.0})
+    plant = Env(task, "mujoco", nworld=1, seed=0)
+    robot = SimulatedRobot(plant)
+    late = robot.read()
+    for _ in range(10):
+        plant.step(torch.full((1, plant.action_size), 0.5))
+    fresh = robot.read()
+
+    class Late:
+        def read(self) -> StateSample:
+            return StateSample(stamp_s=robot.read().stamp_s, qpos=late.qpos, qvel=late.qvel, goal=late.goal)
+
+    class Still(torch.nn.Module):
+        def forward(self, observation: torch.Tensor) -> torch.Tensor:
+            return torch.zeros(observation.shape[0], plant.action_size)
+
+    def first_targets(low_level_source: SimulatedRobot | None) -> np.ndarray:
+        shadow = Env(task, "mujoco", nworld=1, seed=1, model=plant.model)
+        sent = _Sent(robot)
+        runtime = Runtime(shadow, Still(), sent, Late(), low_level_source=low_level_source)
+        report = RuntimeReport()
+        assert runtime.cycle(report), report.stopped
+        return sent.targets[0]
+
+    def targets_from(sample: StateSample) -> np.ndarray:
+        shadow = Env(task, "mujoco", nworld=1, seed=1, model=plant.model)
+        qpos = torch.as_tensor(sample.qpos, dtype=shadow.sim.dtype)[None]
+        qvel = torch.as_tensor(sample.qvel, dtype=shadow.sim.dtype)[None]
+        return shadow.controller.act(qpos, qvel, torch.zeros(1, plant.action_size))[0].double().numpy()
+
+    on_board = first_targets(robot)
+    off_board = first_targets(None)
+    assert np.allclose(on_board, targets_from(fresh)) and np.allclose(off_board, targets_from(late))
+    assert not np.allclose(on_board, off_board)

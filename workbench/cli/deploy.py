@@ -20,6 +20,11 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
     add_field_flag(check, Disturbances, "position_noise_m", flag="--position-noise", dest="position_noise", metavar="S")
     add_field_flag(check, Disturbances, "velocity_noise", metavar="S")
     add_field_flag(check, Disturbances, "latency_cycles", flag="--latency", dest="latency", metavar="C")
+    check.add_argument(
+        "--low-level-on-board",
+        action="store_true",
+        help=Disturbances.model_fields["low_level_on_board"].description,
+    )
     add_field_flag(check, Options, "seed", default=1000)
     check.add_argument("--min-success", type=float, help="exit 1 below this success rate")
     check.add_argument("--out", help="write the summary JSON here")
@@ -28,7 +33,10 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
 
 def cmd_sim2sim(args: argparse.Namespace) -> int:
     disturbances = Disturbances(
-        position_noise_m=args.position_noise, velocity_noise=args.velocity_noise, latency_cycles=args.latency
+        position_noise_m=args.position_noise,
+        velocity_noise=args.velocity_noise,
+        latency_cycles=args.latency,
+        low_level_on_board=args.low_level_on_board,
     )
     summary = sim2sim(args.policy, args.episodes, disturbances, args.seed)
     emit(summary, args.out)
