@@ -176,4 +176,4 @@ def test_the_serve_load_command_writes_one_row_per_preset_with_every_phase(tmp_p
     for phase in ("one_client", "many_clients", "many_clients_after_burst", "flood"):
         assert row[phase]["clients_with_scene_updates"] == row[phase]["clients"] > 0
     assert row["burst"]["opened"] + row["burst"]["refused"] == 40
-    assert row["churn_unmetered"]["opened"] == 40 and row["churn_unmetered"]["heap_trims"] >= 1
+    assert row["churn_unmetered"]["opened"] == 40 and row["churn_unmetered"]["heap_trims"] >= 3

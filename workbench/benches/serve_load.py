@@ -23,6 +23,7 @@ from __future__ import annotations
 import contextlib
 import ctypes
 import ctypes.util
+import gc
 import io
 import json
 import logging
@@ -46,6 +47,7 @@ SAMPLE_S = 0.02
 # The unmetered churn: handshakes as fast as the tabs make them (memory, not the budget).
 UNMETERED_PER_S = 1e6
 QUIET_WAIT_S = 2 * QUIET_S + 1.0  # for the page's heap trim after the churn
+CHURN_ROUNDS = 3
 CLIENT_TIMEOUT_MARGIN_S = 120.0  # beyond a phase's own seconds: handshakes on a loaded machine
 
 
@@ -262,22 +264,37 @@ def served_phases(app: WorkbenchApp, clients: int, cycles: int, flood_per_s: flo
 
 
 def unmetered_churn(app: WorkbenchApp, clients: int, cycles: int, seconds: float) -> dict:
-    """C handshakes that all go through (no handshake rate): the memory they leave behind
-    once the page has cleaned up after them (or QUIET_WAIT_S has passed)."""
+    """C handshakes that all go through (no handshake rate), in CHURN_ROUNDS rounds with
+    the planner paused (its own allocations apart): the memory left behind after each
+    round once the page has cleaned up (or QUIET_WAIT_S has passed). The first round
+    sets the allocator's high-water mark; a leak shows as growth over the later ones."""
     hold_phase(app, 1, min(seconds, 5.0))  # warm-up, as above
-    trims, in_use = app.heap.trims, heap_in_use_mb()
-    churn = churn_phase(app, cycles, clients, seconds)
-    deadline = time.monotonic() + QUIET_WAIT_S
-    while app.heap.trims == trims and time.monotonic() < deadline:
-        time.sleep(0.05)
-    after = heap_in_use_mb()
+    app.live.pause(True)
+    memory, in_use, objects = [resident_mb()], [heap_in_use_mb()], [len(gc.get_objects())]
+    trims, churned = app.heap.trims, []
+    for round_cycles in _split(cycles, CHURN_ROUNDS):
+        churned.append(churn_phase(app, round_cycles, clients, seconds))
+        done = app.heap.trims  # the clean-up after the round comes a quiet QUIET_S later
+        deadline = time.monotonic() + QUIET_WAIT_S
+        while app.heap.trims == done and time.monotonic() < deadline:
+            time.sleep(0.05)
+        memory.append(resident_mb())
+        in_use.append(heap_in_use_mb())
+        objects.append(len(gc.get_objects()))
+    app.live.pause(False)
     return {
-        **churn,
-        "resident_mb_after_clean_up": round(resident_mb(), 1),
-        "heap_in_use_mb_start": None if in_use is None else round(in_use, 1),
-        "heap_in_use_mb_after_clean_up": None if after is None else round(after, 1),
+        "opened": sum(round_["opened"] for round_ in churned),
+        "refused": sum(round_["refused"] for round_ in churned),
+        "seconds": round(sum(round_["seconds"] for round_ in churned), 1),
+        "resident_mb_after_rounds": [round(value, 1) for value in memory],
+        "heap_in_use_mb_after_rounds": [None if value is None else round(value, 1) for value in in_use],
+        "objects_after_rounds": objects,
         "heap_trims": app.heap.trims - trims,
     }
+
+
+def _split(total: int, parts: int) -> list[int]:
+    return [total // parts + (index < total % parts) for index in range(parts)]
 
 
 class _Errors(logging.Handler):
