@@ -93,9 +93,10 @@ def message_types(frame: bytes, decompressor: zstandard.ZstdDecompressor) -> lis
     return [message["type"] for message in document["messages"]]
 
 
-async def watch(tab: ClientConnection, until: float) -> Watched:
-    """Receive until the monotonic time `until`, counting frames and the gaps between them."""
-    seen, decompressor, last = Watched(), zstandard.ZstdDecompressor(), None
+async def watch(tab: ClientConnection, until: float, seen: Watched | None = None) -> Watched:
+    """Receive until the monotonic time `until` (or cancelled: `seen` holds what came),
+    counting frames and the gaps between them."""
+    seen, decompressor, last = seen or Watched(), zstandard.ZstdDecompressor(), None
     while (left := until - time.monotonic()) > 0:
         try:
             frame = await asyncio.wait_for(tab.recv(), timeout=left)
@@ -179,10 +180,24 @@ async def churn(url: str, cycles: int, burst: int) -> dict:
         finally:
             await tab.close()
 
+    # One tab stays open throughout, as a user's would: the planner plans (it rests with no
+    # tab open) and the tab says how the page kept up.
+    kept, seen = await open_tab(url), Watched()
+    watching = asyncio.create_task(watch(kept, time.monotonic() + 1e6, seen))
     started = time.monotonic()
     for first in range(0, cycles, burst):
         await asyncio.gather(*(cycle() for _ in range(min(burst, cycles - first))))
-    return {"opened": opened, "refused": refused, "refused_by_status": statuses, "seconds": time.monotonic() - started}
+    seconds = time.monotonic() - started
+    watching.cancel()
+    await kept.close()
+    return {
+        "opened": opened,
+        "refused": refused,
+        "refused_by_status": statuses,
+        "seconds": seconds,
+        "kept_tab_worst_gap_s": seen.worst_gap_s,
+        "kept_tab_scene_frames": seen.scene_frames,
+    }
 
 
 async def soak(url: str, seconds: float, slider: str, values: tuple[float, float]) -> dict:
