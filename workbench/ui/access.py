@@ -41,7 +41,7 @@ from websockets.asyncio.server import Server, ServerConnection
 from websockets.http11 import Request, Response
 from websockets.protocol import State
 
-from workbench.ui.budget import ConnectionBudget, TokenBucket
+from workbench.ui.budget import REFUSAL_DELAY_S, ConnectionBudget, TokenBucket
 
 ANY_INTERFACE = ("", "0.0.0.0", "::")
 LOOPBACK_NAMES = ("localhost", "127.0.0.1", "::1")
@@ -123,10 +123,12 @@ def guard(server: viser.ViserServer, token: str | None = None, budget: Connectio
         try:
             original = listener.process_request
 
-            def process_request(connection: ServerConnection, request: Request):
+            async def process_request(connection: ServerConnection, request: Request):
                 refusal, request = policy.screen(connection, request)
                 if refusal is None and "websocket" in request.headers.get("Upgrade", "").lower():
                     refusal = policy.budgeted(connection, _open_websockets(listener))
+                    if refusal is not None:  # answered late: a hammering client slows down
+                        await asyncio.sleep(REFUSAL_DELAY_S)
                 if refusal is not None:
                     return refusal
                 return original(connection, request) if original is not None else None

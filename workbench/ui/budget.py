@@ -10,8 +10,9 @@ the access guard (`workbench.ui.access`) holds connections to a budget:
 
 - at most `MAX_CLIENTS` page websockets open at once; one more is refused (HTTP 503);
 - handshakes drawn from a token bucket (`HANDSHAKE_BURST` back to back, then
-  `HANDSHAKES_PER_S`); one beyond is refused (HTTP 503, `Retry-After`); viser's page
-  reconnects by itself, so a refused tab comes back a moment later;
+  `HANDSHAKES_PER_S`); one beyond is refused (HTTP 503, `Retry-After`), answered after
+  `REFUSAL_DELAY_S`; viser's page reconnects by itself, so a refused tab comes back a
+  moment later;
 - each connection's incoming messages drawn from a bucket of its own
   (`MESSAGE_BURST`, then `MESSAGES_PER_S`); a faster sender is not cut but read more
   slowly, so its socket fills and TCP slows it down, and the last value it sent still
@@ -42,6 +43,11 @@ MESSAGES_PER_S = 120.0
 MESSAGE_BURST = 240
 # At most one refusal line per this many seconds (a flood of refusals is one line).
 LOG_EVERY_S = 5.0
+# A refusal for the budget is answered this late. Refusing is cheap but not free (a TCP
+# accept, an HTTP parse, a response): a script reconnecting as fast as it is refused had
+# the event loop refusing ~600 handshakes/s and the planner starved for as long (measured);
+# answered late, a client gets at most one refusal per connection it holds open per this.
+REFUSAL_DELAY_S = 0.5
 
 log = logging.getLogger("smpc2rl.workbench")
 
