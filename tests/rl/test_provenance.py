@@ -16,7 +16,10 @@ from rl.dataset import load_manifest, save_manifest
 from rl.provenance import PHYSICS, library_versions, physics_changes
 from rl.run import train
 
-TINY = TD3Config(num_envs=4, batch_size=16, learning_starts=2, eval_interval=5, eval_episodes=2, checkpoint_interval=5)
+TINY = TD3Config(
+    num_envs=4, batch_size=16, learning_starts=2, eval_interval=5, eval_episodes=2, checkpoint_interval=5,
+    buffer_size=1000, actor_hidden=(32,), critic_hidden=(32,),
+)  # fmt: skip
 
 
 def test_the_running_libraries_are_named_and_a_changed_physics_version_is_reported() -> None:
