@@ -22,6 +22,7 @@ from pydantic import Field
 
 from deploy.runtime import Runtime, RuntimeReport, SimulatedRobot, StateSample
 from rl.completion import completion_times
+from tasks.base import MAX_LATENCY_CYCLES
 from tasks.env import Env
 from tasks.files import read_document
 from tasks.registry import make_task
@@ -44,7 +45,7 @@ class Disturbances(StrictModel):
     latency_cycles: int = Field(
         default=1,
         ge=0,
-        le=4,
+        le=MAX_LATENCY_CYCLES,
         description="how many control cycles old the state the policy sees is (the runtime stops at 0.1 s)",
     )
     low_level_on_board: bool = Field(

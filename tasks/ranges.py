@@ -16,7 +16,7 @@ from pydantic import BaseModel
 
 from tasks.base import DeploymentRandomization, Range, TaskConfig
 
-MAX_WIDEN_FACTOR = 10.0
+MAX_WIDEN_FACTOR = 10
 
 
 def merged(base: dict, changes: dict) -> dict:

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 from pydantic import BaseModel, Field
 
+from tasks.ranges import MAX_WIDEN_FACTOR
 from tasks.sim import Backend
 
 SECONDS = {"unit": "seconds"}
@@ -50,7 +51,7 @@ class Options(BaseModel):
     widen_ranges: float = Field(
         default=1.0,
         gt=0,
-        le=10,
+        le=MAX_WIDEN_FACTOR,
         description="every start and randomisation range this many times as wide about its centre "
         "(after --task-config): episodes beyond the training ranges",
     )
