@@ -128,3 +128,27 @@ def test_a_finished_train_job_offers_its_best_policy_to_the_compare_panel(tmp_pa
         assert finished.policy() == run / "best.pt"  # the best evaluated policy, where there is one
     finally:
         server.stop()
+
+
+def test_a_job_read_before_its_process_started_is_starting_and_its_panel_waits_for_the_end(tmp_path: Path) -> None:
+    """`launch` records the job before its process exists (pid 0): a panel made from that
+    record must not take the job for ended, or a finished train job's Compare button would
+    stay disabled for good."""
+    from workbench.pipeline.jobs import JobProgress
+    from workbench.ui.jobs_panel import JobPanel
+
+    manager = JobManager(tmp_path)
+    folder = manager.next_folder("train", "toy")
+    early = Job(id=folder.name, kind="train", args=[], output=str(folder / "run"), total=20, started=time.time())
+    assert manager.progress(early).state == "starting"
+    server = viser.ViserServer(host="127.0.0.1", port=free_port(), verbose=False)
+    try:
+        panel = JobPanel(server.gui, manager, early, compare=lambda _: None)
+        panel.update(JobProgress(**{**asdict(manager.progress(early)), "state": "lost"}))
+        assert not panel.finished and panel.compare_button.disabled
+        (folder / "run").mkdir(parents=True)
+        (folder / "run" / "checkpoint.pt").write_bytes(b"")
+        panel.update(JobProgress(**{**asdict(manager.progress(early)), "state": "done"}))
+        assert panel.finished and not panel.compare_button.disabled
+    finally:
+        server.stop()

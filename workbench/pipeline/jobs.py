@@ -41,7 +41,7 @@ class Job:
 
 @dataclass(frozen=True)
 class JobProgress:
-    state: str  # running, done, failed, cancelled, lost
+    state: str  # starting, running, done, failed, cancelled, lost
     done: int
     total: int
     rate: float  # units per second
@@ -109,7 +109,8 @@ class JobManager:
         folder = self.runs / job.id
         ending = _read_json(folder / "exit.json")
         if ending is None:
-            state = "running" if self._alive(job) else "lost"
+            # pid 0: its job.json was read before the process was started and recorded
+            state = "starting" if job.pid <= 0 else "running" if self._alive(job) else "lost"
         elif ending.get("cancelled"):
             state = "cancelled"
         else:

@@ -209,9 +209,10 @@ class JobPanel:
             self.curve.data = (np.array(steps, dtype=np.float64), np.array(success, dtype=np.float64))
         tail = "\n".join(progress.log_tail.splitlines()[-8:])
         self.log.content = f"```text\n{tail}\n```" if tail else ""
-        if progress.state != "running":
+        if progress.state not in ("running", "starting"):
             self.cancel.disabled = True
-            self.finished = True
+            # A lost job (no exit record yet) may still get one: only an ended job's files are final.
+            self.finished = progress.state in ("done", "failed", "cancelled")
             if self.compare_button is not None:
                 self.compare_button.disabled = not self.policy().is_file()
 
