@@ -6,12 +6,10 @@ from __future__ import annotations
 import socket
 
 import msgspec
-import viser
 from polling import PAGE_TIMEOUT_S
-from viser._messages import ViewerCameraMessage
 from websockets.sync.client import ClientConnection, connect
 
-SUBPROTOCOL = f"viser-v{viser.__version__}"
+from workbench.benches.load_clients import CAMERA, SUBPROTOCOL
 
 
 def free_port() -> int:
@@ -27,16 +25,5 @@ def websocket_url(page_url: str) -> str:
 
 def open_tab(url: str, origin: str | None = None) -> ClientConnection:
     tab = connect(url, subprotocols=[SUBPROTOCOL], origin=origin, open_timeout=PAGE_TIMEOUT_S)
-    camera = ViewerCameraMessage(
-        wxyz=(1.0, 0.0, 0.0, 0.0),
-        position=(-2.0, -3.0, 2.0),
-        fov=1.0,
-        near=0.01,
-        far=100.0,
-        image_height=480,
-        image_width=640,
-        look_at=(0.0, 0.0, 0.0),
-        up_direction=(0.0, 0.0, 1.0),
-    )
-    tab.send(msgspec.msgpack.encode(camera.as_serializable_dict()))
+    tab.send(msgspec.msgpack.encode(CAMERA.as_serializable_dict()))
     return tab

@@ -6,6 +6,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from tiny_training import TINY_TRAINING
 
 from costs.registry import cost_model
 from deploy.export import export_policy
@@ -28,12 +29,11 @@ from workbench.planning.loop import PlanningLoop
 from workbench.planning.smpc import PlannerConfig
 from workbench.presets import InvalidPreset, Preset, save_preset
 
-TINY = {
-    "num_envs": 8, "batch_size": 64, "gradient_steps": 1, "buffer_size": 10_000, "actor_hidden": (32,),
-    "critic_hidden": (32,), "eval_interval": 10, "eval_episodes": 4, "learning_starts": 2, "checkpoint_interval": 10,
-}  # fmt: skip
 PRESET = Preset(
-    name="toy_compare", task="toy_push", planner=PlannerConfig(samples_per_tile=16, horizon_steps=20), training=TINY
+    name="toy_compare",
+    task="toy_push",
+    planner=PlannerConfig(samples_per_tile=16, horizon_steps=20),
+    training=TINY_TRAINING,
 )
 OUTCOMES = {"success", "crash", "time limit", "diverged"}
 

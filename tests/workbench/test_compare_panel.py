@@ -11,6 +11,7 @@ import pytest
 import viser
 from polling import PAGE_TIMEOUT_S, until
 from tabs import free_port
+from tiny_training import TINY_TRAINING
 
 from deploy.export import export_policy
 from rl.provenance import library_versions
@@ -21,12 +22,11 @@ from workbench.planning.smpc import PlannerConfig
 from workbench.presets import Preset, save_preset
 from workbench.ui.compare_panel import NONE, TEACHERS, ComparePanel, step_plot, table_markdown
 
-TINY = {
-    "num_envs": 8, "batch_size": 64, "gradient_steps": 1, "buffer_size": 10_000, "actor_hidden": (32,),
-    "critic_hidden": (32,), "eval_interval": 10, "eval_episodes": 4, "learning_starts": 2, "checkpoint_interval": 10,
-}  # fmt: skip
 PRESET = Preset(
-    name="toy_panel", task="toy_push", planner=PlannerConfig(samples_per_tile=16, horizon_steps=20), training=TINY
+    name="toy_panel",
+    task="toy_push",
+    planner=PlannerConfig(samples_per_tile=16, horizon_steps=20),
+    training=TINY_TRAINING,
 )
 
 

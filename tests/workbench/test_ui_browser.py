@@ -19,6 +19,7 @@ from pathlib import Path
 
 import pytest
 from polling import PAGE_TIMEOUT_S, until
+from tiny_training import TINY_TRAINING
 
 playwright = pytest.importorskip("playwright.sync_api")
 
@@ -193,14 +194,9 @@ def test_a_trained_policy_plays_beside_its_teacher_and_the_table_fills(
 ) -> None:
     """A Train job of a few steps (`smpc2rl train`, no expert data), opened in the Compare
     panel from its job panel, played against the live settings on two episodes."""
-    tiny = {
-        "num_envs": 8, "batch_size": 64, "gradient_steps": 1, "buffer_size": 10_000, "actor_hidden": (32,),
-        "critic_hidden": (32,), "eval_interval": 10, "eval_episodes": 4, "learning_starts": 2,
-        "checkpoint_interval": 10,
-    }  # fmt: skip
     planner = PlannerConfig(samples_per_tile=16, horizon_steps=20)
     preset = save_preset(
-        Preset(name="toy_compare_page", task="toy_push", planner=planner, training=tiny), app.presets.folder
+        Preset(name="toy_compare_page", task="toy_push", planner=planner, training=TINY_TRAINING), app.presets.folder
     )
     manager = app.jobs.manager
     folder = manager.next_folder("train", preset.stem)
