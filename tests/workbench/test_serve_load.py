@@ -81,26 +81,14 @@ def _churn_and_clean_up(app: WorkbenchApp) -> None:
     until(lambda: app.heap.trims > trims, 10 * QUIET_S, "the page's clean-up after the churn")
 
 
-def test_a_slider_flood_and_dropped_connections_do_not_stall_another_tab(app: WorkbenchApp) -> None:
-    budget = app.access.budget
-    slider = next(iter(app.weight_widgets.values()))
-    handled = []
-    slider.on_update(lambda _: handled.append(1))
-    seconds = 6.0
-    flooded = hold_phase(app, 2, seconds, flood_per_s=1000.0)
-    assert flooded["flood_sent"] > 2000 and flooded["dropped_mid_frame"] > 5
-    assert flooded["clients_with_scene_updates"] == 2 and flooded["worst_client_gap_s"] < 2.0
-    assert flooded["replans_per_s"] > 0.5
-    # The flooding tab's messages were read at its budget's pace, not at 1,000/s.
-    assert len(handled) <= budget.message_burst + budget.messages_per_s * (seconds + 2.0)
-
-
 def test_the_tab_past_the_budget_is_refused_and_one_is_admitted_once_a_tab_closes(app: WorkbenchApp) -> None:
     budget, url = app.access.budget, websocket_url(app.url)
+    until(lambda: app.access.open_websockets() == 0, PAGE_TIMEOUT_S, "the earlier tests' tabs closed on the server")
     allowed = budget.max_clients
     budget.max_clients = 3
-    tabs = [open_tab(url) for _ in range(3)]
+    tabs: list = []
     try:
+        tabs += [open_tab(url) for _ in range(3)]
         for tab in tabs:
             assert tab.recv(timeout=PAGE_TIMEOUT_S)
         with pytest.raises(InvalidStatus) as refusal:
@@ -121,6 +109,20 @@ def _admitted(url: str) -> bool:
     except InvalidStatus:
         return False
     return True
+
+
+def test_a_slider_flood_and_dropped_connections_do_not_stall_another_tab(app: WorkbenchApp) -> None:
+    budget = app.access.budget
+    slider = next(iter(app.weight_widgets.values()))
+    handled = []
+    slider.on_update(lambda _: handled.append(1))
+    seconds = 6.0
+    flooded = hold_phase(app, 2, seconds, flood_per_s=1000.0)
+    assert flooded["flood_sent"] > 2000 and flooded["dropped_mid_frame"] > 5
+    assert flooded["clients_with_scene_updates"] == 2 and flooded["worst_client_gap_s"] < 2.0
+    assert flooded["replans_per_s"] > 0.5
+    # The flooding tab's messages were read at its budget's pace, not at 1,000/s.
+    assert len(handled) <= budget.message_burst + budget.messages_per_s * (seconds + 2.0)
 
 
 def test_handshakes_past_the_burst_are_refused_until_the_bucket_refills(caplog: pytest.LogCaptureFixture) -> None:

@@ -32,6 +32,7 @@ import hmac
 import http
 import ipaddress
 import secrets
+from collections.abc import Callable
 from concurrent.futures import Future
 from dataclasses import dataclass
 from urllib.parse import urlsplit
@@ -59,6 +60,8 @@ class AccessPolicy:
     host: str
     port: int
     budget: ConnectionBudget = dataclasses.field(default_factory=ConnectionBudget, compare=False)
+    # How many page websockets the server holds open now (what the budget's tab limit counts).
+    open_websockets: Callable[[], int] = dataclasses.field(default=lambda: 0, compare=False)
 
     def page_path(self, path: str) -> str | None:
         """The path below the token (what viser serves), or None when the token is not there."""
@@ -114,9 +117,15 @@ def new_token() -> str:
 
 def guard(server: viser.ViserServer, token: str | None = None, budget: ConnectionBudget | None = None) -> AccessPolicy:
     """Screen every request to `server` from now on, and cut any connection already open."""
-    policy = AccessPolicy(token or new_token(), server.get_host(), server.get_port(), budget or ConnectionBudget())
     loop = server._websock_server._background_event_loop
     listener = _listener(loop)
+    policy = AccessPolicy(
+        token or new_token(),
+        server.get_host(),
+        server.get_port(),
+        budget or ConnectionBudget(),
+        open_websockets=lambda: _open_websockets(listener),
+    )
     installed: Future[None] = Future()
 
     def install() -> None:  # on the server's event loop, so no connection is half-way through
@@ -146,10 +155,12 @@ def guard(server: viser.ViserServer, token: str | None = None, budget: Connectio
 
 
 def _open_websockets(listener: Server) -> int:
-    """Websockets accepted and not closed, counting those whose handshake is still being sent."""
+    """Websockets accepted and not closed, counting those whose handshake is still being sent.
+    A tab that closed with messages still unread counts until they are read (its reads are
+    metered), so a flooding tab holds its place a while after it goes."""
     return sum(
         1
-        for connection in listener.handlers
+        for connection in list(listener.handlers)
         if connection.response is not None
         and connection.response.status_code == http.HTTPStatus.SWITCHING_PROTOCOLS
         and connection.state is not State.CLOSED
