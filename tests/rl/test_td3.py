@@ -26,6 +26,7 @@ from rl.precision import effective_precision
 from rl.trainer import Trainer
 from tasks.env import Env
 from tasks.registry import make_task
+from workbench.planning.same_episodes import paired
 from workbench.presets import Preset, save_preset
 
 SMALL = {
@@ -200,7 +201,9 @@ def test_a_wall_clock_limit_stops_training_checkpointed_and_a_resume_refills_the
     assert resumed.buffer.size == 5 * SMALL["num_envs"]
 
 
-def test_train_and_eval_commands_run_on_the_toy_task(tmp_path: Path, expert: Path) -> None:
+def test_train_and_eval_commands_run_on_the_toy_task(
+    tmp_path: Path, expert: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
     preset = Preset(name="toy_cli", task="toy_push", training=SMALL)
     path = save_preset(preset, tmp_path)
     run = tmp_path / "run"
@@ -233,6 +236,35 @@ def test_train_and_eval_commands_run_on_the_toy_task(tmp_path: Path, expert: Pat
     teacher = report["teacher_on_same_episodes"]
     assert teacher["episodes"] == 3 and len(teacher["episode_times_s"]) == 3 and teacher["seed"] == 100
     assert 0 <= report["paired"]["episodes_both_solved"] <= 3
+    _reuses_a_stored_teacher_only_on_the_same_episodes(tmp_path, run / "checkpoint.pt", wider.stdout, capsys)
+
+
+def _reuses_a_stored_teacher_only_on_the_same_episodes(
+    tmp_path: Path, checkpoint: Path, stdout: str, capsys: pytest.CaptureFixture[str]
+) -> None:
+    from workbench.cli.main import main
+
+    stored = tmp_path / "wider.json"
+    stored.write_text(stdout[stdout.index("{") :])
+    teacher = json.loads(stored.read_text())["teacher_on_same_episodes"]
+    common = ["eval", "--checkpoint", str(checkpoint), "--teacher-result", str(stored)]
+    capsys.readouterr()
+    assert main([*common, "--episodes", "2", "--widen-ranges", "1.5"]) == 0
+    reused = json.loads(capsys.readouterr().out)
+    assert reused["teacher_on_same_episodes"]["episode_times_s"] == teacher["episode_times_s"][:2]  # a prefix
+    assert reused["teacher_on_same_episodes"]["taken_from"] == str(stored) and reused["teacher_preset"] == "toy_cli"
+    assert reused["paired"] == paired(reused["policy_episode_times_s"], teacher["episode_times_s"][:2])
+    refusals = {
+        "its seed is 100, this evaluation's is 101": ["--episodes", "2", "--widen-ranges", "1.5", "--seed", "101"],
+        "its task_config.": ["--episodes", "2"],  # the trained ranges: other episodes
+        "3 episodes, this evaluation runs 4": ["--episodes", "4", "--widen-ranges", "1.5"],
+    }
+    for reason, flags in refusals.items():
+        assert main([*common, *flags]) == 2
+        assert reason in capsys.readouterr().err
+    (tmp_path / "policy_only.json").write_text("{}")
+    assert main(["eval", "--checkpoint", str(checkpoint), "--teacher-result", str(tmp_path / "policy_only.json")]) == 2
+    assert "no teacher_on_same_episodes" in capsys.readouterr().err
 
 
 def test_n_step_returns_stop_at_episode_ends() -> None:

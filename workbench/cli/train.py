@@ -38,13 +38,20 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
         "--episodes-out", type=Path, help="write one JSON line per episode here (closest approach, stalls, contacts)"
     )
     add_range_flags(evaluation)
-    evaluation.add_argument(
+    teacher = evaluation.add_mutually_exclusive_group()
+    teacher.add_argument(
         "--teacher-preset",
         type=Path,
         metavar="PRESET",
         help="also run this preset's SMPC on the very same episodes and compare the two episode by episode",
     )
     add_field_flag(evaluation, Options, "tiles", default=8, flag="--teacher-tiles", dest="teacher_tiles")
+    teacher.add_argument(
+        "--teacher-result",
+        type=Path,
+        metavar="FILE",
+        help="compare against the teacher of an earlier --teacher-preset result (same task config, seed, episodes)",
+    )
     evaluation.set_defaults(run=cmd_eval)
 
     policy = subparsers.add_parser("export-policy", help="the trained actor as ONNX or TorchScript, with metadata")
@@ -76,8 +83,10 @@ def cmd_train(args: argparse.Namespace) -> int:
 
 def cmd_eval(args: argparse.Namespace) -> int:
     from rl.run import evaluate_checkpoint
+    from workbench.planning.same_episodes import read_comparison
 
     teacher_preset = load_preset(args.teacher_preset) if args.teacher_preset else None  # refused before the run
+    stored = read_comparison(args.teacher_result) if args.teacher_result else None
     result = evaluate_checkpoint(
         args.checkpoint,
         args.episodes,
@@ -89,6 +98,8 @@ def cmd_eval(args: argparse.Namespace) -> int:
     )
     if teacher_preset is not None:
         result.update(_teacher_on_same_episodes(teacher_preset, result, args))
+    elif stored is not None:
+        result.update(_stored_teacher(stored, result, args))
     print(json.dumps(result, indent=1))
     return 0
 
@@ -115,6 +126,20 @@ def _teacher_on_same_episodes(preset: Preset, policy: dict, args: argparse.Names
     )
     return {
         "teacher_preset": preset.name,
+        "teacher_on_same_episodes": teacher,
+        "paired": paired(policy["policy_episode_times_s"], teacher["episode_times_s"]),
+    }
+
+
+def _stored_teacher(stored: dict, policy: dict, args: argparse.Namespace) -> dict:
+    """The teacher's side from an earlier comparison's file, and both compared."""
+    from workbench.planning.same_episodes import paired, stored_teacher
+
+    teacher = stored_teacher(
+        args.teacher_result, stored, policy["task"], policy["task_config"], args.seed, args.episodes
+    )
+    return {
+        "teacher_preset": teacher["planner"],
         "teacher_on_same_episodes": teacher,
         "paired": paired(policy["policy_episode_times_s"], teacher["episode_times_s"]),
     }

@@ -4,15 +4,21 @@ The paper's claim is that the student finishes sooner than its teacher. Timing e
 its own draw of episodes compares two samples; here the teacher plans the episodes
 `tasks.episode_starts.draw(task, episodes, seed)` gives, the same ones
 `rl.run.evaluate_checkpoint` evaluates a policy on with that seed, and `paired` compares
-the two episode by episode.
+the two episode by episode. The teacher's side costs far more than the policy's (a K=32
+CPU teacher plans 100 box pushes in about half an hour), so `stored_teacher` takes it from
+an earlier comparison's file when that file's episodes are provably the same ones.
 """
 
 from __future__ import annotations
+
+import json
+from pathlib import Path
 
 from costs.base import CostModel
 from rl.completion import completion_times
 from tasks import episode_starts
 from tasks.base import Task
+from tasks.files import read_document
 from tasks.sim import Backend
 from workbench.planning.loop import PlanningLoop
 from workbench.planning.smpc import PlannerConfig
@@ -39,7 +45,65 @@ def teacher_on_episodes(
     for outcome in stats.episode_outcomes:
         if outcome.succeeded:
             times[outcome.episode] = outcome.length_s
-    return {**stats.summary(), "seed": seed, "episode_times_s": times}
+    return {**stats.summary(), "seed": seed, "draw": episode_starts.DRAW, "episode_times_s": times}
+
+
+class StoredTeacherRefused(ValueError):
+    """An earlier comparison's teacher cannot stand for this one: other episodes."""
+
+
+def read_comparison(path: Path) -> dict:
+    """An earlier `eval --teacher-preset` result, refused (naming the file) unless it holds a
+    teacher side with each episode's time: checked before a policy's evaluation is run."""
+    try:
+        stored = json.loads(read_document(path))
+    except (OSError, ValueError) as error:
+        raise StoredTeacherRefused(f"--teacher-result {path}: {error}") from error
+    teacher = stored.get("teacher_on_same_episodes") if isinstance(stored, dict) else None
+    if not isinstance(teacher, dict) or not isinstance(teacher.get("episode_times_s"), list):
+        raise StoredTeacherRefused(f"--teacher-result {path}: no teacher_on_same_episodes with episode_times_s in it")
+    return stored
+
+
+def stored_teacher(path: Path, stored: dict, task: str, task_config: dict, seed: int, episodes: int) -> dict:
+    """The teacher's side of `stored` (`read_comparison(path)`) for the first `episodes` of
+    `seed`'s episodes of `task` under `task_config`. Refused unless the file names the same
+    task, the same evaluated task config (ranges, randomisation and all), the same seed,
+    the same draw rule and at least that many episodes: a longer draw's first episodes are
+    a shorter one's, so a prefix is the same episodes."""
+    teacher = stored["teacher_on_same_episodes"]
+    checks = {
+        "task": (stored.get("task"), task),
+        "task_config": (stored.get("task_config"), task_config),
+        "seed": (teacher.get("seed"), seed),
+        "draw": (teacher.get("draw"), episode_starts.DRAW),
+    }
+    for field, (found, wanted) in checks.items():
+        if found != wanted:
+            raise StoredTeacherRefused(f"--teacher-result {path}: {_difference(field, found, wanted)}")
+    times = teacher["episode_times_s"]
+    if len(times) < episodes:
+        raise StoredTeacherRefused(f"--teacher-result {path}: {len(times)} episodes, this evaluation runs {episodes}")
+    times = times[:episodes]
+    solved = completion_times(t for t in times if t is not None)
+    return {
+        "episodes": episodes,
+        "success_rate": solved.count / episodes,
+        **solved.rounded(),
+        "seed": seed,
+        "draw": episode_starts.DRAW,
+        "episode_times_s": times,
+        "planner": stored.get("teacher_preset"),
+        "taken_from": str(path),
+    }
+
+
+def _difference(field: str, found: object, wanted: object) -> str:
+    """Which value differs, down to the first differing key of a task config."""
+    if isinstance(found, dict) and isinstance(wanted, dict):
+        key = next(key for key in sorted({*found, *wanted}) if found.get(key) != wanted.get(key))
+        return _difference(f"{field}.{key}", found.get(key), wanted.get(key))
+    return f"its {field} is {json.dumps(found)}, this evaluation's is {json.dumps(wanted)}"
 
 
 def paired(policy_times_s: list[float | None], teacher_times_s: list[float | None]) -> dict:
