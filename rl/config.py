@@ -19,6 +19,7 @@ from typing import Annotated
 from pydantic import Field, model_validator
 
 from rl.precision import Precision
+from tasks.registry import TASKS
 from tasks.strict import StrictModel
 
 # A hidden layer's width, and a network's depth: at least one layer of at least one unit.
@@ -99,8 +100,8 @@ class TD3Config(StrictModel):
 
 
 def for_task(task: str, **overrides: object) -> TD3Config:
-    """The paper's settings, with its G1 override (critic lr 5e-4, action regularisation 8e-4)."""
-    task_overrides: dict[str, object] = {}
-    if task.startswith("g1_"):
-        task_overrides = {"critic_lr": 5e-4, "action_regularization": 8e-4}
-    return TD3Config(**{**task_overrides, **overrides})
+    """The paper's settings with the task's own (`Task.training_overrides`, e.g. G1's critic
+    lr 5e-4 and action regularisation 8e-4), then `overrides` over both."""
+    if task not in TASKS:
+        raise ValueError(f"task={task!r} must be one of {', '.join(TASKS)}")
+    return TD3Config(**{**TASKS[task].training_overrides, **overrides})

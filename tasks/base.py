@@ -147,6 +147,10 @@ class Task(ABC):
     intended_mode: ClassVar[ContactMode | None] = None
     """The one contact mode the task should be solved in (the paper's single-mode data):
     weight search scores the share of contact steps in it; None for a task without an object."""
+    training_overrides: ClassVar[dict[str, object]] = {}
+    """TD3 settings this task trains with instead of the defaults (field names of
+    `rl.config.TD3Config`), where the paper tuned them per robot; a preset's own training
+    settings still win."""
 
     def __init__(self, config: TaskConfig | None = None) -> None:
         self.config = config if config is not None else self.config_type()

@@ -7,6 +7,8 @@ locomotion policy has no input for them (see `tasks.robots.g1_robot`).
 
 from __future__ import annotations
 
+from typing import ClassVar
+
 from pydantic import Field
 
 from tasks.base import CrashLimits, Range
@@ -25,6 +27,8 @@ class G1BoxPush(BoxPush):
     listing_rank = 5
     config_type = G1BoxPushConfig
     robot_type = G1Robot
+    # The paper's G1 settings: a faster critic and a stronger action penalty for the humanoid.
+    training_overrides: ClassVar[dict[str, object]] = {"critic_lr": 5e-4, "action_regularization": 8e-4}
 
 
 TASK = G1BoxPush

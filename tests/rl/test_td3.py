@@ -47,8 +47,12 @@ def test_defaults_are_the_papers_table_two_with_the_g1_override() -> None:
     assert (config.gamma, config.tau, config.actor_lr, config.critic_lr) == (0.99, 0.005, 3e-4, 1e-4)
     assert (config.policy_delay, config.smoothing_noise, config.reward_scale) == (2, 0.05, 0.01)
     assert (config.action_regularization, config.phase_out_threshold) == (5e-4, 0.1)
-    g1 = for_task("g1_box_push")
+    g1 = for_task("g1_box_push")  # declared by the task (Task.training_overrides)
     assert (g1.critic_lr, g1.action_regularization) == (5e-4, 8e-4)
+    assert for_task("g1_box_push", critic_lr=1e-3).critic_lr == 1e-3  # the preset's own setting wins
+    assert for_task("spot_box_push").critic_lr == config.critic_lr
+    with pytest.raises(ValueError, match="task='nope' must be one of"):
+        for_task("nope")
     with pytest.raises(ValidationError, match="batch_size"):
         TD3Config(batch_size=0)
 
