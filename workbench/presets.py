@@ -24,6 +24,7 @@ from rl.dataset import ContactFilter
 from tasks.files import FileRefused, read_document, write_atomic
 from tasks.registry import TASKS, make_task
 from tasks.strict import StrictModel, field_at, interval, written_location
+from workbench.migration import preset_in_todays_form
 from workbench.planning.optimizers import OLD_FLAT_DEFAULTS, flat_settings
 from workbench.planning.smpc import PlannerConfig
 
@@ -184,7 +185,11 @@ def load_preset(path: str | Path) -> Preset:
     except OSError as error:
         raise InvalidPreset(f"preset {path} cannot be read: {error.strerror}") from None
     try:
-        return Preset.model_validate_json(text)
+        document = preset_in_todays_form(json.loads(text), str(path))
+    except ValueError as error:  # not JSON, or an old form that cannot be read as today's
+        raise InvalidPreset(f"preset {path} is invalid: {error}") from None
+    try:
+        return Preset.model_validate(document)
     except ValidationError as error:
         raise InvalidPreset(f"preset {path} is invalid: {describe_errors(error, 'preset', model=Preset)}") from None
 

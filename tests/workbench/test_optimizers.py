@@ -11,6 +11,7 @@ import pytest
 import torch
 from pydantic import ValidationError
 
+from workbench.migration import planner_in_todays_form
 from workbench.planning.optimizers import OPTIMIZERS
 from workbench.planning.smpc import PlannerConfig
 from workbench.presets import InvalidPreset, Preset, load_preset
@@ -66,12 +67,12 @@ def test_the_nested_form_is_what_a_preset_writes_and_reads() -> None:
     assert PlannerConfig.model_validate_json(config.model_dump_json()) == config
 
 
-def test_a_plain_name_still_validates() -> None:
-    assert PlannerConfig(optimizer="mppi").optimizer == OPTIMIZERS["mppi"].Config()
-    # What the CLI does: the preset's settings with --optimizer on top.
-    base = PlannerConfig(optimizer={"name": "mppi", "temperature": 3.0}, samples_per_tile=64)
-    overridden = PlannerConfig(**{**base.model_dump(), "optimizer": "cem"})
-    assert overridden.optimizer == OPTIMIZERS["cem"].Config() and overridden.samples_per_tile == 64
+def test_the_model_takes_only_the_nested_form_and_says_what_to_write() -> None:
+    with pytest.raises(ValidationError, match=r"planner.optimizer='mppi' must be \{\"name\": one of cem, mppi, ps"):
+        PlannerConfig(optimizer="mppi")
+    with pytest.raises(ValidationError, match="cem_elite_fraction"):
+        PlannerConfig(cem_elite_fraction=0.2)
+    assert planner_in_todays_form({"optimizer": "mppi"}, "a file") == {"optimizer": {"name": "mppi"}}
 
 
 @pytest.mark.parametrize(
@@ -90,7 +91,7 @@ def test_a_plain_name_still_validates() -> None:
     ],
 )
 def test_old_flat_settings_map_into_the_nested_form(old: dict, nested: dict) -> None:
-    assert PlannerConfig(**old) == PlannerConfig(optimizer=nested)
+    assert PlannerConfig(**planner_in_todays_form(old, "old.json")) == PlannerConfig(optimizer=nested)
 
 
 SPOT_REACH_CPU = json.loads((Path(__file__).resolve().parents[2] / "presets" / "spot_reach_cpu.json").read_text())
@@ -99,7 +100,8 @@ SPOT_REACH_CPU = json.loads((Path(__file__).resolve().parents[2] / "presets" / "
 def _old_file(tmp_path: Path, planner: dict) -> Path:
     """spot_reach_cpu.json (flat settings at their old defaults) with `planner` on top."""
     path = tmp_path / "old.json"
-    path.write_text(json.dumps({**SPOT_REACH_CPU, "planner": {**SPOT_REACH_CPU["planner"], **planner}}))
+    flat = {"optimizer": "ps", "cem_elite_fraction": 0.1, "mppi_temperature": 0.1}  # as old files wrote them
+    path.write_text(json.dumps({**SPOT_REACH_CPU, "planner": {**SPOT_REACH_CPU["planner"], **flat, **planner}}))
     return path
 
 
@@ -136,6 +138,15 @@ def _preset(planner: dict) -> Preset:
     return Preset.model_validate_json(json.dumps({"name": "p", "task": "toy_push", "planner": planner}))
 
 
+def test_an_old_file_is_read_with_one_warning_naming_its_old_keys(tmp_path: Path, caplog) -> None:
+    path = _old_file(tmp_path, {"optimizer": "mppi", "mppi_temperature": 2.0})
+    with caplog.at_level("WARNING", logger="workbench.migration"):
+        load_preset(path), load_preset(path)
+    (line,) = [record.getMessage() for record in caplog.records]
+    assert str(path) in line and "planner.optimizer, planner.cem_elite_fraction, planner.mppi_temperature" in line
+    assert '"optimizer": {"name": "mppi", "temperature": 2.0}' in line
+
+
 def test_an_old_preset_loads_and_keeps_its_content_hash(tmp_path) -> None:
     old = {"optimizer": "cem", "cem_elite_fraction": 0.3, "mppi_temperature": 0.1}
     path = tmp_path / "old.json"
@@ -147,13 +158,13 @@ def test_an_old_preset_loads_and_keeps_its_content_hash(tmp_path) -> None:
     assert load_preset("toy_push_cpu").content_hash == "344bc08561435b0d"
 
 
-def test_a_bad_optimizer_name_lists_the_allowed_ones() -> None:
-    with pytest.raises(ValidationError, match=r"planner.optimizer='adam' must be one of cem, mppi, ps"):
-        PlannerConfig(optimizer="adam")
+def test_a_bad_optimizer_name_lists_the_allowed_ones(tmp_path: Path) -> None:
+    with pytest.raises(InvalidPreset, match=r"planner.optimizer='adam' must be one of cem, mppi, ps"):
+        load_preset(_old_file(tmp_path, {"optimizer": "adam"}))
     with pytest.raises(ValidationError, match=r"planner.optimizer.name='adam' must be one of cem, mppi, ps"):
         PlannerConfig(optimizer={"name": "adam"})
-    with pytest.raises(ValidationError, match=r"must be a name \(one of cem, mppi, ps\)"):
-        PlannerConfig(optimizer=3)
+    with pytest.raises(InvalidPreset, match=r"must be a name \(one of cem, mppi, ps\)"):
+        load_preset(_old_file(tmp_path, {"optimizer": 3}))
 
 
 def test_a_bad_optimizer_setting_names_the_field_and_its_bound(tmp_path) -> None:
@@ -170,13 +181,13 @@ def test_a_bad_optimizer_setting_names_the_field_and_its_bound(tmp_path) -> None
         PlannerConfig(optimizer={"name": "mppi", "temperature": 0})
     with pytest.raises(ValidationError, match=r"optimizer.ps.temperature[\s\S]*Extra inputs are not permitted"):
         PlannerConfig(optimizer={"name": "ps", "temperature": 1.0})
-    with pytest.raises(ValidationError, match=r"optimizer.cem.elite_fraction[\s\S]*less than or equal to 1"):
-        PlannerConfig(optimizer="cem", cem_elite_fraction=1.5)  # the old flat form, checked the same
+    with pytest.raises(InvalidPreset, match=r"planner.optimizer.elite_fraction: .*less than or equal to 1"):
+        load_preset(_old_file(tmp_path, {"optimizer": "cem", "cem_elite_fraction": 1.5}))  # the old form, the same
 
 
 def test_flat_settings_beside_a_nested_optimizer_say_what_to_write() -> None:
     with pytest.raises(
-        ValidationError,
+        ValueError,
         match=r'planner.cem_elite_fraction is the old flat form.*"optimizer": \{"name": "cem", "elite_fraction": 0.2\}',
     ):
-        PlannerConfig(optimizer={"name": "cem"}, cem_elite_fraction=0.2)
+        planner_in_todays_form({"optimizer": {"name": "cem"}, "cem_elite_fraction": 0.2}, "a file")

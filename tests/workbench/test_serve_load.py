@@ -41,9 +41,10 @@ CHURN_CYCLES = 200
 OBJECTS_PER_CYCLE = 2
 # Memory a second churn may add once the page cleaned up: the first reaches the
 # allocator's high-water mark. In use (what a leak grows), and resident (which also
-# holds what the allocator keeps for itself; 0.5-3 MB measured).
+# holds what the allocator keeps for itself; 0.5-7 MB measured, most when the whole
+# suite ran before it in the same process).
 IN_USE_GROWTH_MB = 1.0
-CHURN_GROWTH_MB = 6.0
+CHURN_GROWTH_MB = 12.0
 
 
 @pytest.fixture(scope="module")

@@ -54,7 +54,7 @@ def test_elite_is_the_cheapest_rollout_of_each_tile() -> None:
 
 @pytest.mark.parametrize("optimizer", ["ps", "cem", "mppi"])
 def test_update_rules_share_sampling_and_differ_in_the_mean(optimizer: str) -> None:
-    smpc, _ = _toy_planner(optimizer=optimizer)
+    smpc, _ = _toy_planner(optimizer={"name": optimizer})
     knots = torch.zeros(2, 8, 5, 2)
     knots[:, 3] = 1.0  # sample 3 is the best in both tiles
     costs = torch.arange(16, dtype=torch.float32).reshape(2, 8) + 10

@@ -38,6 +38,7 @@ from tasks.base import ContactMode
 from tasks.files import read_document, write_atomic, write_bytes_atomic
 from tasks.locks import folder_lock
 from tasks.registry import make_task
+from workbench.migration import planner_in_todays_form
 from workbench.planning.seeds import SEED_STRIDE
 from workbench.planning.smpc import PlannerConfig
 from workbench.presets import Preset, save_preset
@@ -367,7 +368,8 @@ def _check_same_search(folder: Path, settings: SearchSettings) -> None:
         return
     stored = json.loads(read_document(path))
     if isinstance(stored.get("planner"), dict):  # in today's form (a search stored with a flat optimizer)
-        stored["planner"] = json.loads(PlannerConfig(**stored["planner"]).model_dump_json())
+        planner = planner_in_todays_form(stored["planner"], str(path))
+        stored["planner"] = json.loads(PlannerConfig(**planner).model_dump_json())
     fresh = json.loads(settings.model_dump_json())
     stored.pop("sampler", None), fresh.pop("sampler", None)  # an optuna upgrade keeps the folder usable
     differing = [key for key in fresh if stored.get(key) != fresh[key]]

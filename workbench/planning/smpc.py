@@ -31,14 +31,14 @@ from dataclasses import dataclass, replace
 from typing import Any
 
 import torch
-from pydantic import Field, model_validator
+from pydantic import BaseModel, Field, model_validator
 
 from costs.base import CostModel
 from tasks.base import ContactMode
 from tasks.env import Env, StepResult
 from tasks.memory import require_memory
 from tasks.strict import StrictModel
-from workbench.planning.optimizers import DEFAULT_OPTIMIZER, OPTIMIZERS, OptimizerConfig, make_optimizer, nest_old_form
+from workbench.planning.optimizers import DEFAULT_OPTIMIZER, OPTIMIZERS, OptimizerConfig, make_optimizer
 from workbench.planning.splines import Spline
 
 # Rollout steps one replan may simulate (K x T). The paper's 256 x 50 is 12,800; past this a
@@ -64,8 +64,15 @@ class PlannerConfig(StrictModel):
     @model_validator(mode="before")
     @classmethod
     def _nested_optimizer(cls, data: Any) -> Any:
-        """Accept the optimizer as a plain name and the old flat settings (older presets, the CLI)."""
-        return nest_old_form(data)
+        """Only today's nested form (old files are rewritten as they are read, by
+        `workbench.migration`): a plain name is refused here with what to write."""
+        chosen = data.get("optimizer") if isinstance(data, dict) else None
+        names = ", ".join(OPTIMIZERS)
+        if chosen is not None and not isinstance(chosen, dict | BaseModel):
+            raise ValueError(f'planner.optimizer={chosen!r} must be {{"name": one of {names}, its settings}}')
+        if isinstance(chosen, dict) and chosen.get("name") not in OPTIMIZERS:
+            raise ValueError(f"planner.optimizer.name={chosen.get('name')!r} must be one of {names}")
+        return data
 
     @model_validator(mode="after")
     def _consistent(self) -> PlannerConfig:

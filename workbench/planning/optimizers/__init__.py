@@ -9,7 +9,7 @@ package. A preset writes it as `"optimizer": {"name": "cem", "elite_fraction": 0
 
 Presets written before the configs were nested name the rule as a string beside flat
 settings (`"optimizer": "cem", "cem_elite_fraction": 0.1, "mppi_temperature": 0.1`);
-`nest_old_form` maps them.
+`workbench.migration` rewrites them once, as they are read.
 """
 
 from __future__ import annotations
@@ -73,45 +73,3 @@ def flat_settings() -> dict[str, tuple[str, str]]:
         for setting in optimizer.Config.model_fields
         if setting != "name"
     }
-
-
-def nest_old_form(data: Any) -> Any:
-    """A planner section (a dict) with its optimizer in the nested form.
-
-    `"optimizer": "cem"` becomes `{"name": "cem"}`; flat `<name>_<setting>` keys move into
-    the named optimizer's config. Those of other optimizers never had an effect: they are
-    dropped at their OLD_FLAT_DEFAULTS value and refused at any other, which the preset's
-    content hash would lose. Flat keys beside a nested optimizer are refused, naming what
-    to write."""
-    if not isinstance(data, dict):
-        return data
-    chosen = data.get("optimizer", DEFAULT_OPTIMIZER)
-    flat = {key: rule_setting for key, rule_setting in flat_settings().items() if key in data}
-    if isinstance(chosen, str):
-        if chosen not in OPTIMIZERS:
-            raise ValueError(f"planner.optimizer={chosen!r} must be one of {_names()}")
-        for key, (name, _) in flat.items():
-            if name != chosen and (key not in OLD_FLAT_DEFAULTS or data[key] != OLD_FLAT_DEFAULTS[key]):
-                raise ValueError(
-                    f"planner.{key}={data[key]!r} is a setting of the {name} optimizer, which this planner "
-                    f"does not use (planner.optimizer={chosen!r}), so it never had an effect: delete it. "
-                    "The preset's content hash changes with it (the hash covered this value), so what was "
-                    "made under the old hash (datasets, runs, searches) is not resumed"
-                )
-        settings = {setting: data[key] for key, (name, setting) in flat.items() if name == chosen}
-        rest = {key: value for key, value in data.items() if key not in flat}
-        return {**rest, "optimizer": {"name": chosen, **settings}}
-    if flat:
-        key, (name, setting) = next(iter(flat.items()))
-        raise ValueError(
-            f"planner.{key} is the old flat form, which only goes with a named optimizer "
-            f'("optimizer": "{name}"); beside a nested optimizer write its settings inside it: '
-            f'"optimizer": {{"name": "{name}", "{setting}": {data[key]!r}}}'
-        )
-    if not isinstance(chosen, dict | BaseModel):
-        raise ValueError(
-            f'planner.optimizer={chosen!r} must be a name (one of {_names()}) or {{"name": ..., its settings}}'
-        )
-    if isinstance(chosen, dict) and chosen.get("name") not in OPTIMIZERS:
-        raise ValueError(f"planner.optimizer.name={chosen.get('name')!r} must be one of {_names()}")
-    return data
