@@ -15,10 +15,10 @@ from tasks.registry import make_task
 from tasks.robots.base import CONTROL_DT
 from workbench.collection.collect import Collector, CollectSettings, collect, open_dataset
 from workbench.planning.assembly import RolloutOptions, assemble
+from workbench.planning.live import LivePlanner
 from workbench.planning.loop import PlanningLoop
 from workbench.planning.smpc import PlannerConfig
 from workbench.presets import Preset
-from workbench.ui.live import LivePlanner
 
 SMALL = PlannerConfig(samples_per_tile=8, horizon_steps=20, control_points=5, execution_steps=5)
 
@@ -51,7 +51,7 @@ def test_loop_collector_and_live_planner_make_the_same_first_plan(tmp_path: Path
     settings = CollectSettings(samples=10, tiles=1, seed=3, progress=False, rollout_substeps=1)
     collector = Collector(preset, settings, tmp_path, open_dataset(preset, settings, tmp_path))
     from_collector = collector.smpc.plan(collector.tile_state, record=True).actions[0]
-    live = LivePlanner(preset, seed=3, realtime=False, rollout_substeps=1, adaptive_samples=False)
+    live = LivePlanner(task, cost, SMALL, seed=3, realtime=False, rollout_substeps=1, adaptive_samples=False)
     from_live = live.plan_now().actions
     torch.testing.assert_close(from_collector, from_loop, rtol=0, atol=0)
     torch.testing.assert_close(from_live, from_loop, rtol=0, atol=0)

@@ -9,17 +9,32 @@ import pytest
 import torch
 from pydantic import ValidationError
 
+from costs.registry import cost_model
+from tasks.registry import make_task
 from tasks.robots.base import CONTROL_DT
-from workbench.presets import load_preset
-from workbench.ui.live import ADAPT_AFTER_REPLANS, MIN_ADAPTIVE_SAMPLES, LivePlanner, _ghost_steps, _mode_switch
+from workbench.planning.live import ADAPT_AFTER_REPLANS, MIN_ADAPTIVE_SAMPLES, LivePlanner, _ghost_steps, _mode_switch
+from workbench.presets import Preset, load_preset
 
 PRESET = Path(__file__).resolve().parents[2] / "presets" / "toy_push_cpu.json"
 
 
+def live_planner(samples: int, **options: object) -> LivePlanner:
+    """The live planner of toy_push_cpu at K=`samples`, built as the page builds it."""
+    preset = load_preset(PRESET)
+    return from_preset(
+        preset.model_copy(update={"planner": preset.planner.model_copy(update={"samples_per_tile": samples})}),
+        **options,
+    )
+
+
+def from_preset(preset: Preset, **options: object) -> LivePlanner:
+    task, cost = make_task(preset.task, preset.task_config), cost_model(preset.task, preset.weights)
+    return LivePlanner(task, cost, preset.planner, **options)
+
+
 @pytest.fixture
 def live() -> LivePlanner:
-    preset = load_preset(PRESET)
-    return LivePlanner(preset.model_copy(update={"planner": preset.planner.model_copy(update={"samples_per_tile": 8})}))
+    return live_planner(8)
 
 
 def test_a_weight_edit_waits_for_the_next_replan(live: LivePlanner) -> None:
@@ -79,11 +94,7 @@ def test_a_replan_starts_from_the_state_the_plant_reaches_when_it_takes_over(liv
 
 
 def test_coarser_sample_worlds_stay_coarse_when_k_changes() -> None:
-    preset = load_preset(PRESET)
-    live = LivePlanner(
-        preset.model_copy(update={"planner": preset.planner.model_copy(update={"samples_per_tile": 8})}),
-        rollout_substeps=1,
-    )
+    live = live_planner(8, rollout_substeps=1)
     assert (live.rollouts.physics_substeps, live.rollouts.model.opt.timestep) == (1, 0.02)
     assert (live.plant.physics_substeps, live.plant.model.opt.timestep) == (2, 0.01)  # the plant keeps its physics
     live.run_once()
@@ -94,11 +105,7 @@ def test_coarser_sample_worlds_stay_coarse_when_k_changes() -> None:
 
 
 def test_adaptive_k_lowers_k_while_replans_are_slow_and_raises_it_back() -> None:
-    preset = load_preset(PRESET)
-    live = LivePlanner(
-        preset.model_copy(update={"planner": preset.planner.model_copy(update={"samples_per_tile": 32})}),
-        adaptive_samples=True,
-    )
+    live = live_planner(32, adaptive_samples=True)
     buys_s = live.config.execution_steps * CONTROL_DT
     for _ in range(ADAPT_AFTER_REPLANS):
         live._adapt_samples(3 * buys_s)  # replans three times slower than real time
@@ -118,23 +125,14 @@ def test_adaptive_k_lowers_k_while_replans_are_slow_and_raises_it_back() -> None
 
 
 def test_without_adaptive_k_the_users_k_stays() -> None:
-    preset = load_preset(PRESET)
-    live = LivePlanner(
-        preset.model_copy(update={"planner": preset.planner.model_copy(update={"samples_per_tile": 32})}),
-        adaptive_samples=False,
-    )
+    live = live_planner(32, adaptive_samples=False)
     for _ in range(2 * ADAPT_AFTER_REPLANS):
         live._adapt_samples(10.0)
     assert live.smpc.config.samples_per_tile == 32
 
 
 def test_no_snapshot_mixes_two_settings_while_k_and_t_change_under_the_running_loops() -> None:
-    preset = load_preset(PRESET)
-    live = LivePlanner(
-        preset.model_copy(update={"planner": preset.planner.model_copy(update={"samples_per_tile": 8})}),
-        realtime=False,
-        adaptive_samples=False,
-    )
+    live = live_planner(8, realtime=False, adaptive_samples=False)
     seen: list[tuple[int, tuple[int, ...], tuple[int, ...]]] = []
     live.start()
     try:

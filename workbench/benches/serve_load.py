@@ -251,7 +251,7 @@ def served_phases(app: WorkbenchApp, clients: int, cycles: int, flood_per_s: flo
         "flood": hold_phase(app, clients, seconds, flood_per_s),
     }
     return {
-        "preset": app.live.preset.name,
+        "preset": app.preset.name,
         "samples_per_tile": app.live.smpc.config.samples_per_tile,
         "resident_mb_start": round(started_mb, 1),
         "resident_mb_end": round(resident_mb(), 1),
@@ -342,7 +342,7 @@ def bench_serve_soak(preset: Path, seconds: float, out: str | None) -> dict:
     tracebacks = tee.copy.getvalue().count("Traceback")
     row = {
         "date": datetime.now(UTC).strftime("%Y-%m-%d"),
-        "preset": app.live.preset.name,
+        "preset": app.preset.name,
         "seconds": round(sample.seconds, 1),
         "slider_moves": report["slider_moves"],
         **_clients_summary(report),

@@ -89,7 +89,7 @@ def bench_ui(
         app.stop()
     row = {
         "date": datetime.now(UTC).strftime("%Y-%m-%d"),
-        "preset": app.live.preset.name,
+        "preset": app.preset.name,
         "backend": backend,
         "device": device_name(backend, app.live.plant.device),
         "browser_connected": connected,

@@ -71,7 +71,7 @@ def serve(
     if app.port != port:
         print(f"smpc2rl workbench: port {port} is not available; serving on port {app.port} instead", flush=True)
     print(
-        f"smpc2rl workbench: {app.url}  ({app.live.preset.name} on {backend}; Ctrl+C stops)\n"
+        f"smpc2rl workbench: {app.url}  ({app.preset.name} on {backend}; Ctrl+C stops)\n"
         "  open this address: it carries this launch's access token, without which the page is refused",
         flush=True,
     )

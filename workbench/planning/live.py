@@ -1,5 +1,9 @@
 """The interactive planning session behind the web page: one plant episode, planned live.
 
+It holds no page: the page (`workbench.ui.app`) forwards widget edits to its public
+methods (`set_weights`, `set_planner`, `set_goal`, `reset`, `pause`, `single_step`) and
+draws the `Snapshot` it publishes; tests and benches drive it the same way without one.
+
 Two threads, as on a robot: the executor steps the plant at 50 Hz of wall time, applying
 the current plan's action for the current step, and the planner replans as fast as it
 can. A replan takes time, so it does not start from the plant's state now but from the
@@ -37,17 +41,15 @@ from dataclasses import dataclass, field
 import numpy as np
 import torch
 
-from costs.registry import cost_model
-from tasks.base import ContactMode
+from costs.base import CostModel
+from tasks.base import ContactMode, Task
 from tasks.env import Env, StepResult
-from tasks.registry import make_task
 from tasks.robots.base import CONTROL_DT
 from tasks.sim import Backend
 from workbench.planning.assembly import RolloutOptions, assemble, sample_worlds
 from workbench.planning.seeds import PREDICTOR_SEED_OFFSET
 from workbench.planning.smpc import SMPC, PlannerConfig, Trace
 from workbench.planning.tiling import share_objects
-from workbench.presets import Preset
 
 MODE_NAMES = {mode: mode.name.lower() for mode in ContactMode}
 # How many executed steps the mode-switch warning looks back over.
@@ -104,7 +106,9 @@ class Snapshot:
 class LivePlanner:
     def __init__(
         self,
-        preset: Preset,
+        task: Task,
+        cost: CostModel,
+        config: PlannerConfig,
         backend: Backend = "mujoco",
         seed: int = 0,
         ghost_count: int = 3,
@@ -114,13 +118,13 @@ class LivePlanner:
         rollout_solver_iterations: int | None = None,
         device: str | None = None,
     ) -> None:
-        """`rollout_substeps`, `rollout_solver_iterations`: coarser sample worlds, as
+        """`task` (with its config), `cost` (with its weights) and `config`: what a preset
+        holds, as the page loaded it. `rollout_substeps`, `rollout_solver_iterations`: coarser sample worlds, as
         PlanningLoop's (a faster page, a planning model that differs from the plant; see
         `RolloutOptions`). `adaptive_samples`: adapt K to keep the loop near real time
         (default: on for the CPU backend)."""
-        self.preset = preset
-        self.task = make_task(preset.task, preset.task_config)
-        self.cost = cost_model(preset.task, preset.weights)
+        self.task = task
+        self.cost = cost
         self.backend = backend
         self.device = device
         self.realtime = realtime
@@ -128,7 +132,7 @@ class LivePlanner:
         self.rollout = RolloutOptions(substeps=rollout_substeps, solver_iterations=rollout_solver_iterations)
         self._seed = seed
         self.adaptive_samples = backend == "mujoco" if adaptive_samples is None else adaptive_samples
-        self.config = preset.planner  # the user's settings; the planner's own are smpc.config
+        self.config = config  # the user's settings; the planner's own are smpc.config
         # Uncaptured: the executor steps the plant from its own thread.
         assembly = assemble(
             self.task, self.cost, self.config, backend=backend, seed=seed, rollout=self.rollout, device=device

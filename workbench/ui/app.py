@@ -1,6 +1,6 @@
 """The workbench page (`smpc2rl serve`): live SMPC tuning in a browser, built on viser.
 
-The planner runs in its own thread (`workbench.ui.live`); this module draws its snapshots
+The planner runs in its own thread (`workbench.planning.live`); this module draws its snapshots
 and turns page edits into queued planner edits. GUI state lives on the server, so every
 open tab shows the same sliders, scene and jobs. Panels: planner readouts and buttons,
 cost weights and planner settings (generated from their pydantic models), rollout
@@ -24,8 +24,11 @@ import viser
 import viser.uplot as uplot
 from pydantic import ValidationError
 
+from costs.registry import cost_model
+from tasks.registry import make_task
 from tasks.sim import Backend
 from workbench.pipeline.jobs import JobManager
+from workbench.planning.live import LivePlanner, Snapshot
 from workbench.planning.smpc import PlannerConfig
 from workbench.presets import Preset, describe_errors, shipped_presets_folder
 from workbench.ui.access import guard
@@ -34,7 +37,6 @@ from workbench.ui.compare_panel import ComparePanel
 from workbench.ui.controls import add_field_widgets
 from workbench.ui.heap import HeapTrim, freeze_startup, unfreeze
 from workbench.ui.jobs_panel import JobsPanel
-from workbench.ui.live import LivePlanner, Snapshot
 from workbench.ui.optimizer_controls import OptimizerControls
 from workbench.ui.presets_panel import PresetsPanel
 from workbench.ui.scene import ModelDrawing
@@ -76,8 +78,15 @@ class WorkbenchApp:
         # Before anything is drawn: a foreign page never sees state.
         self.access = guard(self.server, budget=connection_budget)
         self.requested_port = port
+        self.preset = preset  # what the page started from: its task, training and thresholds
         self.live = LivePlanner(
-            preset, backend, realtime=realtime, rollout_substeps=rollout_substeps, adaptive_samples=adaptive_samples
+            make_task(preset.task, preset.task_config),
+            cost_model(preset.task, preset.weights),
+            preset.planner,
+            backend,
+            realtime=realtime,
+            rollout_substeps=rollout_substeps,
+            adaptive_samples=adaptive_samples,
         )
         self.backend = backend
         self.render_enabled = True
@@ -236,8 +245,8 @@ class WorkbenchApp:
 
     def apply_preset(self, preset: Preset) -> None:
         """Load a preset of the current task: weights and planner settings, at the next replan."""
-        if preset.task != self.live.preset.task:
-            raise ValueError(f"preset is for {preset.task}; this page plans {self.live.preset.task}")
+        if preset.task != self.preset.task:
+            raise ValueError(f"preset is for {preset.task}; this page plans {self.preset.task}")
         self.live.set_weights(preset.full_weights())
         self.live.set_planner(**preset.planner.model_dump())
         for name, widget in self.weight_widgets.items():
@@ -264,7 +273,7 @@ class WorkbenchApp:
         self.frozen = path
 
     def current_preset(self, name: str) -> Preset:
-        base = self.live.preset
+        base = self.preset
         return Preset(
             name=name,
             task=base.task,
@@ -347,7 +356,7 @@ class WorkbenchApp:
     def _readouts(self, snapshot: Snapshot) -> None:
         live = self.live
         self.status.content = (
-            f"**{live.preset.task}** on {self.backend} · episode {snapshot.episode} · "
+            f"**{self.preset.task}** on {self.backend} · episode {snapshot.episode} · "
             f"t = {snapshot.episode_time_s:.1f} s · {snapshot.status}  \n"
             f"plan {snapshot.plan_ms:.0f} ms · could run at **{snapshot.real_time_factor:.2f}x real time** · "
             f"plant at {min(1.0, snapshot.plant_rate):.2f}x · "
