@@ -84,6 +84,13 @@ class TD3Config(StrictModel):
         default=False,
         description="replay updates and environment steps as captured CUDA graphs (CUDA only; else eager)",
     )
+    cpu_update_threads: int = Field(
+        default=1,
+        ge=1,
+        le=1024,
+        description="torch threads for the updates on a CPU device; more than one only on cores nothing "
+        "else uses (2 on an idle 2-core machine: 1.23x the transitions/s; on busy cores far slower)",
+    )
     checkpoint_buffer: bool = Field(
         default=True,
         description="keep the online buffer in checkpoints; off for GPU-size buffers (a resume refills it)",

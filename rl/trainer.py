@@ -21,6 +21,8 @@ import json
 import logging
 import sys
 import time
+from collections.abc import Iterator
+from contextlib import contextmanager
 from pathlib import Path
 
 import torch
@@ -195,8 +197,9 @@ class Trainer:
                 self.explore()
                 clock += [synced_clock(self.device)] if timed else []
                 if self.buffer.size >= max(1, config.learning_starts * config.num_envs):  # a resume may refill it
-                    for _ in range(config.gradient_steps):
-                        self.last_metrics = self.agent.update(self.mixing)
+                    with update_threads(self.device, config.cpu_update_threads):
+                        for _ in range(config.gradient_steps):
+                            self.last_metrics = self.agent.update(self.mixing)
                 if timed:
                     clock.append(synced_clock(self.device))
                     self.phase_ms = {
@@ -347,3 +350,23 @@ class Trainer:
         self.best = tuple(state["best"]) if state.get("best") is not None else None
         if state["buffer"] is not None:
             self.buffer.load_state_dict(state["buffer"])
+
+
+@contextmanager
+def update_threads(device: torch.device | str, threads: int) -> Iterator[None]:
+    """On a CPU, the updates use `threads` torch threads, then torch goes back to what it
+    had. The CLI keeps torch at one thread because its pool would spin on the cores
+    MuJoCo steps the worlds on (`workbench.cli.main`); while the learner updates, the
+    simulator is idle, so an idle 2-core machine updates 1.45x faster on both cores
+    (`bench learner`). On cores another process also uses, torch's threads wait for each
+    other at every op: a run measured 30x slower, so more than one is asked for, never
+    the default."""
+    if torch.device(device).type != "cpu" or threads == torch.get_num_threads():
+        yield
+        return
+    before = torch.get_num_threads()
+    torch.set_num_threads(threads)
+    try:
+        yield
+    finally:
+        torch.set_num_threads(before)

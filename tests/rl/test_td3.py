@@ -542,3 +542,15 @@ def test_random_episode_start_spreads_the_time_limits_over_steps(tmp_path: Path)
     assert truncated_at_once < 8
     synchronized = _trainer(tmp_path / "b", None, num_envs=64)
     assert int(synchronized.env.steps.max()) == 0  # the default: every world starts at step 0
+
+
+def test_updates_on_a_cpu_use_the_threads_asked_for_and_give_them_back() -> None:
+    from rl.trainer import update_threads
+
+    before = torch.get_num_threads()
+    with update_threads("cpu", before + 1):
+        assert torch.get_num_threads() == before + 1
+    assert torch.get_num_threads() == before
+    with update_threads("cuda", before + 1):  # a GPU learner leaves torch's CPU threads alone
+        assert torch.get_num_threads() == before
+    assert TD3Config().cpu_update_threads == 1  # more only when asked: busy cores make it far slower

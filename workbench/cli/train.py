@@ -25,6 +25,16 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
         training, TD3Config, "num_envs", default=None, help="environments per learner (default: the preset's)"
     )
     add_field_flag(training, TD3Config, "batch_size", default=None, help="N_b (default: the preset's)")
+    add_field_flag(
+        training,
+        TD3Config,
+        "cpu_update_threads",
+        default=None,
+        flag="--update-threads",
+        dest="update_threads",
+        help="torch threads for the updates on a CPU (default: the preset's, else 1); "
+        "more only on cores nothing else uses",
+    )
     training.add_argument("--no-expert", action="store_true", help="ablation: no expert mixing")
     add_field_flag(training, Options, "max_wall_s", help="stop (checkpointed) after this many seconds; rerun to resume")
     training.set_defaults(run=cmd_train)
@@ -69,7 +79,7 @@ def cmd_train(args: argparse.Namespace) -> int:
 
     preset = load_preset(args.preset)
     out = args.out or Path("runs") / f"train-{preset.name}-{preset.content_hash}"
-    overrides = {"num_envs": args.num_envs, "batch_size": args.batch_size}
+    overrides = {"num_envs": args.num_envs, "batch_size": args.batch_size, "cpu_update_threads": args.update_threads}
     if args.no_expert:
         overrides["expert_mixing"] = False
     group, device = from_torchrun()
