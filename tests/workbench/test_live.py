@@ -12,7 +12,16 @@ from pydantic import ValidationError
 from costs.registry import cost_model
 from tasks.registry import make_task
 from tasks.robots.base import CONTROL_DT
-from workbench.planning.live import ADAPT_AFTER_REPLANS, MIN_ADAPTIVE_SAMPLES, LivePlanner, _ghost_steps, _mode_switch
+from workbench.planning.live import (
+    ADAPT_AFTER_REPLANS,
+    MAX_LEAD_SHARE,
+    MIN_ADAPTIVE_SAMPLES,
+    LivePlanner,
+    _ghost_steps,
+    _mode_switch,
+    pace,
+)
+from workbench.planning.smpc import PlannerConfig
 from workbench.presets import Preset, load_preset
 
 PRESET = Path(__file__).resolve().parents[2] / "presets" / "toy_push_cpu.json"
@@ -91,6 +100,31 @@ def test_a_replan_starts_from_the_state_the_plant_reaches_when_it_takes_over(liv
     assert torch.allclose(live.plant.get_state(), live.predictor.get_state(), atol=1e-5)
     live.execute_step()
     assert live._view is view  # the executor switched plans at that step
+
+
+def test_a_replan_made_while_another_waits_predicts_through_the_switch_to_it(live: LivePlanner) -> None:
+    live.plan_now()
+    for _ in range(2):
+        live.execute_step()
+    waiting = live.plan_now()  # waits for its first step
+    live._lead = waiting.first_step - live._plant_step + 4  # the next one takes over 4 steps after it
+    latest = live.plan_now()  # from the state after 4 steps of the waiting plan
+    assert live._upcoming == [waiting, latest]
+    while live._plant_step < latest.first_step:
+        live.execute_step()
+    assert torch.allclose(live.plant.get_state(), live.predictor.get_state(), atol=1e-5)
+    live.execute_step()
+    assert live._view is latest and not live._upcoming
+
+
+def test_the_plant_keeps_real_time_while_a_replan_fits_half_a_horizon() -> None:
+    config = PlannerConfig(horizon_steps=50, execution_steps=10, control_points=10)
+    buys_s = config.execution_steps * CONTROL_DT
+    assert pace(0.5 * buys_s, config) == (CONTROL_DT, 6)  # faster than real time: 5.5 steps ahead
+    assert pace(2 * buys_s, config) == (CONTROL_DT, 22)  # slower: the plan runs on, the plant does not wait
+    longest = MAX_LEAD_SHARE * config.horizon_steps
+    period, lead = pace(4 * buys_s, config)  # past half a horizon: the tick stretches
+    assert lead == longest and period == pytest.approx(CONTROL_DT * 1.1 * 40 / longest)
 
 
 def test_coarser_sample_worlds_stay_coarse_when_k_changes() -> None:

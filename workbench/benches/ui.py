@@ -23,6 +23,7 @@ from contextlib import contextmanager
 from datetime import UTC, datetime
 from pathlib import Path
 
+from tasks.robots.base import CONTROL_DT
 from tasks.sim import Backend
 from workbench.benches.sim import append_row, device_name
 from workbench.presets import load_preset
@@ -114,7 +115,7 @@ def _as_served(preset_path: Path, backend: Backend, seconds: float, port: int, b
     try:
         with _browser_tab(app.url, browser):
             time.sleep(min(5.0, seconds))  # page load; adaptive K settles
-            started, last = time.perf_counter(), None
+            started, last, steps_before = time.perf_counter(), None, app.live.executed_steps
             while time.perf_counter() - started < seconds:
                 snapshot = app.live.snapshot
                 if snapshot is not None and snapshot is not last:
@@ -123,6 +124,8 @@ def _as_served(preset_path: Path, backend: Backend, seconds: float, port: int, b
                     )
                     last = snapshot
                 time.sleep(0.01)
+            executed_s = (app.live.executed_steps - steps_before) * CONTROL_DT
+            measured_plant = executed_s / (time.perf_counter() - started)
         asked = app.live.config.samples_per_tile
     finally:
         app.stop()
@@ -134,6 +137,9 @@ def _as_served(preset_path: Path, backend: Backend, seconds: float, port: int, b
         "served_readouts": len(readouts),
         "served_planner_real_time_factor": round(planner[middle], 3),
         "served_plant_real_time_factor": round(plant[middle], 3),
+        # Plant time the executor really covered per second of wall time (episode restarts
+        # and a busy machine included), where the one above is the rate it was paced to.
+        "served_plant_measured_real_time_factor": round(measured_plant, 3),
         "served_samples_per_tile": samples[middle],
         "served_samples_per_tile_asked": asked,
     }

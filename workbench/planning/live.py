@@ -10,10 +10,12 @@ can. A replan takes time, so it does not start from the plant's state now but fr
 state the plant will be in when the new plan takes over: the planner simulates the
 current plan's next `lead` steps on a one-world predictor (the plant's model and object)
 and plans from there; the executor switches plans at that step. `lead` follows the
-measured replan time. When a replan takes longer than N_e steps, the plant slows down so
-that every replan still covers N_e steps (as a synchronous loop would) instead of
-running open loop on an old plan. Motion is therefore steady, and no plan acts on a
-stale state; the readout says how much plant time one replan buys ("could run at").
+measured replan time (`pace`). The plant never waits for the planner: a replan slower
+than N_e steps makes the current plan run for more of its steps, not the robot slow
+down, so the page moves at real time on a machine that plans below it. Only a replan
+longer than half a horizon (what a plan can be trusted to cover) stretches the plant's
+tick. No plan acts on a stale state; the readout says how much plant time one replan
+buys ("could run at") and how fast the plant runs.
 Edits from the page (weights, planner settings, goal, reset) are queued and applied by
 the planner thread before its next replan, so an edit never lands halfway through a
 plan. A settings edit that rebuilds the sampler (K, T, N_c) swaps the sample worlds and
@@ -62,6 +64,9 @@ ADAPT_AFTER_REPLANS = 3
 # and raises it when the larger K is predicted to take less than the lower share.
 ADAPT_SLOW_SHARE, ADAPT_FAST_SHARE = 1.0, 0.7
 ADAPT_STEP = 1.4  # the factor K moves by
+# The most of a plan's horizon the plant runs on before the next plan takes over: the
+# plan's far end was planned with the least look-ahead, so beyond this the plant slows.
+MAX_LEAD_SHARE = 0.5
 
 
 @dataclass(frozen=True)
@@ -151,7 +156,7 @@ class LivePlanner:
         self._plant_lock = threading.Lock()  # the plant is shared by executor and planner
         self._plant_step = 0  # executed plant steps, over all episodes
         self._view: PlanView | None = None  # what the executor follows
-        self._next_view: PlanView | None = None  # takes over at its first_step
+        self._upcoming: list[PlanView] = []  # plans not yet followed, each taking over at its first_step
         self._lead = self.config.execution_steps  # plant steps a replan is expected to take
         self.step_period_s = CONTROL_DT  # the executor's tick: stretched when planning is slow
         self._episode_over = False
@@ -166,6 +171,11 @@ class LivePlanner:
         self.snapshot: Snapshot | None = None
         self.error: str | None = None
 
+    @property
+    def executed_steps(self) -> int:
+        """Plant steps executed so far, over all episodes: how fast the plant really ran."""
+        return self._plant_step
+
     # --- building -----------------------------------------------------------------------
     def _build(self, config: PlannerConfig, keep_plans: bool = False) -> None:
         """Make `config` the planner's settings (planner thread only). The sample worlds and
@@ -177,7 +187,8 @@ class LivePlanner:
         changed = previous is not None and any(getattr(previous.config, k) != getattr(config, k) for k in structure)
         if changed and not keep_plans:
             with self._plant_lock:
-                self._view = self._next_view = None
+                self._view = None
+                self._upcoming.clear()
         samples = config.samples_per_tile
         if self.rollouts.nworld != samples:
             self.rollouts = sample_worlds(
@@ -308,7 +319,8 @@ class LivePlanner:
             share_objects(self.plant, self.predictor, torch.arange(1), 1)
             self.smpc.reset_warm_start()
             self._executed_modes.clear()
-            self._view = self._next_view = None  # planned for the old episode
+            self._view = None  # planned for the old episode
+            self._upcoming.clear()
             self._episode_over = False
             self.episode += 1
 
@@ -374,22 +386,18 @@ class LivePlanner:
         config = smpc.config
         with self._plant_lock:
             state, now = self.plant.get_state(), self._plant_step
-            current = self._next_view or self._view
+            schedule = [view for view in (self._view, *self._upcoming) if view is not None]
+        current = schedule[-1] if schedule else None  # the plan the new one continues
         started = time.perf_counter()
         if current is None:  # a new episode: plan from the state now; the plant waits for it
             first = now
         else:
             first = now + self._lead
-            state = self._predict(state, current, now, self._lead)
+            state = self._predict(state, schedule, now, self._lead)
             smpc.advance_warm_start(first - current.first_step)
         plan = smpc.plan(state, ghost_steps=_ghost_steps(config.horizon_steps, self.ghost_count))
         plan_s = time.perf_counter() - started
-        # Pace for the next replan (10% margin): real time while a replan takes less than
-        # N_e steps; beyond that the plant slows down so that each replan still covers N_e
-        # steps, rather than running open loop on an old plan. Look ahead as far as it takes.
-        budget = 1.1 * plan_s
-        self.step_period_s = max(CONTROL_DT, budget / config.execution_steps)
-        self._lead = max(1, min(config.execution_steps, math.ceil(budget / self.step_period_s)))
+        self.step_period_s, self._lead = pace(plan_s, config)
         weights = smpc.weights.cpu()
         terms = (plan.term_costs[0, plan.elite[0]].cpu() * weights).tolist()
         trace = _to_host(plan.trace)
@@ -407,24 +415,30 @@ class LivePlanner:
         with self._plant_lock:
             if self._view is None:
                 self._view = view
-            else:
-                self._next_view = view
+            else:  # a plan still waiting that this one starts before is superseded
+                self._upcoming = [waiting for waiting in self._upcoming if waiting.first_step < view.first_step]
+                self._upcoming.append(view)
         self.plans += 1
         self._adapt_samples(plan_s)
         return view
 
-    def _predict(self, state: torch.Tensor, view: PlanView, now: int, steps: int) -> torch.Tensor:
-        """The plant's state `steps` steps from `now` under `view`, simulated on the predictor."""
+    def _predict(self, state: torch.Tensor, schedule: list[PlanView], now: int, steps: int) -> torch.Tensor:
+        """The plant's state `steps` steps from `now`, simulated on the predictor under the
+        plans the executor will follow at each of them (`schedule`: the one it follows now,
+        then those waiting, each from its first step on)."""
         self.predictor.set_state(state)
-        for offset in range(steps):
-            self.predictor.step(_action_at(view, now + offset)[None], observe=False)
+        following, waiting = schedule[0], schedule[1:]
+        for step in range(now, now + steps):
+            while waiting and step >= waiting[0].first_step:
+                following, waiting = waiting[0], waiting[1:]
+            self.predictor.step(_action_at(following, step)[None], observe=False)
         return self.predictor.get_state()
 
     def execute_step(self) -> Snapshot | None:
         """One 50 Hz plant step with the latest plan's action for this step."""
         with self._plant_lock:
-            if self._next_view is not None and self._plant_step >= self._next_view.first_step:
-                self._view, self._next_view = self._next_view, None
+            while self._upcoming and self._plant_step >= self._upcoming[0].first_step:
+                self._view = self._upcoming.pop(0)
             view = self._view
             if view is None or self._episode_over:
                 return None
@@ -472,6 +486,19 @@ class LivePlanner:
                 tick += CONTROL_DT
                 time.sleep(max(0.0, tick - time.perf_counter()))
         return self.snapshot
+
+
+def pace(plan_s: float, config: PlannerConfig) -> tuple[float, int]:
+    """(the plant's tick, the lead in plant steps) for the next replan, given this one took
+    `plan_s`, with a 10% margin. The tick is CONTROL_DT (real time) while a replan takes
+    at most MAX_LEAD_SHARE of the horizon; the lead is as many steps as the replan takes,
+    so the new plan takes over where the plant will be. Past that share the tick
+    stretches so that a replan still takes that many plant steps: the current plan is
+    never run past the part of it that was planned with room to spare."""
+    budget_steps = 1.1 * plan_s / CONTROL_DT
+    max_lead = max(config.execution_steps, int(MAX_LEAD_SHARE * config.horizon_steps))
+    stretch = max(1.0, budget_steps / max_lead)
+    return CONTROL_DT * stretch, max(1, min(max_lead, math.ceil(budget_steps / stretch - 1e-9)))
 
 
 def _action_at(view: PlanView, step: int) -> torch.Tensor:
