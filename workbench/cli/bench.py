@@ -106,6 +106,14 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
     load.add_argument("--out", help="append JSON lines here")
     load.set_defaults(run=cmd_bench_serve_load)
 
+    speed = bench_sub.add_parser(
+        "top-speed", help="how far the walking controller carries the robot at full command (a floor on task times)"
+    )
+    speed.add_argument("--task", choices=tuple(TASKS), default="spot_reach", help="its robot and start")
+    add_field_flag(speed, Options, "seconds", default=4.0)
+    speed.add_argument("--out", help="append JSON lines here")
+    speed.set_defaults(run=cmd_bench_top_speed)
+
     soak = bench_sub.add_parser("serve-soak", help="the page for a while, one tab moving a slider every second")
     soak.add_argument("--preset", default="toy_push_cpu", help="a preset file or a shipped preset's name")
     add_field_flag(soak, Options, "seconds", default=600.0)
@@ -123,6 +131,13 @@ def _within(low: float, high: float, kind: type = int):
         return value
 
     return parse
+
+
+def cmd_bench_top_speed(args: argparse.Namespace) -> int:
+    from workbench.benches.top_speed import bench_top_speed
+
+    bench_top_speed(args.task, args.seconds, args.out)
+    return 0
 
 
 def cmd_bench_sim(args: argparse.Namespace) -> int:
