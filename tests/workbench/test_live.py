@@ -20,6 +20,7 @@ from workbench.planning.live import (
     _ghost_steps,
     _mode_switch,
     pace,
+    real_time_replan_s,
 )
 from workbench.planning.smpc import PlannerConfig
 from workbench.presets import Preset, load_preset
@@ -117,13 +118,15 @@ def test_a_replan_made_while_another_waits_predicts_through_the_switch_to_it(liv
     assert live._view is latest and not live._upcoming
 
 
-def test_the_plant_keeps_real_time_while_a_replan_fits_half_a_horizon() -> None:
+def test_a_slow_replan_slows_the_plant_unless_it_keeps_real_time() -> None:
     config = PlannerConfig(horizon_steps=50, execution_steps=10, control_points=10)
     buys_s = config.execution_steps * CONTROL_DT
     assert pace(0.5 * buys_s, config) == (CONTROL_DT, 6)  # faster than real time: 5.5 steps ahead
-    assert pace(2 * buys_s, config) == (CONTROL_DT, 22)  # slower: the plan runs on, the plant does not wait
+    period, lead = pace(2 * buys_s, config)  # slower: each plan still covers N_e steps, the plant slows
+    assert lead == 10 and period == pytest.approx(CONTROL_DT * 2.2)
+    assert pace(2 * buys_s, config, keep_real_time=True) == (CONTROL_DT, 22)  # the plan runs on instead
     longest = MAX_LEAD_SHARE * config.horizon_steps
-    period, lead = pace(4 * buys_s, config)  # past half a horizon: the tick stretches
+    period, lead = pace(4 * buys_s, config, keep_real_time=True)  # past half a horizon: the tick stretches
     assert lead == longest and period == pytest.approx(CONTROL_DT * 1.1 * 40 / longest)
 
 
@@ -140,13 +143,17 @@ def test_coarser_sample_worlds_stay_coarse_when_k_changes() -> None:
 
 def test_adaptive_k_lowers_k_while_replans_are_slow_and_raises_it_back() -> None:
     live = live_planner(32, adaptive_samples=True)
-    buys_s = live.config.execution_steps * CONTROL_DT
+    buys_s = real_time_replan_s(live.config)  # the longest replan the plant keeps real time through
+
+    def slow() -> float:  # a machine where a replan's time is in proportion to K, 3x too slow at K=32
+        return 3 * buys_s * live.smpc.config.samples_per_tile / 32
+
     for _ in range(ADAPT_AFTER_REPLANS):
-        live._adapt_samples(3 * buys_s)  # replans three times slower than real time
+        live._adapt_samples(slow())
     assert live.smpc.config.samples_per_tile < 32 and live.rollouts.nworld == live.smpc.config.samples_per_tile
     assert live.config.samples_per_tile == 32  # the user's K, what a frozen preset records
-    while live.smpc.config.samples_per_tile > MIN_ADAPTIVE_SAMPLES:
-        live._adapt_samples(3 * buys_s)
+    for _ in range(100):
+        live._adapt_samples(slow())
     assert live.smpc.config.samples_per_tile == MIN_ADAPTIVE_SAMPLES  # never below the floor
     while live.smpc.config.samples_per_tile < 32:
         live._adapt_samples(0.1 * buys_s)  # plenty of room
@@ -156,6 +163,26 @@ def test_adaptive_k_lowers_k_while_replans_are_slow_and_raises_it_back() -> None
     assert live.smpc.config.samples_per_tile == 32
     snapshot = live.run_once()
     assert snapshot.samples_per_tile == 32 and snapshot.costs.shape == (32,)
+
+
+def test_a_lower_k_that_plans_no_faster_is_given_up() -> None:
+    live = live_planner(32, adaptive_samples=True)
+    slow_s = 2 * real_time_replan_s(live.config)
+    for _ in range(ADAPT_AFTER_REPLANS):
+        live._adapt_samples(slow_s)
+    lowered = live.smpc.config.samples_per_tile
+    assert lowered < 32
+    for _ in range(ADAPT_AFTER_REPLANS):
+        live._adapt_samples(0.95 * slow_s)  # barely faster: per-step overhead, not K, sets the time
+    assert live.smpc.config.samples_per_tile == 32
+    for _ in range(3 * ADAPT_AFTER_REPLANS):
+        live._adapt_samples(slow_s)  # still slow, but lowering K was measured not to help
+    assert live.smpc.config.samples_per_tile == 32
+    live.set_planner(horizon_steps=30)  # new settings: worth trying again
+    live._apply_pending()
+    for _ in range(ADAPT_AFTER_REPLANS):
+        live._adapt_samples(slow_s)
+    assert live.smpc.config.samples_per_tile < 32
 
 
 def test_without_adaptive_k_the_users_k_stays() -> None:

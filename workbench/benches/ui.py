@@ -65,7 +65,13 @@ def _replans_per_s(app: WorkbenchApp, seconds: float, gaps: list[float]) -> floa
 
 
 def bench_ui(
-    preset_path: Path, backend: Backend, seconds: float, port: int, out: str | None, browser: bool = True
+    preset_path: Path,
+    backend: Backend,
+    seconds: float,
+    port: int,
+    out: str | None,
+    browser: bool = True,
+    keep_real_time: bool = False,
 ) -> dict:
     app = WorkbenchApp(
         load_preset(preset_path),
@@ -101,15 +107,20 @@ def bench_ui(
         "plant_update_gap_median_ms": round(1000 * statistics.median(gaps), 1) if gaps else None,
         "plant_update_gap_p95_ms": round(1000 * sorted(gaps)[int(0.95 * len(gaps))], 1) if gaps else None,
     }
-    row.update(_as_served(preset_path, backend, seconds, port, browser))
+    row["served_keep_real_time"] = keep_real_time
+    row.update(_as_served(preset_path, backend, seconds, port, browser, keep_real_time))
     print(json.dumps(row))
     append_row(out, row)
     return row
 
 
-def _as_served(preset_path: Path, backend: Backend, seconds: float, port: int, browser: bool) -> dict:
+def _as_served(
+    preset_path: Path, backend: Backend, seconds: float, port: int, browser: bool, keep_real_time: bool
+) -> dict:
     """The status line's own numbers on the page `serve` starts (paced, adaptive K)."""
-    app = WorkbenchApp(load_preset(preset_path), backend, port=port, idle_without_clients=False)
+    app = WorkbenchApp(
+        load_preset(preset_path), backend, port=port, idle_without_clients=False, keep_real_time=keep_real_time
+    )
     app.start()
     readouts: list[tuple[float, float, int]] = []
     try:

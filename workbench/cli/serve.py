@@ -29,6 +29,11 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
         default=None,
         help="lower K while a replan is slower than real time (default: on for mujoco, off for warp)",
     )
+    serving.add_argument(
+        "--keep-real-time",
+        action="store_true",
+        help="the plant never waits for a slow replan: plans run for more of their steps (a worse teacher)",
+    )
     add_rollout_flags(serving, iterations=False)
     serving.set_defaults(run=cmd_serve)
 
@@ -41,7 +46,16 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
 
 def cmd_serve(args: argparse.Namespace) -> int:
     preset = args.preset or default_serve_preset(args.task, args.backend)
-    serve(preset, args.backend, args.host, args.port, args.seconds, args.rollout_substeps, args.adaptive_samples)
+    serve(
+        preset,
+        args.backend,
+        args.host,
+        args.port,
+        args.seconds,
+        args.rollout_substeps,
+        args.adaptive_samples,
+        args.keep_real_time,
+    )
     return 0
 
 
@@ -53,6 +67,7 @@ def serve(
     seconds: float | None = None,
     rollout_substeps: int | None = None,
     adaptive_samples: bool | None = None,
+    keep_real_time: bool = False,
 ) -> None:
     """Run the page until interrupted (or for `seconds`, for smoke runs). Its address goes
     to stdout: it carries the launch's access token, and scripts read it there."""
@@ -66,6 +81,7 @@ def serve(
         port,
         rollout_substeps=rollout_substeps,
         adaptive_samples=adaptive_samples,
+        keep_real_time=keep_real_time,
     )
     app.start()
     if app.port != port:

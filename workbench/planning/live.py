@@ -10,12 +10,14 @@ can. A replan takes time, so it does not start from the plant's state now but fr
 state the plant will be in when the new plan takes over: the planner simulates the
 current plan's next `lead` steps on a one-world predictor (the plant's model and object)
 and plans from there; the executor switches plans at that step. `lead` follows the
-measured replan time (`pace`). The plant never waits for the planner: a replan slower
-than N_e steps makes the current plan run for more of its steps, not the robot slow
-down, so the page moves at real time on a machine that plans below it. Only a replan
-longer than half a horizon (what a plan can be trusted to cover) stretches the plant's
-tick. No plan acts on a stale state; the readout says how much plant time one replan
-buys ("could run at") and how fast the plant runs.
+measured replan time (`pace`). When a replan takes longer than N_e steps, the plant
+slows down so that every replan still covers N_e steps, as a synchronous loop would:
+running each plan for more of its steps makes a worse teacher (box push at K=32: 100%
+in 2.8 s with 10 steps per plan, 88% in 7.4 s with 20; docs/BENCHMARKS.md). With
+`keep_real_time` the plant never waits instead, and a plan runs on for up to half its
+horizon (only a longer replan stretches the tick): the motion a machine too slow for the
+preset can show at real time, at that cost. No plan acts on a stale state; the readout
+says how much plant time one replan buys ("could run at") and how fast the plant runs.
 Edits from the page (weights, planner settings, goal, reset) are queued and applied by
 the planner thread before its next replan, so an edit never lands halfway through a
 plan. A settings edit that rebuilds the sampler (K, T, N_c) swaps the sample worlds and
@@ -24,11 +26,15 @@ or trace mixes two settings. The executor publishes an immutable `Snapshot` per 
 which the renderer reads without holding up either thread. `run_once` is the same work
 done synchronously (single-stepping while paused, and the tests).
 
-Adaptive K: on a slow machine the user's K may not plan in real time. With
-`adaptive_samples` (on by default on the CPU backend) the planner lowers K, within
-[MIN_ADAPTIVE_SAMPLES, the user's K], while a replan takes longer than the N_e steps it
-buys, and raises it back when there is room; the readout shows the K in use. The user's
-settings (`config`, what a frozen preset records) keep the K the user set.
+Adaptive K: on a slow machine the user's K may not plan fast enough for the plant to
+keep real time. With `adaptive_samples` (on by default on the CPU backend) the planner
+lowers K, within [MIN_ADAPTIVE_SAMPLES, the user's K], while a replan takes longer than
+the plant can run on the current plan (`real_time_replan_s`), and raises it back when
+there is room; the readout shows the K in use. A lower K that does not plan clearly
+faster than the K above it (part of a replan does not shrink with K: per-step overhead,
+the walking policy) goes back up and is not tried again until the settings change, since
+a lower K makes a worse teacher (box push: K=8 took 5.6 s where K=32 took 2.8 s). The
+user's settings (`config`, what a frozen preset records) keep the K the user set.
 """
 
 from __future__ import annotations
@@ -64,9 +70,12 @@ ADAPT_AFTER_REPLANS = 3
 # and raises it when the larger K is predicted to take less than the lower share.
 ADAPT_SLOW_SHARE, ADAPT_FAST_SHARE = 1.0, 0.7
 ADAPT_STEP = 1.4  # the factor K moves by
+# A lower K is kept only if its replan takes at most this share of the K above it.
+ADAPT_GAIN_SHARE = 0.85
 # The most of a plan's horizon the plant runs on before the next plan takes over: the
 # plan's far end was planned with the least look-ahead, so beyond this the plant slows.
 MAX_LEAD_SHARE = 0.5
+PACE_MARGIN = 1.1  # a replan is expected to take this much longer than the last one
 
 
 @dataclass(frozen=True)
@@ -122,17 +131,21 @@ class LivePlanner:
         adaptive_samples: bool | None = None,
         rollout_solver_iterations: int | None = None,
         device: str | None = None,
+        keep_real_time: bool = False,
     ) -> None:
         """`task` (with its config), `cost` (with its weights) and `config`: what a preset
-        holds, as the page loaded it. `rollout_substeps`, `rollout_solver_iterations`: coarser sample worlds, as
-        PlanningLoop's (a faster page, a planning model that differs from the plant; see
-        `RolloutOptions`). `adaptive_samples`: adapt K to keep the loop near real time
-        (default: on for the CPU backend)."""
+        holds, as the page loaded it. `keep_real_time`: the plant never waits for a slow
+        replan (see the module's docstring for what it costs). `rollout_substeps`,
+        `rollout_solver_iterations`: coarser sample worlds, as PlanningLoop's (a faster
+        page, a planning model that differs from the plant; see `RolloutOptions`).
+        `adaptive_samples`: adapt K to keep the loop near real time (default: on for the
+        CPU backend)."""
         self.task = task
         self.cost = cost
         self.backend = backend
         self.device = device
         self.realtime = realtime
+        self.keep_real_time = keep_real_time
         self.ghost_count = ghost_count
         self.rollout = RolloutOptions(substeps=rollout_substeps, solver_iterations=rollout_solver_iterations)
         self._seed = seed
@@ -148,6 +161,7 @@ class LivePlanner:
         )
         share_objects(self.plant, self.predictor, torch.arange(1), 1)  # the episode's true object
         self.smpc: SMPC | None = None
+        self._forget_adaptation()
         self._install(assembly.smpc)
         self._episode_start = self.plant.get_state()
         self.episode = 0
@@ -185,6 +199,8 @@ class LivePlanner:
         previous = self.smpc
         structure = ("samples_per_tile", "horizon_steps", "control_points", "execution_steps")
         changed = previous is not None and any(getattr(previous.config, k) != getattr(config, k) for k in structure)
+        if not keep_plans:
+            self._forget_adaptation()
         if changed and not keep_plans:
             with self._plant_lock:
                 self._view = None
@@ -197,6 +213,11 @@ class LivePlanner:
             share_objects(self.plant, self.rollouts, torch.arange(1), samples)
         self._install(SMPC(config, self.rollouts, self.cost, tiles=1, seed=self._seed))
 
+    def _forget_adaptation(self) -> None:
+        """What adaptive K learnt about this machine and settings, dropped when they change."""
+        self._plan_s_by_k: dict[int, float] = {}  # smoothed replan time at each K measured
+        self._no_lower_than = 0  # a K below this planned no faster than this one
+
     def _install(self, smpc: SMPC) -> None:
         """Plan with `smpc` from the next replan on, continuing the previous warm start."""
         smpc.warm_start_shift = 0  # plan_now shifts by the steps that really passed
@@ -206,6 +227,7 @@ class LivePlanner:
         self.smpc = smpc
         self._replans_at_k = 0
         self._plan_s_at_k = 0.0  # smoothed replan time at the current K
+        self._from_k: int | None = None  # the K adaptive K came down from, until judged
 
     def _adapt_samples(self, plan_s: float) -> None:
         """Adaptive K: move K towards what plans in real time, within [floor, user's K]."""
@@ -217,11 +239,23 @@ class LivePlanner:
         floor = min(ceiling, MIN_ADAPTIVE_SAMPLES)
         if not self.adaptive_samples or self._replans_at_k < ADAPT_AFTER_REPLANS:
             return
-        buys_s = config.execution_steps * CONTROL_DT
+        buys_s = real_time_replan_s(config, self.keep_real_time)
         k = config.samples_per_tile
-        if self._plan_s_at_k > ADAPT_SLOW_SHARE * buys_s and k > floor:
-            wanted = max(floor, round(k / ADAPT_STEP))
-        elif k < ceiling:
+        came_from, self._from_k = self._from_k, None
+        if came_from is not None and came_from > k:  # judge the step down now it has been measured
+            self._plan_s_by_k[k] = self._plan_s_at_k
+            if self._plan_s_at_k > ADAPT_GAIN_SHARE * self._plan_s_by_k[came_from]:
+                self._no_lower_than = came_from  # no clear gain: back up, and no lower again
+                self._build(config.model_copy(update={"samples_per_tile": came_from}), keep_plans=True)
+                return
+        self._plan_s_by_k[k] = self._plan_s_at_k
+        if self._plan_s_at_k > ADAPT_SLOW_SHARE * buys_s and k > max(floor, self._no_lower_than):
+            wanted = max(floor, self._no_lower_than, round(k / ADAPT_STEP))
+            if wanted < k:
+                self._build(config.model_copy(update={"samples_per_tile": wanted}), keep_plans=True)
+                self._from_k = k
+            return
+        if k < ceiling:
             larger = min(ceiling, math.ceil(k * ADAPT_STEP))
             # Replan time grows at most in proportion to K (part of it does not grow at all).
             wanted = larger if self._plan_s_at_k * larger / k < ADAPT_FAST_SHARE * buys_s else k
@@ -397,7 +431,7 @@ class LivePlanner:
             smpc.advance_warm_start(first - current.first_step)
         plan = smpc.plan(state, ghost_steps=_ghost_steps(config.horizon_steps, self.ghost_count))
         plan_s = time.perf_counter() - started
-        self.step_period_s, self._lead = pace(plan_s, config)
+        self.step_period_s, self._lead = pace(plan_s, config, self.keep_real_time)
         weights = smpc.weights.cpu()
         terms = (plan.term_costs[0, plan.elite[0]].cpu() * weights).tolist()
         trace = _to_host(plan.trace)
@@ -488,15 +522,27 @@ class LivePlanner:
         return self.snapshot
 
 
-def pace(plan_s: float, config: PlannerConfig) -> tuple[float, int]:
+def longest_lead(config: PlannerConfig, keep_real_time: bool = False) -> int:
+    """The most plant steps a plan is followed for before the next takes over: N_e, or
+    with `keep_real_time` up to MAX_LEAD_SHARE of the horizon."""
+    if not keep_real_time:
+        return config.execution_steps
+    return max(config.execution_steps, int(MAX_LEAD_SHARE * config.horizon_steps))
+
+
+def real_time_replan_s(config: PlannerConfig, keep_real_time: bool = False) -> float:
+    """The longest replan the plant keeps real time through (with `pace`'s margin)."""
+    return longest_lead(config, keep_real_time) * CONTROL_DT / PACE_MARGIN
+
+
+def pace(plan_s: float, config: PlannerConfig, keep_real_time: bool = False) -> tuple[float, int]:
     """(the plant's tick, the lead in plant steps) for the next replan, given this one took
-    `plan_s`, with a 10% margin. The tick is CONTROL_DT (real time) while a replan takes
-    at most MAX_LEAD_SHARE of the horizon; the lead is as many steps as the replan takes,
-    so the new plan takes over where the plant will be. Past that share the tick
-    stretches so that a replan still takes that many plant steps: the current plan is
-    never run past the part of it that was planned with room to spare."""
-    budget_steps = 1.1 * plan_s / CONTROL_DT
-    max_lead = max(config.execution_steps, int(MAX_LEAD_SHARE * config.horizon_steps))
+    `plan_s`, with PACE_MARGIN. The tick is CONTROL_DT (real time) while a replan takes
+    at most `longest_lead` steps; the lead is as many steps as the replan takes, so the
+    new plan takes over where the plant will be. Past that the tick stretches so that a
+    replan still takes that many plant steps: no plan is followed for longer."""
+    budget_steps = PACE_MARGIN * plan_s / CONTROL_DT
+    max_lead = longest_lead(config, keep_real_time)
     stretch = max(1.0, budget_steps / max_lead)
     return CONTROL_DT * stretch, max(1, min(max_lead, math.ceil(budget_steps / stretch - 1e-9)))
 

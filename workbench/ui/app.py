@@ -64,11 +64,13 @@ class WorkbenchApp:
         realtime: bool = True,
         rollout_substeps: int | None = None,
         adaptive_samples: bool | None = None,
+        keep_real_time: bool = False,
         shadows: bool | None = None,
         idle_without_clients: bool = True,
         connection_budget: ConnectionBudget | None = None,
     ) -> None:
         """`adaptive_samples`: adapt K to real time (default: on for the CPU backend).
+        `keep_real_time`: the plant never waits for a slow replan (`LivePlanner`).
         `shadows`: cast shadows in the scene (default: only with the GPU backend, since a
         machine without a GPU draws the page in software, where shadows multiply the cost
         of every frame). `idle_without_clients`: the planner rests while no tab is open.
@@ -87,6 +89,7 @@ class WorkbenchApp:
             realtime=realtime,
             rollout_substeps=rollout_substeps,
             adaptive_samples=adaptive_samples,
+            keep_real_time=keep_real_time,
         )
         self.backend = backend
         self.render_enabled = True
