@@ -359,8 +359,8 @@ def update_threads(device: torch.device | str, threads: int) -> Iterator[None]:
     MuJoCo steps the worlds on (`workbench.cli.main`); while the learner updates, the
     simulator is idle, so an idle 2-core machine updates 1.45x faster on both cores
     (`bench learner`). On cores another process also uses, torch's threads wait for each
-    other at every op: a run measured 30x slower, so more than one is asked for, never
-    the default."""
+    other at every op: two trainings side by side measured 36x slower, so more than one
+    is asked for, never the default."""
     if torch.device(device).type != "cpu" or threads == torch.get_num_threads():
         yield
         return

@@ -18,8 +18,9 @@ def test_spot_walks_no_faster_than_its_command_and_fastest_on_the_diagonal(tmp_p
     # Spot's command is at most 0.7 m/s per axis: under 0.7 along one, under 0.99 diagonally.
     assert 0.4 < speeds["forward"] <= 0.7 and 0.4 < speeds["sideways"] <= 0.7
     assert max(speeds["forward"], speeds["sideways"]) < speeds["diagonal"] <= 0.7 * 2**0.5
-    distances = row["diagonal"]["distance_m_every_0.25_s"]
-    assert len(distances) == 12 and distances == sorted(distances)
+    distances = row["diagonal"]["distance_m_every_0.2_s"]
+    assert len(distances) == 15 and distances == sorted(distances)
+    assert main(["bench", "top-speed", "--seconds", "1"]) == 2  # shorter than the steady window: refused
 
 
 def test_the_curve_starts_at_rest() -> None:

@@ -89,7 +89,8 @@ def test_the_tab_past_the_budget_is_refused_and_one_is_admitted_once_a_tab_close
     budget.max_clients = 3
     tabs: list = []
     try:
-        tabs += [open_tab(url) for _ in range(3)]
+        for _ in range(3):
+            tabs.append(open_tab(url))
         for tab in tabs:
             assert tab.recv(timeout=PAGE_TIMEOUT_S)
         with pytest.raises(InvalidStatus) as refusal:

@@ -24,7 +24,7 @@ from tasks.robots.base import CONTROL_DT
 from workbench.benches.sim import append_row
 
 DIRECTIONS = {"forward": (1.0, 0.0), "sideways": (0.0, 1.0), "diagonal": (1.0, 1.0)}
-REPORT_EVERY_S = 0.25
+REPORT_EVERY_S = 0.2  # ten control steps
 # The steady speed is read over the last second of the run: the command ramps to its bound
 # within half a second and the gait settles within about a second more.
 STEADY_WINDOW_S = 1.0
@@ -45,13 +45,17 @@ def distance_curve(task_name: str, direction: tuple[float, float], seconds: floa
 
 
 def bench_top_speed(task_name: str, seconds: float, out: str | None) -> dict:
+    if seconds <= STEADY_WINDOW_S + REPORT_EVERY_S:
+        raise ValueError(f"--seconds={seconds:g} must be > {STEADY_WINDOW_S + REPORT_EVERY_S:g} (the steady window)")
     rows = {}
     every = round(REPORT_EVERY_S / CONTROL_DT)
     window = round(STEADY_WINDOW_S / CONTROL_DT)
     for name, direction in DIRECTIONS.items():
         curve = distance_curve(task_name, direction, seconds)
         rows[name] = {
-            "distance_m_every_0.25_s": [round(curve[i - 1], 3) for i in range(every, len(curve) + 1, every)],
+            f"distance_m_every_{REPORT_EVERY_S:g}_s": [
+                round(curve[i - 1], 3) for i in range(every, len(curve) + 1, every)
+            ],
             "steady_speed_m_per_s": round((curve[-1] - curve[-1 - window]) / STEADY_WINDOW_S, 3),
         }
     row = {"date": datetime.now(UTC).strftime("%Y-%m-%d"), "task": task_name, "seconds": seconds, **rows}

@@ -32,7 +32,8 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
     serving.add_argument(
         "--keep-real-time",
         action="store_true",
-        help="the plant never waits for a slow replan: plans run for more of their steps (a worse teacher)",
+        help="the plant waits only for a replan longer than half a horizon: plans run for more of their "
+        "steps (a worse teacher)",
     )
     add_rollout_flags(serving, iterations=False)
     serving.set_defaults(run=cmd_serve)

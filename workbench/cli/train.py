@@ -96,7 +96,7 @@ def cmd_eval(args: argparse.Namespace) -> int:
     from workbench.planning.same_episodes import read_comparison
 
     teacher_preset = load_preset(args.teacher_preset) if args.teacher_preset else None  # refused before the run
-    stored = read_comparison(args.teacher_result) if args.teacher_result else None
+    stored = read_comparison(args.teacher_result, args.seed, args.episodes) if args.teacher_result else None
     result = evaluate_checkpoint(
         args.checkpoint,
         args.episodes,

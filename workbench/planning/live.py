@@ -7,17 +7,18 @@ draws the `Snapshot` it publishes; tests and benches drive it the same way witho
 Two threads, as on a robot: the executor steps the plant at 50 Hz of wall time, applying
 the current plan's action for the current step, and the planner replans as fast as it
 can. A replan takes time, so it does not start from the plant's state now but from the
-state the plant will be in when the new plan takes over: the planner simulates the
-current plan's next `lead` steps on a one-world predictor (the plant's model and object)
-and plans from there; the executor switches plans at that step. `lead` follows the
-measured replan time (`pace`). When a replan takes longer than N_e steps, the plant
-slows down so that every replan still covers N_e steps, as a synchronous loop would:
-running each plan for more of its steps makes a worse teacher (box push at K=32: 100%
-in 2.8 s with 10 steps per plan, 88% in 7.4 s with 20; docs/BENCHMARKS.md). With
-`keep_real_time` the plant never waits instead, and a plan runs on for up to half its
-horizon (only a longer replan stretches the tick): the motion a machine too slow for the
-preset can show at real time, at that cost. No plan acts on a stale state; the readout
-says how much plant time one replan buys ("could run at") and how fast the plant runs.
+state the plant will be in when the new plan takes over: the planner simulates the next
+`lead` steps on a one-world predictor (the plant's model and object) under the plans the
+executor will follow meanwhile (the current one, then any waiting) and plans from there;
+the executor switches plans at that step. `lead` follows the measured replan time
+(`pace`). When a replan takes longer than N_e steps, the plant slows down so that every
+replan still covers N_e steps, as a synchronous loop would: running each plan for more
+of its steps makes a worse teacher (box push at K=32: 100% in 2.8 s with 10 steps per
+plan, 88% in 7.4 s with 20; docs/BENCHMARKS.md). With `keep_real_time` the plant waits
+only for a replan longer than half a horizon: a plan runs on for up to that many steps
+instead of the robot slowing down, the motion a machine too slow for the preset can show
+at real time, at that cost. No plan acts on a stale state; the readout says how much
+plant time one replan buys ("could run at") and how fast the plant runs.
 Edits from the page (weights, planner settings, goal, reset) are queued and applied by
 the planner thread before its next replan, so an edit never lands halfway through a
 plan. A settings edit that rebuilds the sampler (K, T, N_c) swaps the sample worlds and
@@ -134,8 +135,8 @@ class LivePlanner:
         keep_real_time: bool = False,
     ) -> None:
         """`task` (with its config), `cost` (with its weights) and `config`: what a preset
-        holds, as the page loaded it. `keep_real_time`: the plant never waits for a slow
-        replan (see the module's docstring for what it costs). `rollout_substeps`,
+        holds, as the page loaded it. `keep_real_time`: the plant waits only for a replan
+        longer than half a horizon (see the module's docstring for what it costs). `rollout_substeps`,
         `rollout_solver_iterations`: coarser sample worlds, as PlanningLoop's (a faster
         page, a planning model that differs from the plant; see `RolloutOptions`).
         `adaptive_samples`: adapt K to keep the loop near real time (default: on for the
@@ -233,7 +234,9 @@ class LivePlanner:
         """Adaptive K: move K towards what plans in real time, within [floor, user's K]."""
         config = self.smpc.config
         self._replans_at_k += 1
-        smoothing = 0.5 if self._replans_at_k > 1 else 1.0
+        if self._replans_at_k == 1:  # the first replan after a rebuild is slow: not counted
+            return
+        smoothing = 0.5 if self._replans_at_k > 2 else 1.0
         self._plan_s_at_k = (1 - smoothing) * self._plan_s_at_k + smoothing * plan_s
         ceiling = self.config.samples_per_tile
         floor = min(ceiling, MIN_ADAPTIVE_SAMPLES)
@@ -242,13 +245,12 @@ class LivePlanner:
         buys_s = real_time_replan_s(config, self.keep_real_time)
         k = config.samples_per_tile
         came_from, self._from_k = self._from_k, None
-        if came_from is not None and came_from > k:  # judge the step down now it has been measured
-            self._plan_s_by_k[k] = self._plan_s_at_k
-            if self._plan_s_at_k > ADAPT_GAIN_SHARE * self._plan_s_by_k[came_from]:
-                self._no_lower_than = came_from  # no clear gain: back up, and no lower again
-                self._build(config.model_copy(update={"samples_per_tile": came_from}), keep_plans=True)
-                return
         self._plan_s_by_k[k] = self._plan_s_at_k
+        stepped_down = came_from is not None and came_from > k  # judged now it has been measured
+        if stepped_down and self._plan_s_at_k > ADAPT_GAIN_SHARE * self._plan_s_by_k[came_from]:
+            self._no_lower_than = came_from  # no clear gain: back up, and no lower again
+            self._build(config.model_copy(update={"samples_per_tile": came_from}), keep_plans=True)
+            return
         if self._plan_s_at_k > ADAPT_SLOW_SHARE * buys_s and k > max(floor, self._no_lower_than):
             wanted = max(floor, self._no_lower_than, round(k / ADAPT_STEP))
             if wanted < k:
@@ -425,9 +427,9 @@ class LivePlanner:
         started = time.perf_counter()
         if current is None:  # a new episode: plan from the state now; the plant waits for it
             first = now
-        else:
-            first = now + self._lead
-            state = self._predict(state, schedule, now, self._lead)
+        else:  # never before the plan it continues (the lead may have shrunk since)
+            first = max(now + self._lead, current.first_step)
+            state = self._predict(state, schedule, now, first - now)
             smpc.advance_warm_start(first - current.first_step)
         plan = smpc.plan(state, ghost_steps=_ghost_steps(config.horizon_steps, self.ghost_count))
         plan_s = time.perf_counter() - started

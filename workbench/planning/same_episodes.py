@@ -52,9 +52,10 @@ class StoredTeacherRefused(ValueError):
     """An earlier comparison's teacher cannot stand for this one: other episodes."""
 
 
-def read_comparison(path: Path) -> dict:
+def read_comparison(path: Path, seed: int, episodes: int) -> dict:
     """An earlier `eval --teacher-preset` result, refused (naming the file) unless it holds a
-    teacher side with each episode's time: checked before a policy's evaluation is run."""
+    teacher side with each episode's time for `seed`, drawn by today's rule, for at least
+    `episodes` episodes: what can be checked before a policy's evaluation is run."""
     try:
         stored = json.loads(read_document(path))
     except (OSError, ValueError) as error:
@@ -62,7 +63,20 @@ def read_comparison(path: Path) -> dict:
     teacher = stored.get("teacher_on_same_episodes") if isinstance(stored, dict) else None
     if not isinstance(teacher, dict) or not isinstance(teacher.get("episode_times_s"), list):
         raise StoredTeacherRefused(f"--teacher-result {path}: no teacher_on_same_episodes with episode_times_s in it")
+    _refuse_other_episodes(path, teacher, seed, episodes)
     return stored
+
+
+def _refuse_other_episodes(path: Path, teacher: dict, seed: int, episodes: int) -> None:
+    for field, found, wanted in (
+        ("seed", teacher.get("seed"), seed),
+        ("draw", teacher.get("draw"), episode_starts.DRAW),
+    ):
+        if found != wanted:
+            raise StoredTeacherRefused(f"--teacher-result {path}: {_difference(field, found, wanted)}")
+    if len(teacher["episode_times_s"]) < episodes:
+        count = len(teacher["episode_times_s"])
+        raise StoredTeacherRefused(f"--teacher-result {path}: {count} episodes, this evaluation runs {episodes}")
 
 
 def stored_teacher(path: Path, stored: dict, task: str, task_config: dict, seed: int, episodes: int) -> dict:
@@ -72,19 +86,14 @@ def stored_teacher(path: Path, stored: dict, task: str, task_config: dict, seed:
     the same draw rule and at least that many episodes: a longer draw's first episodes are
     a shorter one's, so a prefix is the same episodes."""
     teacher = stored["teacher_on_same_episodes"]
-    checks = {
-        "task": (stored.get("task"), task),
-        "task_config": (stored.get("task_config"), task_config),
-        "seed": (teacher.get("seed"), seed),
-        "draw": (teacher.get("draw"), episode_starts.DRAW),
-    }
-    for field, (found, wanted) in checks.items():
+    _refuse_other_episodes(path, teacher, seed, episodes)
+    for field, found, wanted in (
+        ("task", stored.get("task"), task),
+        ("task_config", stored.get("task_config"), task_config),
+    ):
         if found != wanted:
             raise StoredTeacherRefused(f"--teacher-result {path}: {_difference(field, found, wanted)}")
-    times = teacher["episode_times_s"]
-    if len(times) < episodes:
-        raise StoredTeacherRefused(f"--teacher-result {path}: {len(times)} episodes, this evaluation runs {episodes}")
-    times = times[:episodes]
+    times = teacher["episode_times_s"][:episodes]
     solved = completion_times(t for t in times if t is not None)
     return {
         "episodes": episodes,
@@ -101,8 +110,16 @@ def stored_teacher(path: Path, stored: dict, task: str, task_config: dict, seed:
 def _difference(field: str, found: object, wanted: object) -> str:
     """Which value differs, down to the first differing key of a task config."""
     if isinstance(found, dict) and isinstance(wanted, dict):
-        key = next(key for key in sorted({*found, *wanted}) if found.get(key) != wanted.get(key))
-        return _difference(f"{field}.{key}", found.get(key), wanted.get(key))
+        missing = object()
+        for key in sorted({*found, *wanted}):
+            one, other = found.get(key, missing), wanted.get(key, missing)
+            if one is missing or other is missing:
+                return (
+                    f"its {field}.{key} is {'absent' if one is missing else json.dumps(one)}, this evaluation's is "
+                    + ("absent" if other is missing else json.dumps(other))
+                )
+            if one != other:
+                return _difference(f"{field}.{key}", one, other)
     return f"its {field} is {json.dumps(found)}, this evaluation's is {json.dumps(wanted)}"
 
 

@@ -60,10 +60,6 @@ def make_optimizer(config: BaseModel) -> Optimizer:
     return OPTIMIZERS[config.name](config)
 
 
-def _names() -> str:
-    return ", ".join(OPTIMIZERS)
-
-
 def flat_settings() -> dict[str, tuple[str, str]]:
     """Every rule's setting in the old flat form, `<rule>_<setting>`: `cem_elite_fraction` ->
     ("cem", "elite_fraction"). Old presets, the content hash and the CLI's flags spell them so."""
