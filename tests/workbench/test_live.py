@@ -23,7 +23,7 @@ from workbench.planning.live import (
     real_time_replan_s,
 )
 from workbench.planning.smpc import PlannerConfig
-from workbench.presets import Preset, load_preset
+from workbench.presets import load_preset
 
 PRESET = Path(__file__).resolve().parents[2] / "presets" / "toy_push_cpu.json"
 
@@ -31,15 +31,8 @@ PRESET = Path(__file__).resolve().parents[2] / "presets" / "toy_push_cpu.json"
 def live_planner(samples: int, **options: object) -> LivePlanner:
     """The live planner of toy_push_cpu at K=`samples`, built as the page builds it."""
     preset = load_preset(PRESET)
-    return from_preset(
-        preset.model_copy(update={"planner": preset.planner.model_copy(update={"samples_per_tile": samples})}),
-        **options,
-    )
-
-
-def from_preset(preset: Preset, **options: object) -> LivePlanner:
     task, cost = make_task(preset.task, preset.task_config), cost_model(preset.task, preset.weights)
-    return LivePlanner(task, cost, preset.planner, **options)
+    return LivePlanner(task, cost, preset.planner.model_copy(update={"samples_per_tile": samples}), **options)
 
 
 @pytest.fixture

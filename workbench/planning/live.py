@@ -162,7 +162,7 @@ class LivePlanner:
         )
         share_objects(self.plant, self.predictor, torch.arange(1), 1)  # the episode's true object
         self.smpc: SMPC | None = None
-        self._forget_adaptation()
+        self._no_lower_than = 0  # adaptive K: a K below this planned no faster than this one
         self._install(assembly.smpc)
         self._episode_start = self.plant.get_state()
         self.episode = 0
@@ -200,8 +200,8 @@ class LivePlanner:
         previous = self.smpc
         structure = ("samples_per_tile", "horizon_steps", "control_points", "execution_steps")
         changed = previous is not None and any(getattr(previous.config, k) != getattr(config, k) for k in structure)
-        if not keep_plans:
-            self._forget_adaptation()
+        if not keep_plans:  # the user's new settings: what adaptive K learnt no longer holds
+            self._no_lower_than = 0
         if changed and not keep_plans:
             with self._plant_lock:
                 self._view = None
@@ -214,11 +214,6 @@ class LivePlanner:
             share_objects(self.plant, self.rollouts, torch.arange(1), samples)
         self._install(SMPC(config, self.rollouts, self.cost, tiles=1, seed=self._seed))
 
-    def _forget_adaptation(self) -> None:
-        """What adaptive K learnt about this machine and settings, dropped when they change."""
-        self._plan_s_by_k: dict[int, float] = {}  # smoothed replan time at each K measured
-        self._no_lower_than = 0  # a K below this planned no faster than this one
-
     def _install(self, smpc: SMPC) -> None:
         """Plan with `smpc` from the next replan on, continuing the previous warm start."""
         smpc.warm_start_shift = 0  # plan_now shifts by the steps that really passed
@@ -228,7 +223,7 @@ class LivePlanner:
         self.smpc = smpc
         self._replans_at_k = 0
         self._plan_s_at_k = 0.0  # smoothed replan time at the current K
-        self._from_k: int | None = None  # the K adaptive K came down from, until judged
+        self._stepped_down_from: tuple[int, float] | None = None  # (K, its replan time), until judged
 
     def _adapt_samples(self, plan_s: float) -> None:
         """Adaptive K: move K towards what plans in real time, within [floor, user's K]."""
@@ -244,18 +239,17 @@ class LivePlanner:
             return
         buys_s = real_time_replan_s(config, self.keep_real_time)
         k = config.samples_per_tile
-        came_from, self._from_k = self._from_k, None
-        self._plan_s_by_k[k] = self._plan_s_at_k
-        stepped_down = came_from is not None and came_from > k  # judged now it has been measured
-        if stepped_down and self._plan_s_at_k > ADAPT_GAIN_SHARE * self._plan_s_by_k[came_from]:
-            self._no_lower_than = came_from  # no clear gain: back up, and no lower again
-            self._build(config.model_copy(update={"samples_per_tile": came_from}), keep_plans=True)
+        stepped_down, self._stepped_down_from = self._stepped_down_from, None
+        if stepped_down is not None and self._plan_s_at_k > ADAPT_GAIN_SHARE * stepped_down[1]:
+            self._no_lower_than = stepped_down[0]  # no clear gain: back up, and no lower again
+            self._build(config.model_copy(update={"samples_per_tile": stepped_down[0]}), keep_plans=True)
             return
         if self._plan_s_at_k > ADAPT_SLOW_SHARE * buys_s and k > max(floor, self._no_lower_than):
             wanted = max(floor, self._no_lower_than, round(k / ADAPT_STEP))
             if wanted < k:
+                plan_s = self._plan_s_at_k
                 self._build(config.model_copy(update={"samples_per_tile": wanted}), keep_plans=True)
-                self._from_k = k
+                self._stepped_down_from = (k, plan_s)  # judged once the lower K has been measured
             return
         if k < ceiling:
             larger = min(ceiling, math.ceil(k * ADAPT_STEP))

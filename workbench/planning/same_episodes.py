@@ -80,13 +80,12 @@ def _refuse_other_episodes(path: Path, teacher: dict, seed: int, episodes: int) 
 
 
 def stored_teacher(path: Path, stored: dict, task: str, task_config: dict, seed: int, episodes: int) -> dict:
-    """The teacher's side of `stored` (`read_comparison(path)`) for the first `episodes` of
-    `seed`'s episodes of `task` under `task_config`. Refused unless the file names the same
-    task, the same evaluated task config (ranges, randomisation and all), the same seed,
-    the same draw rule and at least that many episodes: a longer draw's first episodes are
-    a shorter one's, so a prefix is the same episodes."""
-    teacher = stored["teacher_on_same_episodes"]
-    _refuse_other_episodes(path, teacher, seed, episodes)
+    """The teacher's side of `stored` (`read_comparison(path, seed, episodes)`, which
+    checked its seed, draw rule and episode count) for the first `episodes` of `seed`'s
+    episodes of `task` under `task_config`. Refused unless the file names the same task and
+    the same evaluated task config (ranges, randomisation and all): with those, a longer
+    draw's first episodes are a shorter one's, so a prefix is the same episodes."""
+    teacher = stored["teacher_on_same_episodes"]  # its seed, draw and count checked on reading
     for field, found, wanted in (
         ("task", stored.get("task"), task),
         ("task_config", stored.get("task_config"), task_config),
