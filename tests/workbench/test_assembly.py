@@ -14,9 +14,10 @@ from rl.dataset import DatasetError
 from tasks.registry import make_task
 from tasks.robots.base import CONTROL_DT
 from workbench.collection.collect import Collector, CollectSettings, collect, open_dataset
-from workbench.planning.assembly import RolloutOptions, assemble
+from workbench.planning.assembly import assemble
 from workbench.planning.live import LivePlanner
 from workbench.planning.loop import PlanningLoop
+from workbench.planning.sim_spec import RolloutOptions, SimSpec
 from workbench.planning.smpc import PlannerConfig
 from workbench.presets import Preset
 
@@ -26,7 +27,11 @@ SMALL = PlannerConfig(samples_per_tile=8, horizon_steps=20, control_points=5, ex
 def test_rollout_options_change_the_sample_worlds_only() -> None:
     task = make_task("toy_push")
     parts = assemble(
-        task, cost_model("toy_push"), SMALL, tiles=2, rollout=RolloutOptions(substeps=1, solver_iterations=3)
+        task,
+        cost_model("toy_push"),
+        SMALL,
+        tiles=2,
+        sim=SimSpec(rollout=RolloutOptions(substeps=1, solver_iterations=3)),
     )
     assert parts.rollouts.nworld == 16 and parts.plant.nworld == 2
     assert parts.rollouts.physics_substeps == 1 and parts.rollouts.model.opt.timestep == pytest.approx(CONTROL_DT)
@@ -46,12 +51,14 @@ def test_every_tile_plans_with_its_plant_worlds_object() -> None:
 def test_loop_collector_and_live_planner_make_the_same_first_plan(tmp_path: Path) -> None:
     preset = Preset(name="toy_small", task="toy_push", planner=SMALL)
     task, cost = make_task("toy_push"), cost_model("toy_push")
-    loop = PlanningLoop(task, cost, SMALL, parallel=1, seed=3, rollout_substeps=1)
+    loop = PlanningLoop(task, cost, SMALL, SimSpec.of(rollout_substeps=1), parallel=1, seed=3)
     from_loop = loop.smpc.plan(loop.plant.get_state()).actions[0]
-    settings = CollectSettings(samples=10, tiles=1, seed=3, progress=False, rollout_substeps=1)
+    settings = CollectSettings(samples=10, tiles=1, sim=SimSpec.of(rollout_substeps=1), seed=3, progress=False)
     collector = Collector(preset, settings, tmp_path, open_dataset(preset, settings, tmp_path))
     from_collector = collector.smpc.plan(collector.tile_state, record=True).actions[0]
-    live = LivePlanner(task, cost, SMALL, seed=3, realtime=False, rollout_substeps=1, adaptive_samples=False)
+    live = LivePlanner(
+        task, cost, SMALL, SimSpec.of(rollout_substeps=1), seed=3, realtime=False, adaptive_samples=False
+    )
     from_live = live.plan_now().actions
     torch.testing.assert_close(from_collector, from_loop, rtol=0, atol=0)
     torch.testing.assert_close(from_live, from_loop, rtol=0, atol=0)
@@ -60,7 +67,7 @@ def test_loop_collector_and_live_planner_make_the_same_first_plan(tmp_path: Path
 def test_collection_records_its_rollout_options_and_a_resume_must_match(tmp_path: Path) -> None:
     preset = Preset(name="toy_small", task="toy_push", planner=SMALL)
     out = tmp_path / "coarse"
-    coarse = CollectSettings(samples=20, tiles=2, shard_samples=20, progress=False, rollout_substeps=1)
+    coarse = CollectSettings(samples=20, tiles=2, sim=SimSpec.of(rollout_substeps=1), shard_samples=20, progress=False)
     manifest = collect(preset, coarse, out)
     assert manifest.samples >= 20 and manifest.planner["rollout_substeps"] == 1
     with pytest.raises(DatasetError, match="rollout options"):

@@ -16,6 +16,7 @@ from tabs import free_port
 from rl.dataset import DatasetError, load_manifest, read_dataset
 from workbench.collection.collect import CollectSettings
 from workbench.collection.parallel import WORKER_EPISODE_STRIDE, _rollout_flags, collect_parallel, gpu_devices
+from workbench.planning.sim_spec import SimSpec
 
 PRESET = Path(__file__).resolve().parents[2] / "presets" / "toy_push_cpu.json"
 
@@ -64,7 +65,7 @@ def test_collect_with_gpus_on_a_machine_without_them_names_the_problem(tmp_path:
 
 def test_workers_get_the_rollout_options_and_no_flags_when_none_are_set() -> None:
     assert _rollout_flags(CollectSettings(samples=10, tiles=1)) == []
-    coarse = CollectSettings(samples=10, tiles=1, rollout_substeps=1, rollout_solver_iterations=4)
+    coarse = CollectSettings(samples=10, tiles=1, sim=SimSpec.of(rollout_substeps=1, rollout_solver_iterations=4))
     assert _rollout_flags(coarse) == ["--rollout-substeps", "1", "--rollout-iterations", "4"]
 
 

@@ -22,6 +22,7 @@ from workbench.planning.live import (
     pace,
     real_time_replan_s,
 )
+from workbench.planning.sim_spec import SimSpec
 from workbench.planning.smpc import PlannerConfig
 from workbench.presets import load_preset
 
@@ -124,7 +125,7 @@ def test_a_slow_replan_slows_the_plant_unless_it_keeps_real_time() -> None:
 
 
 def test_coarser_sample_worlds_stay_coarse_when_k_changes() -> None:
-    live = live_planner(8, rollout_substeps=1)
+    live = live_planner(8, sim=SimSpec.of(rollout_substeps=1))
     assert (live.rollouts.physics_substeps, live.rollouts.model.opt.timestep) == (1, 0.02)
     assert (live.plant.physics_substeps, live.plant.model.opt.timestep) == (2, 0.01)  # the plant keeps its physics
     live.run_once()

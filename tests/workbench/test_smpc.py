@@ -12,6 +12,7 @@ from costs.toy_push import ToyPushCost
 from tasks.env import Env
 from tasks.registry import make_task
 from workbench.planning.loop import PlanningLoop
+from workbench.planning.sim_spec import SimSpec
 from workbench.planning.smpc import SMPC, PlannerConfig
 from workbench.planning.splines import Spline
 
@@ -115,7 +116,9 @@ def test_invalid_planner_settings_name_the_field() -> None:
 @pytest.mark.slow
 @pytest.mark.parametrize(("task", "episodes"), [("toy_push", 6), ("spot_reach", 4)])
 def test_smpc_solves_the_task_on_cpu_with_few_samples(task: str, episodes: int) -> None:
-    loop = PlanningLoop(make_task(task), cost_model(task), PlannerConfig(samples_per_tile=32), "mujoco", parallel=2)
+    loop = PlanningLoop(
+        make_task(task), cost_model(task), PlannerConfig(samples_per_tile=32), SimSpec("mujoco"), parallel=2
+    )
     stats = loop.run(episodes, progress=False)
     print(task, stats.summary())
     assert stats.episodes == episodes
@@ -167,7 +170,9 @@ def test_captured_control_step_plans_like_the_eager_one(task: str) -> None:
 @pytest.mark.skipif(not torch.cuda.is_available(), reason="needs a CUDA device")
 def test_smpc_solves_the_toy_task_with_a_captured_plant_on_cuda() -> None:
     """The plant steps as one CUDA graph; worlds restarted between replays must go on."""
-    loop = PlanningLoop(make_task("toy_push"), cost_model("toy_push"), PlannerConfig(samples_per_tile=32), "warp", 2)
+    loop = PlanningLoop(
+        make_task("toy_push"), cost_model("toy_push"), PlannerConfig(samples_per_tile=32), SimSpec("warp"), 2
+    )
     stats = loop.run(6, progress=False)
     assert stats.episodes == 6
     assert stats.success_rate >= 0.75
@@ -175,7 +180,7 @@ def test_smpc_solves_the_toy_task_with_a_captured_plant_on_cuda() -> None:
 
 def test_a_rollout_solver_cap_changes_the_sample_worlds_only() -> None:
     config = PlannerConfig(samples_per_tile=4, horizon_steps=10, control_points=3, execution_steps=2)
-    loop = PlanningLoop(make_task("toy_push"), cost_model("toy_push"), config, rollout_solver_iterations=3)
+    loop = PlanningLoop(make_task("toy_push"), cost_model("toy_push"), config, SimSpec.of(rollout_solver_iterations=3))
     assert loop.rollouts.model.opt.iterations == 3
     assert loop.plant.model.opt.iterations == make_task("toy_push").build_model().opt.iterations != 3
     plan = loop.smpc.plan(loop.plant.get_state())
@@ -184,7 +189,7 @@ def test_a_rollout_solver_cap_changes_the_sample_worlds_only() -> None:
 
 def test_coarser_rollout_substeps_change_the_sample_worlds_only_and_keep_the_control_step() -> None:
     config = PlannerConfig(samples_per_tile=4, horizon_steps=10, control_points=3, execution_steps=2)
-    loop = PlanningLoop(make_task("toy_push"), cost_model("toy_push"), config, rollout_substeps=1)
+    loop = PlanningLoop(make_task("toy_push"), cost_model("toy_push"), config, SimSpec.of(rollout_substeps=1))
     assert (loop.rollouts.physics_substeps, loop.rollouts.model.opt.timestep) == (1, 0.02)
     assert (loop.plant.physics_substeps, loop.plant.model.opt.timestep) == (2, 0.01)
     plan = loop.smpc.plan(loop.plant.get_state())

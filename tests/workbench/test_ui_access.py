@@ -21,6 +21,7 @@ from tabs import free_port, open_tab, websocket_url
 from websockets.exceptions import ConnectionClosed, InvalidStatus
 
 from workbench.cli.serve import serve
+from workbench.planning.sim_spec import SimSpec
 from workbench.presets import load_preset, shipped_presets_folder
 from workbench.ui.access import AccessPolicy, guard
 from workbench.ui.app import WorkbenchApp
@@ -160,7 +161,7 @@ def test_serve_on_a_taken_port_says_which_port_it_bound(capsys: pytest.CaptureFi
         taken.bind(("127.0.0.1", 0))
         taken.listen()
         port = taken.getsockname()[1]
-        serve(PRESET, "mujoco", "127.0.0.1", port, seconds=0.5)
+        serve(PRESET, SimSpec("mujoco"), "127.0.0.1", port, seconds=0.5)
     out = capsys.readouterr().out
     bound = re.search(r"http://127\.0\.0\.1:(\d+)/[A-Za-z0-9_-]+/", out)
     assert bound and int(bound.group(1)) != port

@@ -28,6 +28,7 @@ from tasks.registry import make_task
 from tasks.robots.base import CONTROL_DT
 from workbench.benches.sim import append_row
 from workbench.planning.loop import PlanningLoop
+from workbench.planning.sim_spec import SimSpec
 from workbench.planning.smpc import PlannerConfig
 
 RANDOM_HOLD_STEPS = 10  # a random action is held this long (one spline segment's worth)
@@ -45,7 +46,7 @@ def random_actions(steps: int, size: int, seed: int) -> torch.Tensor:
 def teacher_actions(task_name: str, start: torch.Tensor, steps: int, config: PlannerConfig, seed: int) -> torch.Tensor:
     """The actions the SMPC executes from `start` on classic MuJoCo, replan after replan."""
     task = make_task(task_name)
-    loop = PlanningLoop(task, cost_model(task_name), config, "mujoco", 1, seed)
+    loop = PlanningLoop(task, cost_model(task_name), config, SimSpec("mujoco"), 1, seed)
     loop.restart(torch.arange(1), start)
     actions = []
     while len(actions) < steps:
@@ -89,7 +90,7 @@ def first_plan_gap(task_name: str, start: torch.Tensor, config: PlannerConfig, s
     plans = []
     for backend in ("mujoco", "warp"):
         task = make_task(task_name)
-        loop = PlanningLoop(task, cost_model(task_name), config, backend, 1, seed, capture=False, device=device)
+        loop = PlanningLoop(task, cost_model(task_name), config, SimSpec(backend, device), 1, seed, capture=False)
         loop.restart(torch.arange(1, device=loop.plant.device), start)
         plans.append(loop.smpc.plan(loop.plant.get_state()))
     actions = [plan.actions[0, : config.execution_steps].double().cpu() for plan in plans]

@@ -24,21 +24,19 @@ from datetime import UTC, datetime
 from costs.registry import cost_model
 from tasks.registry import make_task
 from tasks.robots.base import CONTROL_DT
-from tasks.sim import Backend
 from workbench.benches.sim import append_row, device_name
 from workbench.planning.loop import PlanningLoop
+from workbench.planning.sim_spec import SimSpec
 from workbench.planning.smpc import PlannerConfig
 
 
 def bench_plan(
     task_name: str,
-    backend: Backend,
+    sim: SimSpec,
     config: PlannerConfig,
     replans: int,
     out: str | None,
     capture: bool = True,
-    rollout_solver_iterations: int | None = None,
-    rollout_substeps: int | None = None,
     tiles: int = 1,
     record: bool = False,
 ) -> dict:
@@ -46,11 +44,9 @@ def bench_plan(
         make_task(task_name),
         cost_model(task_name),
         config,
-        backend,
+        sim,
         parallel=tiles,
         capture=capture,
-        rollout_solver_iterations=rollout_solver_iterations,
-        rollout_substeps=rollout_substeps,
     )
     plant, smpc = loop.plant, loop.smpc
     smpc.plan(plant.get_state(), record=record)  # compile / capture / warm caches
@@ -75,8 +71,8 @@ def bench_plan(
     row = {
         "date": datetime.now(UTC).strftime("%Y-%m-%d"),
         "task": task_name,
-        "backend": backend,
-        "device": device_name(backend, plant.device),
+        "backend": sim.backend,
+        "device": device_name(sim.backend, plant.device),
         "control_step": "captured" if capture and plant.device.type == "cuda" else "eager",
         "tiles": tiles,
         "recorded": record,

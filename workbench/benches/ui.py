@@ -26,6 +26,7 @@ from pathlib import Path
 from tasks.robots.base import CONTROL_DT
 from tasks.sim import Backend
 from workbench.benches.sim import append_row, device_name
+from workbench.planning.sim_spec import SimSpec
 from workbench.presets import load_preset
 from workbench.ui.app import WorkbenchApp
 
@@ -75,7 +76,7 @@ def bench_ui(
 ) -> dict:
     app = WorkbenchApp(
         load_preset(preset_path),
-        backend,
+        SimSpec(backend),
         port=port,
         realtime=False,
         adaptive_samples=False,
@@ -119,7 +120,7 @@ def _as_served(
 ) -> dict:
     """The status line's own numbers on the page `serve` starts (paced, adaptive K)."""
     app = WorkbenchApp(
-        load_preset(preset_path), backend, port=port, idle_without_clients=False, keep_real_time=keep_real_time
+        load_preset(preset_path), SimSpec(backend), port=port, idle_without_clients=False, keep_real_time=keep_real_time
     )
     app.start()
     readouts: list[tuple[float, float, int]] = []

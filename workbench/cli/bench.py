@@ -11,7 +11,7 @@ from tasks.scenes import SCENES
 from tasks.sim import BACKENDS
 from workbench.cli.fields import add_field_flag
 from workbench.cli.options import Options
-from workbench.cli.planner_flags import add_planner_flags, add_rollout_flags, planner_config
+from workbench.cli.planner_flags import add_planner_flags, add_rollout_flags, planner_config, sim_spec
 from workbench.cli.serve import default_serve_preset
 from workbench.planning.smpc import PlannerConfig
 from workbench.ui.budget import MAX_CLIENTS
@@ -160,18 +160,7 @@ def cmd_bench_plan(args: argparse.Namespace) -> int:
 
     for task in args.tasks:
         config = planner_config(args, PlannerConfig())
-        bench_plan(
-            task,
-            args.backend,
-            config,
-            args.replans,
-            args.out,
-            not args.eager,
-            args.rollout_iterations,
-            args.rollout_substeps,
-            args.tiles,
-            args.record,
-        )
+        bench_plan(task, sim_spec(args), config, args.replans, args.out, not args.eager, args.tiles, args.record)
     return 0
 
 

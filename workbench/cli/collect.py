@@ -10,7 +10,7 @@ from pathlib import Path
 from rl.dataset import ContactFilter
 from workbench.cli.fields import add_field_flag
 from workbench.cli.options import Options
-from workbench.cli.planner_flags import add_rollout_flags
+from workbench.cli.planner_flags import add_rollout_flags, sim_spec
 from workbench.collection.collect import CollectSettings
 from workbench.presets import Preset, load_preset
 
@@ -71,13 +71,11 @@ def cmd_collect(args: argparse.Namespace) -> int:
     settings = CollectSettings(
         samples=args.dataset_samples,
         tiles=args.tiles,
-        backend=args.backend,
+        sim=sim_spec(args),
         seed=args.seed,
         shard_samples=args.shard_samples,
         first_episode_id=args.first_episode_id,
         max_episodes_without_success=args.max_episodes_without_success,
-        rollout_substeps=args.rollout_substeps,
-        rollout_solver_iterations=args.rollout_iterations,
         contact_filter=_contact_filter(args),
     )
     if int(os.environ.get("WORLD_SIZE", "1")) > 1:

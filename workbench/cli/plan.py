@@ -10,7 +10,7 @@ from tasks.registry import TASKS
 from workbench.cli.fields import add_field_flag
 from workbench.cli.options import Options
 from workbench.cli.output import emit
-from workbench.cli.planner_flags import add_planner_flags, add_rollout_flags, planner_config
+from workbench.cli.planner_flags import add_planner_flags, add_rollout_flags, planner_config, sim_spec
 from workbench.cli.ranges import add_range_flags, task_config_changes
 from workbench.planning.smpc import PlannerConfig
 from workbench.presets import InvalidPreset, load_preset
@@ -59,11 +59,9 @@ def cmd_plan(args: argparse.Namespace) -> int:
         task,
         cost_model(task_name, weights),
         config,
-        args.backend,
+        sim_spec(args),
         args.tiles,
         args.seed,
-        rollout_solver_iterations=args.rollout_iterations,
-        rollout_substeps=args.rollout_substeps,
     )
     starts = episode_starts.draw(task, args.episodes, args.seed)  # those `eval --seed` runs too
     stats = loop.run(args.episodes, max_wall_s=args.max_wall_s, starts=starts)

@@ -13,6 +13,7 @@ import argparse
 from workbench.cli.fields import add_field_flag
 from workbench.cli.options import Options
 from workbench.planning.optimizers import OPTIMIZERS, flat_settings
+from workbench.planning.sim_spec import SimSpec
 from workbench.planning.smpc import PlannerConfig
 
 # field -> (metavar, old spellings)
@@ -79,6 +80,16 @@ def planner_config(args: argparse.Namespace, base: PlannerConfig) -> PlannerConf
             raise ValueError(f"{flag} is a setting of the {name} optimizer, not of {rule}: add --optimizer {name}")
         optimizer[setting] = value
     return PlannerConfig(**{**base.model_dump(), **overrides, "optimizer": optimizer})
+
+
+def sim_spec(args: argparse.Namespace, device: str | None = None) -> SimSpec:
+    """The simulators a command's flags ask for: `--backend` and the rollout flags it has."""
+    return SimSpec.of(
+        args.backend,
+        device,
+        rollout_substeps=getattr(args, "rollout_substeps", None),
+        rollout_solver_iterations=getattr(args, "rollout_iterations", None),
+    )
 
 
 def add_rollout_flags(parser: argparse.ArgumentParser, *, iterations: bool = True) -> None:

@@ -9,10 +9,10 @@ from pathlib import Path
 
 from tasks.registry import TASKS
 from tasks.scenes import SCENES
-from tasks.sim import Backend
 from workbench.cli.fields import add_field_flag
 from workbench.cli.options import Options
-from workbench.cli.planner_flags import add_rollout_flags
+from workbench.cli.planner_flags import add_rollout_flags, sim_spec
+from workbench.planning.sim_spec import SimSpec
 
 
 def add_parser(subparsers: argparse._SubParsersAction) -> None:
@@ -47,26 +47,16 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
 
 def cmd_serve(args: argparse.Namespace) -> int:
     preset = args.preset or default_serve_preset(args.task, args.backend)
-    serve(
-        preset,
-        args.backend,
-        args.host,
-        args.port,
-        args.seconds,
-        args.rollout_substeps,
-        args.adaptive_samples,
-        args.keep_real_time,
-    )
+    serve(preset, sim_spec(args), args.host, args.port, args.seconds, args.adaptive_samples, args.keep_real_time)
     return 0
 
 
 def serve(
     preset_path: Path,
-    backend: Backend,
+    sim: SimSpec,
     host: str,
     port: int,
     seconds: float | None = None,
-    rollout_substeps: int | None = None,
     adaptive_samples: bool | None = None,
     keep_real_time: bool = False,
 ) -> None:
@@ -77,10 +67,9 @@ def serve(
 
     app = WorkbenchApp(
         load_preset(preset_path),
-        backend,
+        sim,
         host,
         port,
-        rollout_substeps=rollout_substeps,
         adaptive_samples=adaptive_samples,
         keep_real_time=keep_real_time,
     )
@@ -88,7 +77,7 @@ def serve(
     if app.port != port:
         print(f"smpc2rl workbench: port {port} is not available; serving on port {app.port} instead", flush=True)
     print(
-        f"smpc2rl workbench: {app.url}  ({app.preset.name} on {backend}; Ctrl+C stops)\n"
+        f"smpc2rl workbench: {app.url}  ({app.preset.name} on {sim.backend}; Ctrl+C stops)\n"
         "  open this address: it carries this launch's access token, without which the page is refused",
         flush=True,
     )

@@ -120,6 +120,7 @@ def _teacher_on_same_episodes(preset: Preset, policy: dict, args: argparse.Names
     from costs.registry import cost_model
     from tasks.registry import make_task
     from workbench.planning.same_episodes import paired, teacher_on_episodes
+    from workbench.planning.sim_spec import SimSpec
 
     if preset.task != policy["task"]:
         raise InvalidPreset(
@@ -129,7 +130,7 @@ def _teacher_on_same_episodes(preset: Preset, policy: dict, args: argparse.Names
         make_task(preset.task, policy["task_config"]),
         cost_model(preset.task, preset.weights),
         preset.planner,
-        args.backend,
+        SimSpec(args.backend),
         args.episodes,
         args.seed,
         args.teacher_tiles,

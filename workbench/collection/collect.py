@@ -17,7 +17,7 @@ its episode as invalid (counted, never stored), and a teacher that finishes
 `max_episodes_without_success` episodes in a row without a success stops the run with
 `TeacherStalled`: more of the same would never reach the target.
 
-With rollout options (`rollout_substeps`, `rollout_solver_iterations`, as for
+With rollout options (`SimSpec.rollout`, the `--rollout-*` flags of
 `smpc2rl plan`) the sample worlds use coarser physics, and since the committed steps are
 the elite rollout's own, so do the stored transitions; the manifest records the options
 and a resume refuses other ones.
@@ -57,9 +57,9 @@ from tasks.files import write_atomic
 from tasks.locks import folder_lock
 from tasks.registry import make_task
 from tasks.robots.base import CONTROL_DT
-from tasks.sim import Backend
-from workbench.planning.assembly import RolloutOptions, assemble
+from workbench.planning.assembly import assemble
 from workbench.planning.seeds import SEED_STRIDE
+from workbench.planning.sim_spec import CPU_SIM, SimSpec
 from workbench.presets import Preset
 
 log = logging.getLogger(__name__)
@@ -73,21 +73,14 @@ class TeacherStalled(ValueError):
 class CollectSettings:
     samples: int
     tiles: int
-    backend: Backend = "mujoco"
+    sim: SimSpec = CPU_SIM  # where the plant and the sample worlds run (a torchrun rank: its own device)
     seed: int = 0
     shard_samples: int = 20_000
     progress: bool = True
     first_episode_id: int = 0  # workers of one parallel collection use disjoint ranges
     # A teacher that succeeds 1 time in 20 fails 100 in a row with probability 0.6%.
     max_episodes_without_success: int = 100
-    rollout_substeps: int | None = None  # physics steps per control step in the sample worlds
-    rollout_solver_iterations: int | None = None  # the sample worlds' solver iteration cap
     contact_filter: ContactFilter | None = None  # keep only episodes of these contact modes (default: the preset's)
-    device: str | None = None  # warp's CUDA device (a torchrun rank's own); None: the default one
-
-    @property
-    def rollout(self) -> RolloutOptions:
-        return RolloutOptions(substeps=self.rollout_substeps, solver_iterations=self.rollout_solver_iterations)
 
 
 def _schema(env: Env) -> dict[str, FieldSpec]:
@@ -126,10 +119,8 @@ class Collector:
             cost,
             preset.planner,
             tiles=m,
-            backend=settings.backend,
+            sim=settings.sim,
             seed=seed,
-            rollout=settings.rollout,
-            device=settings.device,
         )
         self.starts, self.rollouts, self.smpc = self.assembly.plant, self.assembly.rollouts, self.assembly.smpc
         if not self.manifest.fields:
@@ -322,7 +313,7 @@ def open_dataset(preset: Preset, settings: CollectSettings, out: Path) -> Manife
             task_config=preset.task_config,
             preset_name=preset.name,
             preset_hash=preset.content_hash,
-            planner={**preset.planner.model_dump(), **settings.rollout.record()},
+            planner={**preset.planner.model_dump(), **settings.sim.rollout.record()},
             seed=settings.seed,
             **provenance(),
             control_dt_s=CONTROL_DT,
@@ -343,7 +334,7 @@ def open_dataset(preset: Preset, settings: CollectSettings, out: Path) -> Manife
             f"--seed {manifest.seed} or choose another --out"
         )
     recorded = {name: manifest.planner.get(name) for name in ("rollout_substeps", "rollout_solver_iterations")}
-    asked = {name: settings.rollout.record().get(name) for name in recorded}
+    asked = {name: settings.sim.rollout.record().get(name) for name in recorded}
     if recorded != asked:
         raise DatasetError(
             f"{out} was collected with rollout options {recorded}, not {asked}: resume it with those "

@@ -88,7 +88,7 @@ def _collect_parallel(
         mine = worker_settings(settings, index, workers)
         command = [
             sys.executable, "-m", "workbench.cli", "collect", "--preset", str(preset_path),
-            "--dataset-samples", str(mine.samples), "--tiles", str(mine.tiles), "--backend", mine.backend,
+            "--dataset-samples", str(mine.samples), "--tiles", str(mine.tiles), "--backend", mine.sim.backend,
             "--seed", str(mine.seed), "--first-episode-id", str(mine.first_episode_id),
             "--shard-samples", str(mine.shard_samples), "--out", str(part),
             "--max-episodes-without-success", str(mine.max_episodes_without_success),
@@ -114,8 +114,8 @@ def _collect_parallel(
 def _rollout_flags(settings: CollectSettings) -> list[str]:
     """The collect command's flags for the rollout options that are set (none by default)."""
     flags = {
-        "--rollout-substeps": settings.rollout_substeps,
-        "--rollout-iterations": settings.rollout_solver_iterations,
+        "--rollout-substeps": settings.sim.rollout.substeps,
+        "--rollout-iterations": settings.sim.rollout.solver_iterations,
     }
     return [part for flag, value in flags.items() if value is not None for part in (flag, str(value))]
 
@@ -134,8 +134,9 @@ def collect_as_torchrun_rank(preset: Preset, settings: CollectSettings, out: Pat
     and on rank 0 merge the manifest (None on the other ranks). On a GPU each rank plans on
     `cuda:<LOCAL_RANK>`; gloo carries only the barrier, so the ranks need no GPU link."""
     rank, workers = int(os.environ["RANK"]), int(os.environ["WORLD_SIZE"])
-    if settings.backend == "warp" and torch.cuda.is_available():
-        settings = replace(settings, device=f"cuda:{int(os.environ.get('LOCAL_RANK', '0'))}")
+    if settings.sim.backend == "warp" and torch.cuda.is_available():
+        rank_device = f"cuda:{int(os.environ.get('LOCAL_RANK', '0'))}"
+        settings = replace(settings, sim=replace(settings.sim, device=rank_device))
     dist.init_process_group("gloo", timeout=RANK_BARRIER_TIMEOUT)
     try:
         failed = torch.zeros(1)

@@ -287,11 +287,11 @@ def evaluate(
     """Run `episodes` episodes side by side (one tile each) with these weights; the plant's
     seed fixes every episode's start, object and goal, so candidates face the same batch."""
     from workbench.planning.loop import PlanningLoop
+    from workbench.planning.sim_spec import SimSpec
 
     task = make_task(preset.task, preset.task_config)
-    loop = PlanningLoop(
-        task, cost_model(preset.task, weights), planner, backend, episodes, seed, rollout_substeps=rollout_substeps
-    )
+    sim = SimSpec.of(backend, rollout_substeps=rollout_substeps)
+    loop = PlanningLoop(task, cost_model(preset.task, weights), planner, sim, episodes, seed)
     stats = loop.run(episodes, progress=False)
     summary = stats.summary()
     contact_steps = sum(stats.mode_counts[1:])

@@ -34,6 +34,7 @@ from tasks.robots.base import CONTROL_DT
 from tasks.sim import Backend
 from workbench.planning.loop import PlanningLoop
 from workbench.planning.same_episodes import paired
+from workbench.planning.sim_spec import SimSpec
 from workbench.planning.smpc import PlannerConfig
 from workbench.presets import InvalidPreset, Preset, load_preset
 
@@ -152,7 +153,7 @@ class Comparison:
         self.task: Task = make_task(policy.task, policy.task_config)
         self.starts = episode_starts.draw(self.task, episodes, seed)
         self.env = Env(self.task, backend, nworld=1, seed=seed)
-        self.loop = PlanningLoop(self.task, cost, planner, backend, parallel=1, seed=planner_seed)
+        self.loop = PlanningLoop(self.task, cost, planner, SimSpec(backend), parallel=1, seed=planner_seed)
 
     @property
     def episodes(self) -> int:
@@ -186,22 +187,15 @@ class Comparison:
     def _teacher_episode(self, row: torch.Tensor, start_qpos: np.ndarray, should_stop: Callable[[], bool]) -> Side:
         """The planning loop's own episode (`run(..., starts=)`: its replans, divergence check
         and outcome), with the plant's configuration recorded after every step it takes."""
-        loop = self.loop
-        plant, step = loop.plant, loop.plant_step
+        plant = self.loop.plant
         frames = [start_qpos]
 
-        def recording_step(action: torch.Tensor) -> StepResult:
+        def record(_: StepResult) -> None:
+            frames.append(_qpos(plant))
             if should_stop():
                 raise Cancelled
-            result = step(action)
-            frames.append(_qpos(plant))
-            return result
 
-        loop.plant_step = recording_step
-        try:
-            stats = loop.run(1, progress=False, starts=row)
-        finally:
-            loop.plant_step = step
+        stats = self.loop.run(1, progress=False, starts=row, on_step=record)
         (ending,) = stats.episode_outcomes
         steps = round(ending.length_s / CONTROL_DT)  # the loop finishes its N_e steps past the end
         if ending.succeeded:

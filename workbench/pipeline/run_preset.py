@@ -32,6 +32,7 @@ from workbench.pipeline.budgets import BUDGETS, Budget
 from workbench.pipeline.report import write_report
 from workbench.pipeline.training import train_preset
 from workbench.planning.loop import PlanningLoop
+from workbench.planning.sim_spec import SimSpec
 from workbench.presets import Preset
 
 log = logging.getLogger(__name__)
@@ -155,7 +156,7 @@ def _teacher(preset: Preset, budget: Budget, backend: Backend) -> dict:
         make_task(preset.task, preset.task_config),
         cost_model(preset.task, preset.weights),
         preset.planner,
-        backend,
+        SimSpec(backend),
         parallel=min(budget.teacher_parallel, budget.teacher_episodes),
     )
     stats = loop.run(budget.teacher_episodes)
@@ -163,7 +164,7 @@ def _teacher(preset: Preset, budget: Budget, backend: Backend) -> dict:
 
 
 def _collect(preset: Preset, budget: Budget, backend: Backend, dataset: Path) -> dict:
-    settings = CollectSettings(samples=budget.samples, tiles=budget.tiles, backend=backend)
+    settings = CollectSettings(samples=budget.samples, tiles=budget.tiles, sim=SimSpec(backend))
     manifest = collect(preset, settings, dataset)
     return {"samples": manifest.samples}
 

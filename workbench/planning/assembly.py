@@ -3,58 +3,24 @@
 The headless loop (`PlanningLoop`), tiled collection (`Collector`) and the page's planner
 (`LivePlanner`) all plan the same way: tile i's K sample worlds start from world i of a
 plant (or episode-start) env and carry its randomised object; the sample worlds may use
-coarser physics than the plant (`RolloutOptions`); the seeds come from one run seed. This
+coarser physics than the plant (`SimSpec.rollout`); the seeds come from one run seed. This
 module builds that wiring, so the three share the options and cannot drift apart.
 """
 
 from __future__ import annotations
 
-import copy
 from collections.abc import Callable
 from dataclasses import dataclass
 
-import mujoco
 import torch
 
 from costs.base import CostModel
 from tasks.base import Task
 from tasks.env import Env, StepResult
-from tasks.robots.base import CONTROL_DT
-from tasks.sim import Backend
 from workbench.planning.seeds import ROLLOUT_SEED_OFFSET
+from workbench.planning.sim_spec import CPU_SIM, SimSpec
 from workbench.planning.smpc import SMPC, PlannerConfig
 from workbench.planning.tiling import share_objects
-
-
-@dataclass(frozen=True)
-class RolloutOptions:
-    """How the sample worlds' physics differs from the plant's (None: the scene's own).
-
-    Both change the sample worlds only, at the price of a planning model that differs from
-    the plant. `solver_iterations` caps the constraint solver's iterations: on the GPU the
-    K worlds iterate until the slowest converges, so the cap bounds a replan's cost.
-    `substeps` takes fewer, longer physics steps per control step (1 x 0.02 s instead of
-    Spot's 2 x 0.01 s): the planner is physics-bound, so this is the lever on its speed (a
-    CPU probe: Spot walks the same to within 3 cm over 5 s)."""
-
-    substeps: int | None = None
-    solver_iterations: int | None = None
-
-    def model(self, plant: mujoco.MjModel) -> mujoco.MjModel:
-        """The plant's model, or a copy with these options applied."""
-        if self.solver_iterations is None and self.substeps is None:
-            return plant
-        model = copy.deepcopy(plant)
-        if self.solver_iterations is not None:
-            model.opt.iterations = self.solver_iterations
-        if self.substeps is not None:
-            model.opt.timestep = CONTROL_DT / self.substeps
-        return model
-
-    def record(self) -> dict[str, int]:
-        """The options that are set, under the names the CLI and the summaries use."""
-        named = {"rollout_substeps": self.substeps, "rollout_solver_iterations": self.solver_iterations}
-        return {name: value for name, value in named.items() if value is not None}
 
 
 @dataclass(frozen=True)
@@ -77,23 +43,20 @@ def sample_worlds(
     plant: Env,
     tiles: int,
     samples_per_tile: int,
-    backend: Backend,
+    sim: SimSpec,
     seed: int,
-    rollout: RolloutOptions,
-    device: str | None = None,
-    nthread: int | None = None,
 ) -> Env:
-    """The M x K sample worlds of `plant`'s model with `rollout` applied; their objects are
-    the env's own until shared (`Assembly.share_objects`, `tiling.share_objects`)."""
+    """The M x K sample worlds of `plant`'s model with `sim.rollout` applied; their objects
+    are the env's own until shared (`Assembly.share_objects`, `tiling.share_objects`)."""
     return Env(
         task,
-        backend,
+        sim.backend,
         nworld=tiles * samples_per_tile,
         seed=seed + ROLLOUT_SEED_OFFSET,
-        nthread=nthread,
-        device=device,
-        model=rollout.model(plant.model),
-        physics_substeps=rollout.substeps,
+        nthread=sim.nthread,
+        device=sim.device,
+        model=sim.rollout.model(plant.model),
+        physics_substeps=sim.rollout.substeps,
     )
 
 
@@ -102,11 +65,8 @@ def assemble(
     cost: CostModel,
     config: PlannerConfig,
     tiles: int = 1,
-    backend: Backend = "mujoco",
+    sim: SimSpec = CPU_SIM,
     seed: int = 0,
-    rollout: RolloutOptions = RolloutOptions(),
-    device: str | None = None,
-    nthread: int | None = None,
     capture: bool = True,
     capture_plant_step: bool = False,
 ) -> Assembly:
@@ -118,8 +78,8 @@ def assemble(
     backend records one: eagerly a plant step is a few hundred small kernels (~5 ms on an
     H100), a quarter of a coarse planning cycle. Recording resets every plant world, so it
     comes before the objects are shared."""
-    plant = Env(task, backend, nworld=tiles, seed=seed, nthread=nthread, device=device)
-    rollouts = sample_worlds(task, plant, tiles, config.samples_per_tile, backend, seed, rollout, device, nthread)
+    plant = Env(task, sim.backend, nworld=tiles, seed=seed, nthread=sim.nthread, device=sim.device)
+    rollouts = sample_worlds(task, plant, tiles, config.samples_per_tile, sim, seed)
     smpc = SMPC(config, rollouts, cost, tiles=tiles, seed=seed, capture=capture)
     plant_step = plant.captured_step() if capture_plant_step else plant.step
     assembly = Assembly(plant, rollouts, smpc, plant_step)

@@ -54,9 +54,9 @@ from costs.base import CostModel
 from tasks.base import ContactMode, Task
 from tasks.env import Env, StepResult
 from tasks.robots.base import CONTROL_DT
-from tasks.sim import Backend
-from workbench.planning.assembly import RolloutOptions, assemble, sample_worlds
+from workbench.planning.assembly import assemble, sample_worlds
 from workbench.planning.seeds import PREDICTOR_SEED_OFFSET
+from workbench.planning.sim_spec import CPU_SIM, SimSpec
 from workbench.planning.smpc import SMPC, PlannerConfig, Trace
 from workbench.planning.tiling import share_objects
 
@@ -124,41 +124,39 @@ class LivePlanner:
         task: Task,
         cost: CostModel,
         config: PlannerConfig,
-        backend: Backend = "mujoco",
+        sim: SimSpec = CPU_SIM,
         seed: int = 0,
         ghost_count: int = 3,
         realtime: bool = True,
-        rollout_substeps: int | None = None,
         adaptive_samples: bool | None = None,
-        rollout_solver_iterations: int | None = None,
-        device: str | None = None,
         keep_real_time: bool = False,
     ) -> None:
         """`task` (with its config), `cost` (with its weights) and `config`: what a preset
         holds, as the page loaded it. `keep_real_time`: the plant waits only for a replan
-        longer than half a horizon (see the module's docstring for what it costs). `rollout_substeps`,
-        `rollout_solver_iterations`: coarser sample worlds, as PlanningLoop's (a faster
-        page, a planning model that differs from the plant; see `RolloutOptions`).
+        longer than half a horizon (see the module's docstring for what it costs). `sim`:
+        where it runs, and coarser sample worlds where asked, as PlanningLoop's (a faster
+        page, a planning model that differs from the plant; see `SimSpec`).
         `adaptive_samples`: adapt K to keep the loop near real time (default: on for the
         CPU backend)."""
         self.task = task
         self.cost = cost
-        self.backend = backend
-        self.device = device
+        self.sim = sim
         self.realtime = realtime
         self.keep_real_time = keep_real_time
         self.ghost_count = ghost_count
-        self.rollout = RolloutOptions(substeps=rollout_substeps, solver_iterations=rollout_solver_iterations)
         self._seed = seed
-        self.adaptive_samples = backend == "mujoco" if adaptive_samples is None else adaptive_samples
+        self.adaptive_samples = sim.backend == "mujoco" if adaptive_samples is None else adaptive_samples
         self.config = config  # the user's settings; the planner's own are smpc.config
         # Uncaptured: the executor steps the plant from its own thread.
-        assembly = assemble(
-            self.task, self.cost, self.config, backend=backend, seed=seed, rollout=self.rollout, device=device
-        )
+        assembly = assemble(self.task, self.cost, self.config, sim=sim, seed=seed)
         self.plant, self.rollouts = assembly.plant, assembly.rollouts
         self.predictor = Env(
-            self.task, backend, nworld=1, seed=seed + PREDICTOR_SEED_OFFSET, device=device, model=self.plant.model
+            self.task,
+            sim.backend,
+            nworld=1,
+            seed=seed + PREDICTOR_SEED_OFFSET,
+            device=sim.device,
+            model=self.plant.model,
         )
         share_objects(self.plant, self.predictor, torch.arange(1), 1)  # the episode's true object
         self.smpc: SMPC | None = None
@@ -208,9 +206,7 @@ class LivePlanner:
                 self._upcoming.clear()
         samples = config.samples_per_tile
         if self.rollouts.nworld != samples:
-            self.rollouts = sample_worlds(
-                self.task, self.plant, 1, samples, self.backend, self._seed, self.rollout, self.device
-            )
+            self.rollouts = sample_worlds(self.task, self.plant, 1, samples, self.sim, self._seed)
             share_objects(self.plant, self.rollouts, torch.arange(1), samples)
         self._install(SMPC(config, self.rollouts, self.cost, tiles=1, seed=self._seed))
 

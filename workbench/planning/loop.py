@@ -14,6 +14,7 @@ import logging
 import statistics
 import sys
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import NamedTuple
 
@@ -25,8 +26,8 @@ from rl.completion import completion_times
 from tasks.base import ContactMode, Task
 from tasks.env import StepResult
 from tasks.robots.base import CONTROL_DT
-from tasks.sim import Backend
-from workbench.planning.assembly import RolloutOptions, assemble
+from workbench.planning.assembly import assemble
+from workbench.planning.sim_spec import CPU_SIM, SimSpec
 from workbench.planning.smpc import PlannerConfig
 
 log = logging.getLogger(__name__)
@@ -102,31 +103,18 @@ class PlanningLoop:
         task: Task,
         cost: CostModel,
         config: PlannerConfig,
-        backend: Backend = "mujoco",
+        sim: SimSpec = CPU_SIM,
         parallel: int = 1,
         seed: int = 0,
-        nthread: int | None = None,
         capture: bool = True,
-        rollout_solver_iterations: int | None = None,
-        rollout_substeps: int | None = None,
-        device: str | None = None,
     ) -> None:
-        """The rollout options change the sample worlds only (see `RolloutOptions`); with
-        `capture` the planner's control step and the plant's step replay as CUDA graphs."""
+        """`sim`: where the plant and the sample worlds run, and how the sample worlds'
+        physics differs (`SimSpec`); with `capture` the planner's control step and the
+        plant's step replay as CUDA graphs."""
         self.task = task
-        rollout = RolloutOptions(substeps=rollout_substeps, solver_iterations=rollout_solver_iterations)
+        self.sim = sim
         self.assembly = assemble(
-            task,
-            cost,
-            config,
-            tiles=parallel,
-            backend=backend,
-            seed=seed,
-            rollout=rollout,
-            device=device,
-            nthread=nthread,
-            capture=capture,
-            capture_plant_step=capture,
+            task, cost, config, tiles=parallel, sim=sim, seed=seed, capture=capture, capture_plant_step=capture
         )
         self.plant, self.rollouts, self.smpc = self.assembly.plant, self.assembly.rollouts, self.assembly.smpc
         self.plant_step = self.assembly.plant_step
@@ -147,6 +135,7 @@ class PlanningLoop:
         progress: bool = True,
         max_wall_s: float | None = None,
         starts: torch.Tensor | None = None,
+        on_step: Callable[[StepResult], None] | None = None,
     ) -> PlanStats:
         """Run `episodes` episodes; `simulated_s` is plant time (all worlds advance together).
 
@@ -154,7 +143,9 @@ class PlanningLoop:
         still running counted as unfinished: a CI job or any time-limited run has a fixed
         end, and a cut-off run should still say what it measured. With `starts` (one row
         per episode, `tasks.episode_starts.draw`) the episodes are those, in that order,
-        so a policy evaluated on the same rows faces the same episodes."""
+        so a policy evaluated on the same rows faces the same episodes. `on_step` sees every
+        plant step's result as it happens (a recorder of the plant's frames; an exception it
+        raises ends the run)."""
         if episodes < 1:
             raise ValueError(f"episodes={episodes} must be >= 1")
         if max_wall_s is not None and max_wall_s <= 0:
@@ -181,6 +172,8 @@ class PlanningLoop:
             for step in range(n_e):
                 action = torch.where(fresh[:, None], 0.0, plan.actions[:, step])
                 result = self.plant_step(action)
+                if on_step is not None:
+                    on_step(result)
                 stats.simulated_s += CONTROL_DT
                 counting = active & ~fresh
                 for mode in result.contact_mode[counting].tolist():

@@ -19,8 +19,8 @@ from rl.completion import completion_times
 from tasks import episode_starts
 from tasks.base import Task
 from tasks.files import read_document
-from tasks.sim import Backend
 from workbench.planning.loop import PlanningLoop
+from workbench.planning.sim_spec import SimSpec
 from workbench.planning.smpc import PlannerConfig
 
 
@@ -28,7 +28,7 @@ def teacher_on_episodes(
     task: Task,
     cost: CostModel,
     config: PlannerConfig,
-    backend: Backend,
+    sim: SimSpec,
     episodes: int,
     seed: int,
     tiles: int,
@@ -39,7 +39,7 @@ def teacher_on_episodes(
     """The planning loop's summary on the seed's episodes, plus each episode's completion
     time in episode order (None where it failed, diverged or was cut off)."""
     starts = episode_starts.draw(task, episodes, seed)
-    loop = PlanningLoop(task, cost, config, backend, min(tiles, episodes), planner_seed)
+    loop = PlanningLoop(task, cost, config, sim, min(tiles, episodes), planner_seed)
     stats = loop.run(episodes, progress=progress, max_wall_s=max_wall_s, starts=starts)
     times: list[float | None] = [None] * episodes
     for outcome in stats.episode_outcomes:

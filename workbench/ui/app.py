@@ -26,9 +26,9 @@ from pydantic import ValidationError
 
 from costs.registry import cost_model
 from tasks.registry import make_task
-from tasks.sim import Backend
 from workbench.pipeline.jobs import JobManager
 from workbench.planning.live import LivePlanner, Snapshot
+from workbench.planning.sim_spec import CPU_SIM, SimSpec
 from workbench.planning.smpc import PlannerConfig
 from workbench.presets import Preset, describe_errors, shipped_presets_folder
 from workbench.ui.access import guard
@@ -56,20 +56,20 @@ class WorkbenchApp:
     def __init__(
         self,
         preset: Preset,
-        backend: Backend = "mujoco",
+        sim: SimSpec = CPU_SIM,
         host: str = "127.0.0.1",
         port: int = 8080,
         presets_dir: Path = Path("presets"),
         runs_dir: Path = Path("runs"),
         realtime: bool = True,
-        rollout_substeps: int | None = None,
         adaptive_samples: bool | None = None,
         keep_real_time: bool = False,
         shadows: bool | None = None,
         idle_without_clients: bool = True,
         connection_budget: ConnectionBudget | None = None,
     ) -> None:
-        """`adaptive_samples`: adapt K to real time (default: on for the CPU backend).
+        """`sim`: where the page's planner and plant run (`SimSpec`; the jobs the page
+        starts take its backend). `adaptive_samples`: adapt K to real time (default: on for the CPU backend).
         `keep_real_time`: the plant never waits for a slow replan (`LivePlanner`).
         `shadows`: cast shadows in the scene (default: only with the GPU backend, since a
         machine without a GPU draws the page in software, where shadows multiply the cost
@@ -85,15 +85,14 @@ class WorkbenchApp:
             make_task(preset.task, preset.task_config),
             cost_model(preset.task, preset.weights),
             preset.planner,
-            backend,
+            sim,
             realtime=realtime,
-            rollout_substeps=rollout_substeps,
             adaptive_samples=adaptive_samples,
             keep_real_time=keep_real_time,
         )
-        self.backend = backend
+        self.backend = sim.backend
         self.render_enabled = True
-        self.shadows = backend == "warp" if shadows is None else shadows
+        self.shadows = sim.backend == "warp" if shadows is None else shadows
         self.idle_without_clients = idle_without_clients
         self._stop = threading.Event()
         self._last_snapshot: Snapshot | None = None
@@ -115,12 +114,12 @@ class WorkbenchApp:
             self.live.plant.model,
             runs_dir,
             self.presets.folders,
-            backend,
+            sim.backend,
             self.current_preset,
             self.hold_live,
         )
-        self.jobs = JobsPanel(gui, manager, backend, preset.task, self.presets.freeze, self.compare.select)
-        self.tune = TunePanel(gui, manager, backend, self.current_preset, self.apply_preset, self.presets.freeze)
+        self.jobs = JobsPanel(gui, manager, sim.backend, preset.task, self.presets.freeze, self.compare.select)
+        self.tune = TunePanel(gui, manager, sim.backend, self.current_preset, self.apply_preset, self.presets.freeze)
         self._thread = threading.Thread(target=self._render_loop, name="render", daemon=True)
 
     # --- lifecycle ----------------------------------------------------------------------

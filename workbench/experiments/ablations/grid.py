@@ -45,6 +45,7 @@ from workbench.experiments.ablation_budgets import AblationBudget
 from workbench.experiments.ablations.figures import Cell, Figure, build_figure
 from workbench.experiments.ablations.teacher import EVALUATION_WORLDS, teacher_on_episodes
 from workbench.pipeline.training import td3_config, train_preset
+from workbench.planning.sim_spec import SimSpec
 from workbench.presets import Preset
 
 logger = logging.getLogger(__name__)
@@ -362,7 +363,7 @@ def _collect_dataset(preset: Preset, samples: int, tiles: int, backend: Backend,
     write_atomic(folder / "preset.json", data_preset.model_dump_json(indent=2) + "\n")
     shard = min(20_000, max(500, samples // 4))
     settings = CollectSettings(
-        samples=samples, tiles=tiles, backend=backend, seed=DATASET_SEED, shard_samples=shard, progress=False
+        samples=samples, tiles=tiles, sim=SimSpec(backend), seed=DATASET_SEED, shard_samples=shard, progress=False
     )
     logger.info("ablate: collecting %s (%d samples, K=%d)", folder.name, samples, preset.planner.samples_per_tile)
     started = time.perf_counter()

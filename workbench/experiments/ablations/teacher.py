@@ -15,6 +15,7 @@ from tasks.env import Env
 from tasks.registry import make_task
 from tasks.sim import Backend
 from workbench.planning.same_episodes import teacher_on_episodes as plan_on_episodes
+from workbench.planning.sim_spec import SimSpec
 from workbench.presets import Preset
 
 # A figure's evaluation runs in blocks of at most this many episodes, block b on seed
@@ -42,7 +43,7 @@ def teacher_on_episodes(preset: Preset, backend: Backend, episodes: int, seed: i
         make_task(preset.task, preset.task_config),
         cost_model(preset.task, preset.weights),
         preset.planner,
-        backend,
+        SimSpec(backend),
         episodes,
         seed,
         tiles=episodes,

@@ -1,0 +1,76 @@
+"""Where a planner assembly's simulators run and how its sample worlds differ from the plant.
+
+One `SimSpec` is built at the boundary (a command's flags, the page's options, a stored
+tune request) and passed whole to the headless loop, the collector and the page's
+planner, so none of them rebuilds it from loose values and each setting has one name:
+`backend`, `device`, `nthread`, `rollout.substeps`, `rollout.solver_iterations`.
+"""
+
+from __future__ import annotations
+
+import copy
+from dataclasses import dataclass, field
+
+import mujoco
+
+from tasks.robots.base import CONTROL_DT
+from tasks.sim import Backend
+
+
+@dataclass(frozen=True)
+class RolloutOptions:
+    """How the sample worlds' physics differs from the plant's (None: the scene's own).
+
+    Both change the sample worlds only, at the price of a planning model that differs from
+    the plant. `solver_iterations` caps the constraint solver's iterations: on the GPU the
+    K worlds iterate until the slowest converges, so the cap bounds a replan's cost.
+    `substeps` takes fewer, longer physics steps per control step (1 x 0.02 s instead of
+    Spot's 2 x 0.01 s): the planner is physics-bound, so this is the lever on its speed (a
+    CPU probe: Spot walks the same to within 3 cm over 5 s)."""
+
+    substeps: int | None = None
+    solver_iterations: int | None = None
+
+    def model(self, plant: mujoco.MjModel) -> mujoco.MjModel:
+        """The plant's model, or a copy with these options applied."""
+        if self.solver_iterations is None and self.substeps is None:
+            return plant
+        model = copy.deepcopy(plant)
+        if self.solver_iterations is not None:
+            model.opt.iterations = self.solver_iterations
+        if self.substeps is not None:
+            model.opt.timestep = CONTROL_DT / self.substeps
+        return model
+
+    def record(self) -> dict[str, int]:
+        """The options that are set, under the names the CLI and the summaries use."""
+        named = {"rollout_substeps": self.substeps, "rollout_solver_iterations": self.solver_iterations}
+        return {name: value for name, value in named.items() if value is not None}
+
+
+@dataclass(frozen=True)
+class SimSpec:
+    """The simulators of one assembly: the backend and its device (`None`: warp's default
+    CUDA device, or the CPU for mujoco), MuJoCo's thread-pool size for the CPU backend
+    (`None`: one thread per core) and the sample worlds' `rollout` options."""
+
+    backend: Backend = "mujoco"
+    device: str | None = None
+    nthread: int | None = None
+    rollout: RolloutOptions = field(default_factory=RolloutOptions)
+
+    @classmethod
+    def of(
+        cls,
+        backend: Backend = "mujoco",
+        device: str | None = None,
+        rollout_substeps: int | None = None,
+        rollout_solver_iterations: int | None = None,
+        nthread: int | None = None,
+    ) -> SimSpec:
+        """From the flat values a command line or a stored request holds."""
+        rollout = RolloutOptions(substeps=rollout_substeps, solver_iterations=rollout_solver_iterations)
+        return cls(backend=backend, device=device, nthread=nthread, rollout=rollout)
+
+
+CPU_SIM = SimSpec()  # classic MuJoCo on the CPU's threads, the scene's own physics: the default
