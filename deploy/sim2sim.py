@@ -25,6 +25,7 @@ from rl.completion import completion_times
 from tasks.base import MAX_LATENCY_CYCLES
 from tasks.env import Env
 from tasks.files import read_document
+from tasks.records import read_records
 from tasks.registry import make_task
 from tasks.robots.base import CONTROL_DT
 from tasks.strict import StrictModel
@@ -169,7 +170,8 @@ def _training_numbers(policy: Path, metadata: dict) -> dict | None:
     if run is None:
         return None
     metrics = policy.parent / run / "metrics.jsonl"
-    if not metrics.is_file():
+    records = read_records(metrics) if metrics.is_file() else []
+    if not records:
         return None
-    last = json.loads(metrics.read_text().splitlines()[-1])
+    last = records[-1]
     return {key: last.get(key) for key in ("success_rate", "completion_time_mean_s", "completion_time_std_s")}

@@ -17,7 +17,6 @@ resets the world.
 
 from __future__ import annotations
 
-import json
 import logging
 import sys
 import time
@@ -39,6 +38,7 @@ from rl.provenance import provenance
 from tasks.base import Task
 from tasks.env import Env
 from tasks.files import replace_atomic
+from tasks.records import append_record
 from tasks.sim import Backend
 
 log = logging.getLogger(__name__)
@@ -211,8 +211,7 @@ class Trainer:
                     record = self._evaluate_and_log(started, steps_at_start, updates_at_start)
                     record["evaluation_s"] = time.perf_counter() - evaluation_started
                     if self.group.leader:
-                        with metrics_path.open("a") as stream:
-                            stream.write(json.dumps(record) + "\n")
+                        append_record(metrics_path, record)
                         self._keep_if_best(record)
                     bar.set_postfix(success=f"{record['success_rate']:.0%}", expert=f"{record['expert_fraction']:.2f}")
                 bar.update(1)

@@ -11,6 +11,7 @@ from pathlib import Path
 import viser
 from tabs import free_port
 
+from tasks.progress import PROGRESS_FILE, Progress, write_progress
 from workbench.pipeline.jobs import Job, JobManager
 from workbench.ui.jobs_panel import JobsPanel
 
@@ -92,8 +93,7 @@ def test_an_ablation_reads_cells_done_of_the_total_its_progress_file_gives(tmp_p
     progress = manager.progress(job)
     assert (progress.done, progress.total, progress.fraction, progress.stage) == (0, 0, 0.0, None)
     (folder / "ablation").mkdir()
-    report = {"done": 3, "total": 8, "stage": "K = 64, seed 1"}
-    (folder / "ablation" / "progress.json").write_text(json.dumps(report))
+    write_progress(folder / "ablation" / PROGRESS_FILE, Progress(3, 8, "cells", stage="K = 64, seed 1"))
     progress = manager.progress(job)
     assert (progress.done, progress.total, progress.stage) == (3, 8, "K = 64, seed 1")
     assert progress.fraction == 3 / 8

@@ -17,7 +17,6 @@ from workbench.experiments.tune import (
     Objective,
     SearchRequest,
     TuneError,
-    append_line,
     candidate,
     planner_dimensions,
     read_trials,
@@ -105,15 +104,6 @@ def test_a_search_stored_with_the_old_flat_optimizer_resumes(tmp_path: Path) -> 
     path.write_text(json.dumps(stored))
     run_search(_request(tmp_path, 2), log=lambda _: None)
     assert [r["number"] for r in read_trials(tmp_path / TRIALS_FILE)] == [0, 1]
-
-
-def test_a_torn_last_line_is_dropped_on_resume(tmp_path: Path) -> None:
-    path = tmp_path / TRIALS_FILE
-    append_line(path, {"number": 0})
-    with open(path, "a") as stream:
-        stream.write('{"number": 1, "par')
-    assert read_trials(path) == [{"number": 0}]
-    assert path.read_text() == '{"number":0}\n'
 
 
 def test_zero_lower_bounds_are_searched_in_log_space_with_an_off_band() -> None:

@@ -177,11 +177,11 @@ def test_collect_button_starts_a_job_whose_progress_advances(
     assert job.kind == "collect" and "--dataset-samples" in job.args and "400" in job.args
     page.get_by_text(job.id, exact=False).first.wait_for()
     progress = Path(job.output) / "progress.json"
-    started = until(lambda: progress.exists() and json.loads(progress.read_text())["samples"] > 0, 120, "progress")
+    started = until(lambda: progress.exists() and json.loads(progress.read_text())["done"] > 0, 120, "progress")
     assert started
-    before = json.loads(progress.read_text())["samples"]
+    before = json.loads(progress.read_text())["done"]
     until(
-        lambda: json.loads(progress.read_text())["samples"] > before or app.jobs.manager.progress(job).state == "done",
+        lambda: json.loads(progress.read_text())["done"] > before or app.jobs.manager.progress(job).state == "done",
         120,
         "more samples",
     )

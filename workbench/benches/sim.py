@@ -7,15 +7,16 @@ number reported is worlds x substeps / wall time of the stepping calls alone.
 
 from __future__ import annotations
 
-import json
 import os
 import platform
 import time
 from dataclasses import asdict, dataclass
 from datetime import UTC, datetime
+from pathlib import Path
 
 import torch
 
+from tasks.records import append_record
 from tasks.scenes import build_scene, home_controls
 from tasks.sim import Backend, make_simulator
 
@@ -42,8 +43,7 @@ def device_name(backend: Backend, device: torch.device) -> str:
 def append_row(out: str | None, row: dict) -> None:
     """Append one result as a JSON line (the benchmarks' shared output format)."""
     if out:
-        with open(out, "a") as stream:
-            stream.write(json.dumps(row) + "\n")
+        append_record(Path(out), row)
 
 
 def bench_one(

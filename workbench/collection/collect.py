@@ -28,7 +28,6 @@ horizon inside the planner.
 
 from __future__ import annotations
 
-import json
 import logging
 import sys
 import time
@@ -53,8 +52,8 @@ from rl.dataset import (
 from rl.provenance import provenance
 from tasks.base import ContactMode
 from tasks.env import Env
-from tasks.files import write_atomic
 from tasks.locks import folder_lock
+from tasks.progress import PROGRESS_FILE, Progress, write_progress
 from tasks.registry import make_task
 from tasks.robots.base import CONTROL_DT
 from workbench.planning.assembly import assemble
@@ -287,15 +286,16 @@ class Collector:
         remaining = max(0, self.settings.samples - collected - pending)
         statistics = self.manifest.statistics
         eta = remaining / rate if rate else None
-        report = {
-            "samples": collected + pending,
-            "target": self.settings.samples,
-            "samples_per_s": rate,
-            "eta_s": eta,
-            "episodes": statistics.finished_episodes,
-            "success_rate": statistics.success_rate,
-        }
-        write_atomic(self.out / "progress.json", json.dumps(report))  # what the workbench's job panel reads
+        report = Progress(
+            done=collected + pending,
+            total=self.settings.samples,
+            unit="samples",
+            rate_per_s=rate,
+            eta_s=eta,
+            success_rate=statistics.success_rate,
+            stage=f"{statistics.finished_episodes} episodes",
+        )
+        write_progress(self.out / PROGRESS_FILE, report)  # what the workbench's job panel reads
         self.bar.update(collected + pending - self.bar.n)
         self.bar.set_postfix_str(f"{statistics.finished_episodes} episodes, success {statistics.success_rate:.0%}")
 

@@ -24,7 +24,6 @@ from __future__ import annotations
 
 import io
 import json
-import os
 import time
 import warnings
 from dataclasses import dataclass
@@ -37,6 +36,7 @@ from costs.registry import COST_MODELS, cost_model
 from tasks.base import ContactMode
 from tasks.files import read_document, write_atomic, write_bytes_atomic
 from tasks.locks import folder_lock
+from tasks.records import append_record, read_records
 from tasks.registry import make_task
 from workbench.migration import planner_in_todays_form
 from workbench.planning.seeds import SEED_STRIDE
@@ -244,29 +244,7 @@ class SearchSettings(BaseModel):
 
 def read_trials(path: Path) -> list[dict]:
     """The finished trials; a torn last line (a crash mid-append) is dropped from the file."""
-    try:
-        text = path.read_text()
-    except FileNotFoundError:
-        return []
-    lines = text.split("\n")
-    complete, tail = lines[:-1], lines[-1]
-    records = [json.loads(line) for line in complete if line.strip()]
-    if tail.strip():  # no newline after it: the append did not finish
-        write_atomic(path, "".join(line + "\n" for line in complete if line.strip()))
-    return records
-
-
-def append_line(path: Path, record: dict) -> None:
-    """Append one JSON line with a single write(): readers see the whole line or none of it."""
-    data = (json.dumps(record, separators=(",", ":")) + "\n").encode()
-    descriptor = os.open(path, os.O_WRONLY | os.O_APPEND | os.O_CREAT, 0o644)
-    try:
-        written = os.write(descriptor, data)
-        if written != len(data):
-            raise OSError(f"short append to {path}: {written} of {len(data)} bytes")
-        os.fsync(descriptor)
-    finally:
-        os.close(descriptor)
+    return read_records(path, repair=True)
 
 
 def best_trial(records: list[dict]) -> dict | None:
@@ -456,7 +434,7 @@ def _search(request: SearchRequest, settings: SearchSettings, log) -> dict[str, 
             "objective": value,
             "wall_s": round(time.perf_counter() - began, 3),
         }
-        append_line(trials_path, record)
+        append_record(trials_path, record, sync=True)
         records.append(record)
         best = best_trial(records)
         log(

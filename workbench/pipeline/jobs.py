@@ -21,6 +21,8 @@ from dataclasses import asdict, dataclass
 from pathlib import Path
 
 from tasks.files import read_document, write_atomic
+from tasks.progress import PROGRESS_FILE, read_progress
+from tasks.records import DamagedRecords, read_records
 
 KINDS = ("collect", "train", "export", "tune", "ablate")
 LOG_TAIL_CHARS = 2000
@@ -117,12 +119,14 @@ class JobManager:
             state = "done" if ending.get("code") == 0 else "failed"
         done, total, rate, eta, success, curve, stage = 0, job.total, 0.0, None, None, [], None
         output = Path(job.output)
-        if job.kind == "collect":
-            report = _read_json(output / "progress.json") or {}
-            done, rate, eta = report.get("samples", 0), report.get("samples_per_s", 0.0), report.get("eta_s")
-            success = report.get("success_rate")
+        if job.kind in ("collect", "ablate"):  # each counts in its own unit: samples, cells of a grid
+            report = read_progress(output / PROGRESS_FILE)
+            if report is not None:
+                done, rate, eta = report.done, report.rate_per_s or 0.0, report.eta_s
+                success, stage = report.success_rate, report.stage
+                total = report.total if job.kind == "ablate" else total
         elif job.kind == "train":
-            records = _read_lines(output / "metrics.jsonl")
+            records = job_records(output / "metrics.jsonl")
             if records:
                 last = records[-1]
                 done, success = last["env_steps"], last["success_rate"]
@@ -131,17 +135,13 @@ class JobManager:
                 eta = (job.total - done) / rate if rate else None
                 curve = [(r["env_steps"], r["success_rate"]) for r in records]
         elif job.kind == "tune":  # a weight search: trials done, and the best success so far
-            records = _read_lines(output / "trials.jsonl")
+            records = job_records(output / "trials.jsonl")
             done = len(records)
             if records:
                 success = max(r["scores"]["success_rate"] for r in records)
                 spent = sum(r["wall_s"] for r in records)
                 rate = done / spent if spent else 0.0
                 eta = (job.total - done) / rate if rate else None
-        elif job.kind == "ablate":  # a grid of runs: cells finished of the cells the runner planned
-            report = _read_json(output / "progress.json") or {}
-            done, total = report.get("done", 0), report.get("total", job.total)
-            eta, stage = report.get("eta_s"), report.get("stage")
         if state == "done":
             done = max(done, total)
         log = _tail(folder / "log.txt")
@@ -172,18 +172,13 @@ def _read_json(path: Path) -> dict | None:
         return None
 
 
-def _read_lines(path: Path) -> list[dict]:
+def job_records(path: Path) -> list[dict]:
+    """A job's records file as far as it is whole (`tasks.records`): a damaged file shows
+    as no progress in the panel rather than breaking the panel's refresh."""
     try:
-        lines = path.read_text().splitlines()
-    except FileNotFoundError:
+        return read_records(path)
+    except DamagedRecords:
         return []
-    records = []
-    for line in lines:
-        try:
-            records.append(json.loads(line))
-        except ValueError:
-            continue  # a line being written
-    return records
 
 
 def _tail(path: Path) -> str:

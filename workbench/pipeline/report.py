@@ -15,6 +15,7 @@ from datetime import UTC, datetime
 from pathlib import Path
 
 from tasks.files import write_atomic, write_bytes_atomic
+from tasks.records import read_records
 from workbench.pipeline.budgets import BUDGETS
 from workbench.presets import load_preset, shipped_presets_folder
 
@@ -26,7 +27,7 @@ def write_report(out: Path, report: dict, metrics: Path) -> None:
     write_atomic(out / "report.json", json.dumps(report, indent=1) + "\n")
     plots = out / "plots"
     plots.mkdir(exist_ok=True)
-    records = [json.loads(line) for line in metrics.read_text().splitlines() if line.strip()]
+    records = read_records(metrics)
     _training_plot(records, plots / "training.png")
     _times_plot(report, plots / "completion_times.png")
     _modes_plot(report, plots / "contact_modes.png")

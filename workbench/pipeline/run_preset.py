@@ -25,6 +25,7 @@ from deploy.sim2sim import Disturbances, sim2sim
 from rl.dataset import load_manifest
 from rl.run import evaluate_checkpoint
 from tasks.files import read_document, write_atomic
+from tasks.records import read_records
 from tasks.registry import make_task
 from tasks.sim import Backend
 from workbench.collection.collect import CollectSettings, collect
@@ -171,8 +172,8 @@ def _collect(preset: Preset, budget: Budget, backend: Backend, dataset: Path) ->
 
 def _train(preset: Preset, dataset: Path, run: Path, budget: Budget, backend: Backend, wall_s: float | None) -> dict:
     result = train_preset(preset, dataset, run, budget.train_steps, backend=backend, max_wall_s=wall_s)
-    lines = (run / "metrics.jsonl").read_text().splitlines()
-    last = json.loads(lines[-1]) if lines else {}
+    records = read_records(run / "metrics.jsonl")
+    last = records[-1] if records else {}
     return {
         "env_steps": result["env_steps"],
         "complete": result["complete"],

@@ -23,7 +23,7 @@ import viser
 
 from tasks.registry import make_task
 from workbench.experiments.tune import TRIALS_FILE, best_trial, scatter_png, trial_points
-from workbench.pipeline.jobs import Job, JobManager, _read_json, _read_lines
+from workbench.pipeline.jobs import Job, JobManager, _read_json, job_records
 from workbench.planning.smpc import PlannerConfig
 from workbench.presets import Preset
 
@@ -181,7 +181,7 @@ class TunePanel:
         folder = searches.get(self.search.value)
         if folder is None:
             return
-        records = _read_lines(folder / TRIALS_FILE)  # a line being appended is skipped
+        records = job_records(folder / TRIALS_FILE)  # a line being appended is not one yet
         if not force and self._shown == (self.search.value, len(records)):
             return
         self._shown = (self.search.value, len(records))

@@ -39,6 +39,8 @@ from tasks import episode_starts
 from tasks.files import read_document, write_atomic
 from tasks.locks import folder_lock
 from tasks.logs import configure_logging
+from tasks.progress import Progress, write_progress
+from tasks.records import read_records
 from tasks.sim import Backend
 from workbench.collection.collect import CollectSettings, TeacherStalled, collect
 from workbench.experiments.ablation_budgets import AblationBudget
@@ -421,8 +423,7 @@ def training_curve(metrics: Path) -> list[dict]:
     """One point per evaluation; a resumed run re-evaluates steps it had logged before its
     last checkpoint, and the later line wins."""
     points: dict[int, dict] = {}
-    for line in metrics.read_text().splitlines():
-        record = json.loads(line)
+    for record in read_records(metrics):
         points[record["env_steps"]] = {
             "env_steps": record["env_steps"],
             "transitions": record["transitions"],
@@ -443,7 +444,7 @@ def evaluate_blocks(checkpoint: Path, episodes: int, backend: Backend, folder: P
         times += result["policy_completion_times_s"]
         successes += result["policy_success_rate"] * size
         crashes += result["policy_crash_rate"] * size
-        episodes_out += [json.loads(line) for line in records.read_text().splitlines()]
+        episodes_out += read_records(records)
     return {
         "eval_episodes": episodes,
         "final_success": round(successes / episodes, 4),
@@ -521,7 +522,7 @@ def _claim(path: Path, key: dict, seeds: int) -> None:
 
 
 class _Progress:
-    """`progress.json` as the page's job panel reads it: done, total, stage, eta_s."""
+    """The grid's `progress.json` (`tasks.progress`): cells done of the total, the stage, eta_s."""
 
     def __init__(self, path: Path, total: int) -> None:
         self.path, self.total, self.done, self.walls = path, total, 0, []
@@ -543,5 +544,4 @@ class _Progress:
         left = self.total - self.done
         mean = sum(self.walls) / len(self.walls) if self.walls else None
         eta = mean * left / max(1, min(self.parallel, left)) if mean is not None else None
-        report = {"done": self.done, "total": self.total, "stage": self.current, "eta_s": eta}
-        write_atomic(self.path, json.dumps(report))
+        write_progress(self.path, Progress(self.done, self.total, "cells", eta_s=eta, stage=self.current))
