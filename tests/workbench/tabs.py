@@ -6,9 +6,9 @@ from __future__ import annotations
 import socket
 
 import msgspec
-from polling import PAGE_TIMEOUT_S
 from websockets.sync.client import ClientConnection, connect
 
+from tests.workbench.polling import PAGE_TIMEOUT_S
 from workbench.benches.load_clients import CAMERA, SUBPROTOCOL
 
 

@@ -8,7 +8,7 @@ comes back as two recorded qpos trajectories and their outcomes, which the page 
 plays side by side at real time, so neither has to run live. With the seed of
 `smpc2rl eval` (100 by default) the episodes are the ones eval scores the policy on.
 
-Nothing here knows of viser: `tests/workbench/test_compare.py` drives it directly.
+Nothing here knows of viser: `tests/workbench/pipeline/test_compare.py` drives it directly.
 """
 
 from __future__ import annotations

@@ -11,14 +11,14 @@ from subprocess import PIPE
 import numpy as np
 import pytest
 import torch
-from tabs import free_port
 
 from rl.dataset import DatasetError, load_manifest, read_dataset
+from tests.workbench.tabs import free_port
 from workbench.collection.collect import CollectSettings
 from workbench.collection.parallel import WORKER_EPISODE_STRIDE, _rollout_flags, collect_parallel, gpu_devices
 from workbench.planning.sim_spec import SimSpec
 
-PRESET = Path(__file__).resolve().parents[2] / "presets" / "toy_push_cpu.json"
+PRESET = Path(__file__).resolve().parents[3] / "presets" / "toy_push_cpu.json"
 
 
 @pytest.mark.slow

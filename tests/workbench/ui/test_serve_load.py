@@ -14,10 +14,10 @@ from collections.abc import Iterator
 from pathlib import Path
 
 import pytest
-from polling import PAGE_TIMEOUT_S, until
-from tabs import open_tab, websocket_url
 from websockets.exceptions import InvalidStatus
 
+from tests.workbench.polling import PAGE_TIMEOUT_S, until
+from tests.workbench.tabs import open_tab, websocket_url
 from workbench.benches.serve_load import (
     bench_serve_soak,
     churn_phase,
@@ -31,7 +31,7 @@ from workbench.ui.app import WorkbenchApp
 from workbench.ui.budget import LOG_EVERY_S, ConnectionBudget
 from workbench.ui.heap import QUIET_S
 
-ROOT = Path(__file__).resolve().parents[2]
+ROOT = Path(__file__).resolve().parents[3]
 PRESET = ROOT / "presets" / "toy_push_cpu.json"
 # The churn test's handshakes all go through: it measures what a connection leaves behind.
 UNMETERED_PER_S = 1e6

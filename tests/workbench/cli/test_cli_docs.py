@@ -12,7 +12,7 @@ from workbench.cli.docs import BEGIN, END, render_reference, with_reference
 from workbench.cli.fields import DeprecatedAliases
 from workbench.cli.main import build_parser, main
 
-CLI_MD = Path(__file__).resolve().parents[2] / "docs" / "CLI.md"
+CLI_MD = Path(__file__).resolve().parents[3] / "docs" / "CLI.md"
 
 
 def _sections(reference: str) -> dict[str, str]:

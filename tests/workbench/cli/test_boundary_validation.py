@@ -23,7 +23,7 @@ from workbench.cli.main import main
 from workbench.planning.smpc import SMPC, PlannerConfig
 from workbench.presets import InvalidPreset, load_preset
 
-SHIPPED = Path(__file__).resolve().parents[2] / "presets" / "toy_push_cpu.json"
+SHIPPED = Path(__file__).resolve().parents[3] / "presets" / "toy_push_cpu.json"
 
 
 def _preset(tmp_path: Path, edit, name: str = "edited.json") -> Path:

@@ -6,7 +6,6 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from tiny_training import TINY_TRAINING
 
 from costs.registry import cost_model
 from deploy.export import export_policy
@@ -14,6 +13,7 @@ from tasks import episode_starts
 from tasks.env import Env
 from tasks.registry import make_task
 from tasks.robots.base import CONTROL_DT
+from tests.workbench.tiny_training import TINY_TRAINING
 from workbench.pipeline.compare import (
     Cancelled,
     Comparison,

@@ -26,7 +26,7 @@ from workbench.planning.sim_spec import SimSpec
 from workbench.planning.smpc import PlannerConfig
 from workbench.presets import load_preset
 
-PRESET = Path(__file__).resolve().parents[2] / "presets" / "toy_push_cpu.json"
+PRESET = Path(__file__).resolve().parents[3] / "presets" / "toy_push_cpu.json"
 
 
 def live_planner(samples: int, **options: object) -> LivePlanner:

@@ -94,7 +94,7 @@ def test_old_flat_settings_map_into_the_nested_form(old: dict, nested: dict) -> 
     assert PlannerConfig(**planner_in_todays_form(old, "old.json")) == PlannerConfig(optimizer=nested)
 
 
-SPOT_REACH_CPU = json.loads((Path(__file__).resolve().parents[2] / "presets" / "spot_reach_cpu.json").read_text())
+SPOT_REACH_CPU = json.loads((Path(__file__).resolve().parents[3] / "presets" / "spot_reach_cpu.json").read_text())
 
 
 def _old_file(tmp_path: Path, planner: dict) -> Path:

@@ -16,17 +16,17 @@ from pathlib import Path
 
 import pytest
 import viser
-from polling import PAGE_TIMEOUT_S
-from tabs import free_port, open_tab, websocket_url
 from websockets.exceptions import ConnectionClosed, InvalidStatus
 
+from tests.workbench.polling import PAGE_TIMEOUT_S
+from tests.workbench.tabs import free_port, open_tab, websocket_url
 from workbench.cli.serve import serve
 from workbench.planning.sim_spec import SimSpec
 from workbench.presets import load_preset, shipped_presets_folder
 from workbench.ui.access import AccessPolicy, guard
 from workbench.ui.app import WorkbenchApp
 
-ROOT = Path(__file__).resolve().parents[2]
+ROOT = Path(__file__).resolve().parents[3]
 PRESET = ROOT / "presets" / "toy_push_cpu.json"
 
 

@@ -7,11 +7,11 @@ import json
 from pathlib import Path
 
 import pytest
-from tabs import free_port
 
+from tests.workbench.tabs import free_port
 from workbench.benches.ui import bench_ui
 
-PRESET = Path(__file__).resolve().parents[2] / "presets" / "toy_push_cpu.json"
+PRESET = Path(__file__).resolve().parents[3] / "presets" / "toy_push_cpu.json"
 
 
 @pytest.mark.slow

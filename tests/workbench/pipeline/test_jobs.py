@@ -9,13 +9,13 @@ from dataclasses import asdict
 from pathlib import Path
 
 import viser
-from tabs import free_port
 
 from tasks.progress import PROGRESS_FILE, Progress, write_progress
+from tests.workbench.tabs import free_port
 from workbench.pipeline.jobs import Job, JobManager
 from workbench.ui.jobs_panel import JobsPanel
 
-PRESET = Path(__file__).resolve().parents[2] / "presets" / "toy_push_cpu.json"
+PRESET = Path(__file__).resolve().parents[3] / "presets" / "toy_push_cpu.json"
 
 
 def _wait_for(manager: JobManager, job, states: set[str], timeout: float = 120.0):

@@ -9,13 +9,13 @@ from pathlib import Path
 import numpy as np
 import pytest
 import viser
-from polling import PAGE_TIMEOUT_S, until
-from tabs import free_port
-from tiny_training import TINY_TRAINING
 
 from deploy.export import export_policy
 from rl.provenance import library_versions
 from tasks.registry import make_task
+from tests.workbench.polling import PAGE_TIMEOUT_S, until
+from tests.workbench.tabs import free_port
+from tests.workbench.tiny_training import TINY_TRAINING
 from workbench.pipeline.compare import EpisodePair, Side, summarize
 from workbench.pipeline.training import train_preset
 from workbench.planning.smpc import PlannerConfig

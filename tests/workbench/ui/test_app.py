@@ -9,16 +9,15 @@ from __future__ import annotations
 import time
 from pathlib import Path
 
-from polling import PAGE_TIMEOUT_S, until
-from tabs import free_port, open_tab, websocket_url
-
+from tests.workbench.polling import PAGE_TIMEOUT_S, until
+from tests.workbench.tabs import free_port, open_tab, websocket_url
 from workbench.planning.optimizers import OPTIMIZERS
 from workbench.planning.smpc import PlannerConfig
 from workbench.presets import Preset, load_preset
 from workbench.ui.app import PAGE_MAX_SAMPLES_PER_TILE, WorkbenchApp
 from workbench.ui.controls import field_bounds
 
-PRESET = Path(__file__).resolve().parents[2] / "presets" / "toy_push_cpu.json"
+PRESET = Path(__file__).resolve().parents[3] / "presets" / "toy_push_cpu.json"
 
 
 def test_the_planner_rests_without_a_tab_and_plans_while_one_is_open(tmp_path: Path) -> None:

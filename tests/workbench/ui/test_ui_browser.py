@@ -18,8 +18,9 @@ from collections.abc import Callable, Iterator
 from pathlib import Path
 
 import pytest
-from polling import PAGE_TIMEOUT_S, until
-from tiny_training import TINY_TRAINING
+
+from tests.workbench.polling import PAGE_TIMEOUT_S, until
+from tests.workbench.tiny_training import TINY_TRAINING
 
 playwright = pytest.importorskip("playwright.sync_api")
 
@@ -28,7 +29,7 @@ from workbench.presets import Preset, load_preset, save_preset  # noqa: E402
 from workbench.ui.app import WorkbenchApp  # noqa: E402
 
 CHROMIUM = shutil.which("chromium") or "/usr/bin/chromium"
-ROOT = Path(__file__).resolve().parents[2]
+ROOT = Path(__file__).resolve().parents[3]
 ARTIFACTS = Path(os.environ.get("SMPC2RL_TEST_ARTIFACTS", ROOT / "runs" / "test-artifacts"))
 
 pytestmark = [

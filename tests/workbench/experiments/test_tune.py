@@ -123,7 +123,7 @@ def test_objectives_parse_into_lexicographic_or_weighted_and_refuse_unknown_metr
 
 
 def test_the_cli_refuses_the_intended_mode_objective_for_a_task_without_one(tmp_path: Path) -> None:
-    preset = Path(__file__).resolve().parents[2] / "presets" / "spot_reach_cpu.json"
+    preset = Path(__file__).resolve().parents[3] / "presets" / "spot_reach_cpu.json"
     assert main(["tune", "--preset", str(preset), "--trials", "1", "--out", str(tmp_path)]) == 2
 
 
