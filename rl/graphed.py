@@ -1,8 +1,8 @@
 """The TD3 update replayed as captured CUDA graphs (`training.cuda_graph`).
 
 Eagerly, one update at the paper's batch is a few hundred small kernels, each launched
-from Python: 5.9 ms on an H100 in fp32, and slower in bf16 (more kernels: the casts). A
-graph launches them all at once: 3.7 ms in fp32, 1.4 ms in bf16 (docs/BENCHMARKS.md).
+from Python, and more in bf16 (the casts); the launches, not the arithmetic, bound it. A
+graph launches them all at once (`bench learner`, docs/BENCHMARKS.md).
 What varies between updates is captured as separate graphs, one per (expert mixing on,
 actor step): four at most, each recorded on its first use. The first update of each
 combination runs eagerly, on a side stream, which also creates the optimizers' state and

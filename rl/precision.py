@@ -8,11 +8,11 @@ as a CUDA graph (`training.cuda_graph`; eager, the casts cost more than they sav
 under it: exploration, evaluation and export stay in fp32.
 
 Neither pays where the hardware lacks it. A CPU without AVX512-BF16 or AMX (AVX2 only,
-such as AMD Zen 3) runs bf16 autocast through reference kernels: a `spot_reach_cpu`
-update takes 277 ms in bf16 against 17 ms in fp32 on a 2-core AVX2 CPU
-(docs/BENCHMARKS.md). So training runs the `effective_precision`: bf16 and tf32 fall back
-to fp32 where the device has no native support (the trainer warns), and a preset written
-on one machine does not train 16 times slower on another.
+such as AMD Zen 3) runs bf16 autocast through reference kernels, an order of magnitude
+slower than fp32 (`bench learner`, docs/BENCHMARKS.md). So training runs the
+`effective_precision`: bf16 and tf32 fall back to fp32 where the device has no native
+support (the trainer warns), and a preset written on one machine does not train many
+times slower on another.
 """
 
 from __future__ import annotations

@@ -356,10 +356,10 @@ def update_threads(device: torch.device | str, threads: int) -> Iterator[None]:
     """On a CPU, the updates use `threads` torch threads, then torch goes back to what it
     had. The CLI keeps torch at one thread because its pool would spin on the cores
     MuJoCo steps the worlds on (`workbench.cli.main`); while the learner updates, the
-    simulator is idle, so an idle 2-core machine updates 1.45x faster on both cores
-    (`bench learner`). On cores another process also uses, torch's threads wait for each
-    other at every op: two trainings side by side measured 36x slower, so more than one
-    is asked for, never the default."""
+    simulator is idle, so an idle machine updates faster on all its cores (`bench
+    learner`). On cores another process also uses, torch's threads wait for each other at
+    every op and two trainings side by side slow to a crawl (docs/BENCHMARKS.md), so more
+    than one is asked for, never the default."""
     if torch.device(device).type != "cpu" or threads == torch.get_num_threads():
         yield
         return

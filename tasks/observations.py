@@ -62,9 +62,9 @@ def arm_and_hands(env: Env, name: str) -> torch.Tensor:
     """The arm's joint positions, each hand from the base (heading frame, + height) and
     the object from that hand (heading frame, + height difference): (n, arm joints + 6 per
     hand). The arm lags its command, and under contact it is where the arm really is that
-    matters; behaviour cloning of the CPU box dataset's teacher says so: validation MSE
-    0.51 on the observation without these, 0.50 with the hand alone, 0.39 with the arm's
-    joints and the hand (teacher-action variance 0.41; 0%, 3% and 19% success)."""
+    matters; behaviour cloning of the CPU box dataset's teacher says so: the arm's joints
+    with the hand predict the teacher's actions far better than the hand alone or neither
+    (docs/BENCHMARKS.md)."""
     arm = env.sim.qpos[:, env.arm_qpos].float()
     _, base_yaw = heading(env)
     target = env.sensor(f"{name}_pos")

@@ -75,8 +75,8 @@ def assemble(
 
     `capture=False` runs the planner's control step eagerly (see `SMPC`). With
     `capture_plant_step`, `plant_step` replays the plant's step as one CUDA graph where the
-    backend records one: eagerly a plant step is a few hundred small kernels (~5 ms on an
-    H100), a quarter of a coarse planning cycle. Recording resets every plant world, so it
+    backend records one: eagerly a plant step is a few hundred small kernel launches, a
+    large share of a coarse planning cycle on a GPU (docs/BENCHMARKS.md). Recording resets every plant world, so it
     comes before the objects are shared."""
     plant = Env(task, sim.backend, nworld=tiles, seed=seed, nthread=sim.nthread, device=sim.device)
     rollouts = sample_worlds(task, plant, tiles, config.samples_per_tile, sim, seed)

@@ -3,9 +3,9 @@
 viser serves every websocket on one event-loop thread, and the planner shares the
 interpreter with it. A handshake is not free: viser builds a client handle and replays
 the whole scene (meshes, GUI) to the new tab, and each message a tab sends runs its
-handlers there and, for a widget, a callback on viser's thread pool. Measured on a
-two-core CPU, bursts of reconnecting tabs cut the planner to a fraction of its replans
-and a tab flooding a slider at 1,000 updates/s cut them by more than half (docs/BENCHMARKS.md). So
+handlers there and, for a widget, a callback on viser's thread pool. On a small
+CPU, bursts of reconnecting tabs and a tab flooding a slider each take most of the
+planner's replans (docs/BENCHMARKS.md, `bench serve-load`). So
 the access guard (`workbench.ui.access`) holds connections to a budget:
 
 - at most `MAX_CLIENTS` page websockets open at once; one more is refused (HTTP 503);

@@ -2,13 +2,13 @@
 
 Every page websocket leaves reference cycles behind when it closes: viser cancels the
 connection's producer tasks, and each cancellation's exception holds its traceback,
-whose frames hold the task, the connection and memoryviews of the frames it was
-sending (measured: about 200 objects per connection, found only by a full collection).
-Python's full collection runs rarely (once the old generation has grown by a quarter)
-and walks the whole heap: the models, meshes and libraries of the page, some 290,000
-objects, 100-350 ms with the GIL held on a loaded two-core machine, so it stalls the
-planner; and what it frees stays scattered in glibc's arenas instead of going back to
-the system. So the page:
+whose frames hold the task, the connection and memoryviews of the frames it was sending
+(found only by a full collection). Python's full collection runs rarely (once the old
+generation has grown by a quarter) and walks the whole heap: the models, meshes and
+libraries of the page, hundreds of thousands of objects, with the GIL held for long
+enough on a loaded small machine to stall the planner (docs/BENCHMARKS.md); and what it
+frees stays scattered in glibc's arenas instead of going back to the system. So the
+page:
 
 - freezes the start-up heap (`gc.freeze`) once the page is built: collections walk only
   what came since, in milliseconds. A start-up object that later becomes cyclic garbage
