@@ -17,13 +17,17 @@ from pathlib import Path
 import numpy as np
 import viser
 import viser.uplot as uplot
+from pydantic import ValidationError
 
+from rl.dataset import FILTER_MODES, ContactFilter
 from workbench.experiments.ablation_budgets import ABLATION_BUDGETS
 from workbench.experiments.ablations.figures import ALL_FIGURES, FIGURES
 from workbench.pipeline.jobs import Job, JobManager, JobProgress
+from workbench.presets import describe_errors
 
 EXPORT_FORMATS = ("npz", "hdf5", "minari", "rerun")
 REFRESH_S = 1.0
+PRESET_FILTER = "the preset's"  # collect with the filter the preset names (or none)
 
 
 class JobsPanel:
@@ -47,6 +51,17 @@ class JobsPanel:
         with self.folder:
             self.samples = gui.add_number("Samples to collect", initial_value=2000 if toy else 20_000, min=1, step=1)
             self.tiles = gui.add_number("Tiles", initial_value=8, min=1, max=4096, step=1, hint="episodes side by side")
+            share = ContactFilter.model_fields["min_share"]
+            with gui.add_folder("Contact filter", expand_by_default=False):
+                self.keep_mode = gui.add_dropdown(
+                    "Keep episodes in",
+                    options=(PRESET_FILTER, *FILTER_MODES),
+                    initial_value=PRESET_FILTER,
+                    hint="only teacher episodes mostly in this contact mode reach the dataset (the paper's Q4)",
+                )
+                self.min_share = gui.add_slider(
+                    "Least share", min=0.05, max=1.0, step=0.05, initial_value=share.default, hint=share.description
+                )
             gui.add_button("Collect").on_click(lambda _: self.collect())
             self.steps = gui.add_number("Train env steps", initial_value=2000, min=1, step=1)
             gui.add_button("Train").on_click(lambda _: self.train())
@@ -73,6 +88,11 @@ class JobsPanel:
         return path
 
     def collect(self) -> Job | None:
+        """`smpc2rl collect` of the frozen live settings; with a mode chosen under Contact
+        filter, `--contact-mode` and `--min-mode-share` (else the preset's own filter)."""
+        filter_flags = self._filter_flags()
+        if filter_flags is None:
+            return None
         preset = self._preset()
         if preset is None:
             return None
@@ -81,9 +101,22 @@ class JobsPanel:
         args = [
             "collect", "--preset", str(preset), "--dataset-samples", str(samples), "--tiles", str(tiles),
             "--backend", self.backend, "--shard-samples", str(max(500, samples // 10)),
-            "--out", str(folder / "dataset"),
+            "--out", str(folder / "dataset"), *filter_flags,
         ]  # fmt: skip
         return self._launch("collect", folder, args, folder / "dataset", samples)
+
+    def _filter_flags(self) -> list[str] | None:
+        """The collect flags of the chosen contact filter ([]: the preset's); None, with the
+        reason shown, for a mode the dropdown does not offer or a share out of range."""
+        mode = self.keep_mode.value
+        if mode == PRESET_FILTER:
+            return []
+        try:
+            chosen = ContactFilter(modes=(mode,), min_share=float(self.min_share.value))
+        except ValidationError as error:
+            self.message.content = f"**Not started:** contact filter: {describe_errors(error)}"
+            return None
+        return ["--contact-mode", ",".join(chosen.modes), "--min-mode-share", str(chosen.min_share)]
 
     def train(self) -> Job | None:
         preset = self._preset()

@@ -85,6 +85,28 @@ def test_the_ablation_starter_launches_smpc2rl_ablate_on_the_frozen_preset(tmp_p
         server.stop()
 
 
+def test_the_collect_starter_passes_the_chosen_contact_filter_and_refuses_one_not_offered(tmp_path: Path) -> None:
+    server = viser.ViserServer(host="127.0.0.1", port=free_port(), verbose=False)
+    manager = JobManager(tmp_path)
+    panel = JobsPanel(server.gui, manager, "mujoco", "toy_push", freeze_preset=lambda: PRESET)
+    try:
+        plain = panel.collect()
+        assert plain is not None
+        manager.cancel(plain)
+        assert "--contact-mode" not in plain.args  # the preset's own filter
+        panel.keep_mode.value, panel.min_share.value = "arm", 0.9
+        filtered = panel.collect()
+        assert filtered is not None
+        manager.cancel(filtered)
+        assert filtered.args[-4:] == ["--contact-mode", "arm", "--min-mode-share", "0.9"]
+        panel.keep_mode.value = "none"  # a value the dropdown does not offer
+        assert panel.collect() is None and "Not started" in panel.message.content
+        assert "modes" in panel.message.content
+        assert len(manager.jobs()) == 2
+    finally:
+        server.stop()
+
+
 def test_an_ablation_reads_cells_done_of_the_total_its_progress_file_gives(tmp_path: Path) -> None:
     manager = JobManager(tmp_path)
     folder = manager.next_folder("ablate", "toy")
