@@ -117,6 +117,9 @@ class Manifest(BaseModel):
     control_dt_s: float
     object_qpos_address: int | None = Field(description="first qpos index of the object's free joint, for replay")
     contact_filter: ContactFilter | None = Field(default=None, description="the episodes kept by contact mode")
+    policy_starts: dict[str, Any] | None = Field(
+        default=None, description="episodes began where this policy handed over to the teacher (recovery data)"
+    )
     fields: dict[str, FieldSpec]
     shards: list[ShardRecord] = Field(default_factory=list)
     next_episode_id: int = 0
@@ -215,3 +218,14 @@ def load_replay(folder: str | Path, device: torch.device | str = "cpu") -> dict[
     """The dataset as torch tensors on `device`, ready to seed a replay buffer."""
     _, arrays = read_dataset(folder)
     return {key: torch.from_numpy(value).to(device) for key, value in arrays.items()}
+
+
+def joined_replays(first: dict[str, torch.Tensor], second: dict[str, torch.Tensor]) -> dict[str, torch.Tensor]:
+    """Two datasets' transitions as one expert buffer, the second's episode ids moved past
+    the first's: n-step returns and the return floor follow episodes by id, and two
+    collections number theirs from the same start."""
+    if first.keys() != second.keys() or any(first[k].shape[1:] != second[k].shape[1:] for k in first):
+        raise DatasetError("the two datasets hold different fields or shapes: not one task's transitions")
+    offset = int(first["episode_id"].max()) + 1 - int(second["episode_id"].min())
+    moved = {**second, "episode_id": second["episode_id"] + offset}
+    return {key: torch.cat([first[key], moved[key]]) for key in first}

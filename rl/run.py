@@ -18,7 +18,7 @@ from pathlib import Path
 import torch
 
 from rl.config import TD3Config
-from rl.dataset import Manifest, load_manifest, load_replay
+from rl.dataset import Manifest, joined_replays, load_manifest, load_replay
 from rl.distributed import SINGLE, Group
 from rl.episodes import EpisodeLog, slow_tail
 from rl.evaluation import evaluate
@@ -49,16 +49,22 @@ def train(
     device: str | None = None,
     provenance: dict | None = None,
     progress: bool = True,
+    recovery: Path | None = None,
 ) -> dict:
     """Train into `out` (resuming its checkpoint); returns the last update's metrics plus
     `env_steps` and `complete` (False when `max_wall_s` ended the call first). Under
     torchrun, `group` and `device` are this rank's (`rl.distributed.from_torchrun`).
     `provenance` (where the settings came from, e.g. the preset's name and hash) is
     recorded in `run.json` as given. `progress`: the bar on stderr (off where several runs
-    share one terminal)."""
+    share one terminal). `recovery`: a second dataset of the same teacher, planned from
+    states a policy visited (`collect --from-policy`), joined to the expert buffer; the
+    teacher's numbers stay the first dataset's."""
     clock_started = time.perf_counter()  # `max_wall_s` covers loading the dataset and building the envs
     expert = load_replay(dataset) if dataset is not None and config.expert_mixing else None
     manifest = load_manifest(dataset) if dataset is not None else None
+    recovery_manifest = _recovery_manifest(recovery, manifest) if recovery is not None else None
+    if expert is not None and recovery is not None:
+        expert = joined_replays(expert, load_replay(recovery))
     teacher = manifest.statistics.summary() if manifest is not None else None
     changed = physics_changes(manifest.libraries) if manifest is not None else []
     if changed and group.leader:
@@ -79,6 +85,11 @@ def train(
         **trainer.provenance,
         "dataset": str(dataset) if dataset else None,
         "dataset_provenance": _dataset_provenance(manifest) if manifest is not None else None,
+        **(
+            {"recovery_dataset": str(recovery), "recovery_provenance": _dataset_provenance(recovery_manifest)}
+            if recovery_manifest is not None
+            else {}
+        ),
         "teacher": teacher,
         "config": config.model_dump(mode="json"),
     }
@@ -86,6 +97,22 @@ def train(
         write_atomic(out / "run.json", json.dumps({**run, "learners": group.world_size}, indent=1) + "\n")
     metrics = trainer.train(env_steps, progress=progress, max_wall_s=max_wall_s, clock_started=clock_started)
     return {**metrics, "env_steps": trainer.env_steps, "complete": not trainer.stopped_early}
+
+
+def _recovery_manifest(recovery: Path, dataset: Manifest | None) -> Manifest:
+    """The recovery dataset's manifest, refused unless it is the dataset's own teacher
+    planning from a policy's states."""
+    if dataset is None:
+        raise ValueError("a recovery dataset joins an expert dataset: give --dataset as well")
+    manifest = load_manifest(recovery)
+    if manifest.policy_starts is None:
+        raise ValueError(f"recovery dataset {recovery}: its episodes began at the task's starts, not a policy's")
+    if (manifest.task, manifest.preset_hash) != (dataset.task, dataset.preset_hash):
+        raise ValueError(
+            f"recovery dataset {recovery}: preset {manifest.preset_name} ({manifest.preset_hash}) of "
+            f"{manifest.task}, the dataset's is {dataset.preset_name} ({dataset.preset_hash}) of {dataset.task}"
+        )
+    return manifest
 
 
 def _dataset_provenance(manifest: Manifest) -> dict:

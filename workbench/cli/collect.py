@@ -8,10 +8,13 @@ import os
 from pathlib import Path
 
 from rl.dataset import ContactFilter
+from tasks.registry import make_task
+from tasks.robots.base import CONTROL_DT
 from workbench.cli.fields import add_field_flag
 from workbench.cli.options import Options
 from workbench.cli.planner_flags import add_rollout_flags, sim_spec
 from workbench.collection.collect import CollectSettings
+from workbench.collection.handover import PolicyStarts
 from workbench.presets import Preset, load_preset
 
 
@@ -44,6 +47,14 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
         default=None,
         shown_default="0.8",
     )
+    collect.add_argument(
+        "--from-policy",
+        type=Path,
+        metavar="CHECKPOINT",
+        help="recovery data: each episode begins where this trained policy hands over to the teacher, at a step "
+        "drawn over the steps it ran (workbench.collection.handover)",
+    )
+    add_field_flag(collect, Options, "handover_max_s", default=None, metavar="SECONDS")
     collect.add_argument("--out", type=Path, help="dataset folder (resumed if it exists)")
     collect.set_defaults(run=cmd_collect)
 
@@ -77,6 +88,7 @@ def cmd_collect(args: argparse.Namespace) -> int:
         first_episode_id=args.first_episode_id,
         max_episodes_without_success=args.max_episodes_without_success,
         contact_filter=_contact_filter(args),
+        policy_starts=_policy_starts(args, preset),
     )
     if int(os.environ.get("WORLD_SIZE", "1")) > 1:
         return _collect_as_torchrun_rank(preset, settings, out, args)
@@ -111,6 +123,18 @@ def _collect_as_torchrun_rank(preset: Preset, settings: CollectSettings, out: Pa
     return 0
 
 
+def _policy_starts(args: argparse.Namespace, preset: Preset) -> PolicyStarts | None:
+    if args.from_policy is None:
+        if args.handover_max_s is not None:
+            raise ValueError("--handover-max-s needs --from-policy")
+        return None
+    if not args.from_policy.is_file():
+        raise ValueError(f"--from-policy {args.from_policy}: no such checkpoint")
+    task = make_task(preset.task, preset.task_config)
+    seconds = task.config.time_limit_s if args.handover_max_s is None else args.handover_max_s
+    return PolicyStarts(args.from_policy, max(1, round(seconds / CONTROL_DT)))
+
+
 def _contact_filter(args: argparse.Namespace) -> ContactFilter | None:
     if args.contact_modes is None:
         if args.min_mode_share is not None:
@@ -135,6 +159,7 @@ def cmd_dataset_info(args: argparse.Namespace) -> int:
         "code_version": manifest.code_version,
         "libraries": manifest.libraries,
         "contact_filter": manifest.contact_filter.model_dump(mode="json") if manifest.contact_filter else None,
+        "policy_starts": manifest.policy_starts,
         **manifest.statistics.summary(),
     }
     print(json.dumps(info, indent=1))

@@ -33,6 +33,13 @@ class Options(BaseModel):
     )
     rollout_iterations: int = Field(ge=1, description="cap the solver's iterations in the sample worlds only")
     shard_samples: int = Field(ge=1, description="samples per dataset shard")
+    handover_max_s: float = Field(
+        gt=0,
+        le=600,
+        description="with --from-policy: the policy runs at most this long before the teacher takes over "
+        "(default: the task's time limit)",
+        json_schema_extra=SECONDS,
+    )
     workers: int = Field(default=1, ge=1, description="processes (one per GPU), one dataset")
     max_episodes_without_success: int = Field(
         ge=1, description="stop when the teacher finishes this many episodes in a row without a success"

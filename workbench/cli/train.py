@@ -17,6 +17,12 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
     training = subparsers.add_parser("train", help="sparse-reward TD3 with the SMPC dataset mixed in (resumable)")
     training.add_argument("--preset", type=Path, required=True)
     training.add_argument("--dataset", type=Path, help="expert dataset folder (omit or --no-expert: none)")
+    training.add_argument(
+        "--recovery-dataset",
+        type=Path,
+        metavar="DIR",
+        help="also mix in this dataset of the same teacher planning from a policy's states (collect --from-policy)",
+    )
     add_field_flag(training, Options, "steps", required=True)
     training.add_argument("--out", type=Path, help="run folder (resumed if it has a checkpoint)")
     add_field_flag(training, Options, "backend")
@@ -84,7 +90,17 @@ def cmd_train(args: argparse.Namespace) -> int:
         overrides["expert_mixing"] = False
     group, device = from_torchrun()
     metrics = train_preset(
-        preset, args.dataset, out, args.steps, args.backend, args.seed, args.max_wall_s, group, device, **overrides
+        preset,
+        args.dataset,
+        out,
+        args.steps,
+        args.backend,
+        args.seed,
+        args.max_wall_s,
+        group,
+        device,
+        recovery=args.recovery_dataset,
+        **overrides,
     )
     if group.leader:
         print(json.dumps({"run": str(out), "learners": group.world_size, **metrics}, indent=1))

@@ -56,6 +56,7 @@ from tasks.locks import folder_lock
 from tasks.progress import PROGRESS_FILE, Progress, write_progress
 from tasks.registry import make_task
 from tasks.robots.base import CONTROL_DT
+from workbench.collection.handover import Handover, PolicyStarts
 from workbench.planning.assembly import assemble
 from workbench.planning.seeds import SEED_STRIDE
 from workbench.planning.sim_spec import CPU_SIM, SimSpec
@@ -80,6 +81,7 @@ class CollectSettings:
     # A teacher that succeeds 1 time in 20 fails 100 in a row with probability 0.6%.
     max_episodes_without_success: int = 100
     contact_filter: ContactFilter | None = None  # keep only episodes of these contact modes (default: the preset's)
+    policy_starts: PolicyStarts | None = None  # episodes begin where this policy hands over (`handover`)
 
 
 def _schema(env: Env) -> dict[str, FieldSpec]:
@@ -128,12 +130,21 @@ class Collector:
             if object_body is not None:
                 joint = self.starts.model.body(object_body).jntadr[0]
                 self.manifest.object_qpos_address = int(self.starts.model.jnt_qposadr[joint])
+        self.handover = None
+        if settings.policy_starts is not None:
+            if task.config.deployment.active:
+                raise ValueError(
+                    "policy_starts: the preset randomises deployment latency, which a handover cannot carry"
+                )
+            self.handover = Handover(settings.policy_starts, preset.task, seed)
+        self.episode_steps = torch.zeros(m, dtype=torch.long, device=self.starts.device)
+        if self.handover is not None:
+            self.episode_steps[:] = self.handover.advance(self.starts, torch.arange(m))
         self.tile_state = self.starts.get_state()
         self.actor, self.critic = self.starts.observe()
         self.contact_filter = manifest.contact_filter
         self.mode_steps = torch.zeros(m, len(ContactMode), device=self.starts.device)  # this episode's, per tile
         self.episode = self._new_episode_ids(m)
-        self.episode_steps = torch.zeros(m, dtype=torch.long, device=self.starts.device)
         self.staged: list[dict[str, torch.Tensor]] = []
         self.succeeded: list[int] = []
         self.episodes_since_success = 0
@@ -237,10 +248,13 @@ class Collector:
         restart = torch.nonzero(finished).flatten()
         if restart.numel():
             actor, critic = self.starts.reset(restart)
+            self.episode_steps[restart] = 0
+            if self.handover is not None:
+                self.episode_steps[restart] = self.handover.advance(self.starts, restart)
+                actor, critic = self.starts.observe()
             self.tile_state[restart] = self.starts.get_state(restart)
             self.actor[restart], self.critic[restart] = actor[restart], critic[restart]
             self.episode[restart] = self._new_episode_ids(restart.numel())
-            self.episode_steps[restart] = 0
             self.mode_steps[restart] = 0
             self.smpc.reset_warm_start(restart)
             self.assembly.share_objects(restart)
@@ -319,6 +333,7 @@ def open_dataset(preset: Preset, settings: CollectSettings, out: Path) -> Manife
             control_dt_s=CONTROL_DT,
             object_qpos_address=None,
             contact_filter=contact_filter,
+            policy_starts=settings.policy_starts.record() if settings.policy_starts else None,
             fields={},
             next_episode_id=settings.first_episode_id,
         )
@@ -344,6 +359,12 @@ def open_dataset(preset: Preset, settings: CollectSettings, out: Path) -> Manife
         raise DatasetError(
             f"{out} was collected with contact filter {manifest.contact_filter}, not {contact_filter}: resume it "
             "with that filter or choose another --out"
+        )
+    asked_starts = settings.policy_starts.record() if settings.policy_starts else None
+    if manifest.policy_starts != asked_starts:
+        raise DatasetError(
+            f"{out} was collected with policy starts {manifest.policy_starts}, not {asked_starts}: resume it "
+            "with that policy and handover limit or choose another --out"
         )
     verify_shards(out, manifest)
     return manifest

@@ -29,6 +29,7 @@ import torch.distributed as dist
 from rl.dataset import DatasetError, Manifest, ShardRecord, Statistics, load_manifest, save_manifest
 from rl.provenance import PHYSICS
 from tasks.locks import folder_lock
+from tasks.robots.base import CONTROL_DT
 from workbench.collection.collect import CollectSettings, collect
 from workbench.planning.seeds import WORKER_SEED_STRIDE
 from workbench.presets import Preset
@@ -93,7 +94,7 @@ def _collect_parallel(
             "--shard-samples", str(mine.shard_samples), "--out", str(part),
             "--max-episodes-without-success", str(mine.max_episodes_without_success),
         ]  # fmt: skip
-        command += _rollout_flags(settings) + _filter_flags(settings)
+        command += _rollout_flags(settings) + _filter_flags(settings) + _policy_flags(settings)
         environment = dict(os.environ)
         if devices is not None:
             environment["CUDA_VISIBLE_DEVICES"] = devices[index].removeprefix("cuda:")
@@ -118,6 +119,14 @@ def _rollout_flags(settings: CollectSettings) -> list[str]:
         "--rollout-iterations": settings.sim.rollout.solver_iterations,
     }
     return [part for flag, value in flags.items() if value is not None for part in (flag, str(value))]
+
+
+def _policy_flags(settings: CollectSettings) -> list[str]:
+    """The collect command's flags for policy starts (recovery data), where they are set."""
+    starts = settings.policy_starts
+    if starts is None:
+        return []
+    return ["--from-policy", str(starts.checkpoint), "--handover-max-s", repr(starts.max_steps * CONTROL_DT)]
 
 
 def _filter_flags(settings: CollectSettings) -> list[str]:
@@ -162,9 +171,11 @@ def merge_workers(out: Path, parts: list[Path]) -> Manifest:
     manifests = [load_manifest(part) for part in parts]
     first = manifests[0]
     for part, manifest in zip(parts, manifests, strict=True):
-        same = (manifest.preset_hash, manifest.fields, manifest.contact_filter)
-        if same != (first.preset_hash, first.fields, first.contact_filter):
-            raise DatasetError(f"{part} was collected with another preset, schema or filter than {parts[0]}")
+        same = (manifest.preset_hash, manifest.fields, manifest.contact_filter, manifest.policy_starts)
+        if same != (first.preset_hash, first.fields, first.contact_filter, first.policy_starts):
+            raise DatasetError(
+                f"{part} was collected with another preset, schema, filter or policy starts than {parts[0]}"
+            )
         physics = {name: manifest.libraries.get(name) for name in PHYSICS}
         if physics != {name: first.libraries.get(name) for name in PHYSICS}:
             raise DatasetError(

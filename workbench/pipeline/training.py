@@ -29,6 +29,7 @@ def train_preset(
     group: Group = SINGLE,
     device: str | None = None,
     progress: bool = True,
+    recovery: Path | None = None,
     **overrides: object,
 ) -> dict:
     """`rl.run.train` on the preset's task with its settings; `run.json` names the preset."""
@@ -46,4 +47,5 @@ def train_preset(
         device=device,
         provenance={"preset": preset.name, "preset_hash": preset.content_hash},
         progress=progress,
+        recovery=recovery,
     )
