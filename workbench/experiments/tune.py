@@ -40,6 +40,7 @@ from tasks.records import append_record, read_records
 from tasks.registry import make_task
 from workbench.migration import planner_in_todays_form
 from workbench.planning.seeds import SEED_STRIDE
+from workbench.planning.sim_spec import SimSpec
 from workbench.planning.smpc import PlannerConfig
 from workbench.presets import Preset, save_preset
 
@@ -259,16 +260,13 @@ def evaluate(
     planner: PlannerConfig,
     episodes: int,
     seed: int,
-    backend: str,
-    rollout_substeps: int | None = None,
+    sim: SimSpec,
 ) -> dict[str, Any]:
     """Run `episodes` episodes side by side (one tile each) with these weights; the plant's
     seed fixes every episode's start, object and goal, so candidates face the same batch."""
     from workbench.planning.loop import PlanningLoop
-    from workbench.planning.sim_spec import SimSpec
 
     task = make_task(preset.task, preset.task_config)
-    sim = SimSpec.of(backend, rollout_substeps=rollout_substeps)
     loop = PlanningLoop(task, cost_model(preset.task, weights), planner, sim, episodes, seed)
     stats = loop.run(episodes, progress=False)
     summary = stats.summary()
@@ -396,6 +394,7 @@ def _search(request: SearchRequest, settings: SearchSettings, log) -> dict[str, 
         )
     if records:
         log(f"resuming: {len(records)} trial(s) in {trials_path}")
+    sim = SimSpec.of(settings.backend, rollout_substeps=request.rollout_substeps)  # every candidate plans alike
     started = time.perf_counter()
     while len(records) < request.trials:
         if request.max_wall_s is not None and time.perf_counter() - started > request.max_wall_s:
@@ -419,8 +418,7 @@ def _search(request: SearchRequest, settings: SearchSettings, log) -> dict[str, 
             planner,
             settings.episodes,
             settings.seed,
-            settings.backend,
-            request.rollout_substeps,
+            sim,
         )
         value = settings.objective.value(scores, time_limit_s, settings.episodes)
         study.tell(trial, value)
