@@ -65,6 +65,15 @@ class ContactFilter(StrictModel):
     )
 
 
+class PolicyStartsRecord(StrictModel):
+    """Where a recovery dataset's episodes began: a trained policy ran each one first and
+    handed over to the teacher (`workbench.collection.handover`)."""
+
+    checkpoint: str = Field(description="the policy's checkpoint, as it was given")
+    checkpoint_sha256: str = Field(description="its content: what a resume must match")
+    max_steps: int = Field(ge=1, description="the most control steps the policy ran before handing over")
+
+
 class Statistics(BaseModel):
     """The teacher's record, over every episode the collection finished."""
 
@@ -117,8 +126,10 @@ class Manifest(BaseModel):
     control_dt_s: float
     object_qpos_address: int | None = Field(description="first qpos index of the object's free joint, for replay")
     contact_filter: ContactFilter | None = Field(default=None, description="the episodes kept by contact mode")
-    policy_starts: dict[str, Any] | None = Field(
-        default=None, description="episodes began where this policy handed over to the teacher (recovery data)"
+    policy_starts: PolicyStartsRecord | None = Field(
+        default=None,
+        description="episodes began where this policy handed over to the teacher (recovery data); their "
+        "completion times count from the episode's start, the policy's steps included",
     )
     fields: dict[str, FieldSpec]
     shards: list[ShardRecord] = Field(default_factory=list)

@@ -62,18 +62,22 @@ def train(
     clock_started = time.perf_counter()  # `max_wall_s` covers loading the dataset and building the envs
     expert = load_replay(dataset) if dataset is not None and config.expert_mixing else None
     manifest = load_manifest(dataset) if dataset is not None else None
-    recovery_manifest = _recovery_manifest(recovery, manifest) if recovery is not None else None
-    if expert is not None and recovery is not None:
+    recovery_manifest = None
+    if recovery is not None:
+        if expert is None:
+            raise ValueError(f"recovery dataset {recovery}: it joins the expert data, which this run does not mix in")
+        recovery_manifest = _recovery_manifest(recovery, manifest)
         expert = joined_replays(expert, load_replay(recovery))
     teacher = manifest.statistics.summary() if manifest is not None else None
-    changed = physics_changes(manifest.libraries) if manifest is not None else []
-    if changed and group.leader:
-        log.warning(
-            "the dataset %s was collected on other physics than this training runs on (%s): its transitions may "
-            "not be what this simulator does from the same states",
-            dataset,
-            ", ".join(changed),
-        )
+    for folder, recorded in ((dataset, manifest), (recovery, recovery_manifest)):
+        changed = physics_changes(recorded.libraries) if recorded is not None else []
+        if changed and group.leader:
+            log.warning(
+                "the dataset %s was collected on other physics than this training runs on (%s): its transitions "
+                "may not be what this simulator does from the same states",
+                folder,
+                ", ".join(changed),
+            )
     task = make_task(task_name, task_config)
     trainer = Trainer(task, config, out, expert=expert, backend=backend, seed=seed, device=device, group=group)
     checkpoint = out / "checkpoint.pt"
@@ -104,6 +108,8 @@ def _recovery_manifest(recovery: Path, dataset: Manifest | None) -> Manifest:
     planning from a policy's states."""
     if dataset is None:
         raise ValueError("a recovery dataset joins an expert dataset: give --dataset as well")
+    if dataset.policy_starts is not None:
+        raise ValueError("the --dataset is itself recovery data: give the teacher's own dataset, then the recovery one")
     manifest = load_manifest(recovery)
     if manifest.policy_starts is None:
         raise ValueError(f"recovery dataset {recovery}: its episodes began at the task's starts, not a policy's")

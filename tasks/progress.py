@@ -36,6 +36,10 @@ def read_progress(path: Path) -> Progress | None:
     while the job starts, so absence is normal)."""
     try:
         report = json.loads(read_document(path))
+        if "samples" in report and "done" not in report:  # a collection's report before this form
+            report = {"done": report["samples"], "total": report.get("target", 0), "unit": "samples",
+                      "rate_per_s": report.get("samples_per_s"), "eta_s": report.get("eta_s"),
+                      "success_rate": report.get("success_rate")}  # fmt: skip
         known = {field.name for field in fields(Progress)}
         return Progress(**{name: value for name, value in report.items() if name in known})
     except (FileNotFoundError, ValueError, TypeError, AttributeError):

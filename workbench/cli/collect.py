@@ -130,9 +130,9 @@ def _policy_starts(args: argparse.Namespace, preset: Preset) -> PolicyStarts | N
         return None
     if not args.from_policy.is_file():
         raise ValueError(f"--from-policy {args.from_policy}: no such checkpoint")
-    task = make_task(preset.task, preset.task_config)
-    seconds = task.config.time_limit_s if args.handover_max_s is None else args.handover_max_s
-    return PolicyStarts(args.from_policy, max(1, round(seconds / CONTROL_DT)))
+    if args.handover_max_s is None:
+        return PolicyStarts(args.from_policy, make_task(preset.task, preset.task_config).config.max_steps)
+    return PolicyStarts(args.from_policy, max(1, round(args.handover_max_s / CONTROL_DT)))
 
 
 def _contact_filter(args: argparse.Namespace) -> ContactFilter | None:
@@ -159,7 +159,7 @@ def cmd_dataset_info(args: argparse.Namespace) -> int:
         "code_version": manifest.code_version,
         "libraries": manifest.libraries,
         "contact_filter": manifest.contact_filter.model_dump(mode="json") if manifest.contact_filter else None,
-        "policy_starts": manifest.policy_starts,
+        "policy_starts": manifest.policy_starts.model_dump() if manifest.policy_starts else None,
         **manifest.statistics.summary(),
     }
     print(json.dumps(info, indent=1))

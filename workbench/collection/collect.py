@@ -20,7 +20,9 @@ its episode as invalid (counted, never stored), and a teacher that finishes
 With rollout options (`SimSpec.rollout`, the `--rollout-*` flags of
 `smpc2rl plan`) the sample worlds use coarser physics, and since the committed steps are
 the elite rollout's own, so do the stored transitions; the manifest records the options
-and a resume refuses other ones.
+and a resume refuses other ones. With policy starts (`collect --from-policy`, recovery
+data) each episode begins where a trained policy hands over (`collection.handover`); the
+manifest records the policy by its content, and a resume refuses another.
 
 Everything is batched over tiles; the only per-step Python is the loop over the
 horizon inside the planner.
@@ -58,7 +60,7 @@ from tasks.registry import make_task
 from tasks.robots.base import CONTROL_DT
 from workbench.collection.handover import Handover, PolicyStarts
 from workbench.planning.assembly import assemble
-from workbench.planning.seeds import SEED_STRIDE
+from workbench.planning.seeds import HANDOVER_SEED_OFFSET, SEED_STRIDE
 from workbench.planning.sim_spec import CPU_SIM, SimSpec
 from workbench.presets import Preset
 
@@ -132,11 +134,7 @@ class Collector:
                 self.manifest.object_qpos_address = int(self.starts.model.jnt_qposadr[joint])
         self.handover = None
         if settings.policy_starts is not None:
-            if task.config.deployment.active:
-                raise ValueError(
-                    "policy_starts: the preset randomises deployment latency, which a handover cannot carry"
-                )
-            self.handover = Handover(settings.policy_starts, preset.task, seed)
+            self.handover = Handover(settings.policy_starts, preset.task, seed + HANDOVER_SEED_OFFSET)
         self.episode_steps = torch.zeros(m, dtype=torch.long, device=self.starts.device)
         if self.handover is not None:
             self.episode_steps[:] = self.handover.advance(self.starts, torch.arange(m))
@@ -318,8 +316,11 @@ def open_dataset(preset: Preset, settings: CollectSettings, out: Path) -> Manife
     """The manifest to collect into: a new one, or the one at `out` once its shards are
     verified and its preset, seed and contact filter are this run's."""
     contact_filter = settings.contact_filter or preset.contact_filter
-    if contact_filter is not None and make_task(preset.task, preset.task_config).object_body is None:
+    task = make_task(preset.task, preset.task_config)
+    if contact_filter is not None and task.object_body is None:
         raise ValueError(f"contact_filter: task {preset.task} has no object, so every step's contact mode is none")
+    if settings.policy_starts is not None and task.config.deployment.active:
+        raise ValueError("policy_starts: the preset randomises deployment latency, which a handover cannot carry")
     if not (out / "manifest.json").exists():
         out.mkdir(parents=True, exist_ok=True)
         return Manifest(
@@ -360,11 +361,15 @@ def open_dataset(preset: Preset, settings: CollectSettings, out: Path) -> Manife
             f"{out} was collected with contact filter {manifest.contact_filter}, not {contact_filter}: resume it "
             "with that filter or choose another --out"
         )
-    asked_starts = settings.policy_starts.record() if settings.policy_starts else None
-    if manifest.policy_starts != asked_starts:
+    starts = settings.policy_starts
+    if (manifest.policy_starts is not None or starts is not None) and (
+        starts is None or not starts.same_policy(manifest.policy_starts)
+    ):
+        recorded = manifest.policy_starts.model_dump() if manifest.policy_starts else None
+        asked = starts.record().model_dump() if starts else None
         raise DatasetError(
-            f"{out} was collected with policy starts {manifest.policy_starts}, not {asked_starts}: resume it "
-            "with that policy and handover limit or choose another --out"
+            f"{out} was collected with policy starts {recorded}, not {asked}: resume it with that policy "
+            "(the same file content) and handover limit, or choose another --out"
         )
     verify_shards(out, manifest)
     return manifest

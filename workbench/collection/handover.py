@@ -19,6 +19,7 @@ from pathlib import Path
 
 import torch
 
+from rl.dataset import PolicyStartsRecord
 from rl.run import load_actor
 from tasks.env import Env
 
@@ -28,16 +29,25 @@ class PolicyStarts:
     checkpoint: Path  # a training run's checkpoint.pt or best.pt
     max_steps: int  # the policy runs at most this many control steps before it hands over
 
-    def record(self) -> dict[str, str | int]:
-        """What a dataset's manifest records: the policy by its file's content, so a resume
-        with another policy at the same path is told apart."""
-        digest = hashlib.sha256(self.checkpoint.read_bytes()).hexdigest()
-        return {"checkpoint": str(self.checkpoint), "checkpoint_sha256": digest, "max_steps": self.max_steps}
+    def record(self) -> PolicyStartsRecord:
+        """What a dataset's manifest records: the policy by its file's content (a resume is
+        checked on that and `max_steps`; the path is for the reader)."""
+        with self.checkpoint.open("rb") as stream:
+            digest = hashlib.file_digest(stream, "sha256").hexdigest()
+        return PolicyStartsRecord(checkpoint=str(self.checkpoint), checkpoint_sha256=digest, max_steps=self.max_steps)
+
+    def same_policy(self, recorded: PolicyStartsRecord | None) -> bool:
+        """Whether a dataset recorded as `recorded` was collected from these starts."""
+        if recorded is None:
+            return False
+        mine = self.record()
+        return (mine.checkpoint_sha256, mine.max_steps) == (recorded.checkpoint_sha256, recorded.max_steps)
 
 
 class Handover:
     def __init__(self, starts: PolicyStarts, task: str, seed: int) -> None:
-        """`task`: the collection's, which the policy must have been trained on."""
+        """`task`: the collection's, which the policy must have been trained on; `seed`: the
+        draws of the handover steps (`seeds.HANDOVER_SEED_OFFSET` apart from the plant's)."""
         if starts.max_steps < 1:
             raise ValueError(f"max_steps={starts.max_steps} must be >= 1")
         self.actor, state = load_actor(starts.checkpoint)
@@ -52,14 +62,21 @@ class Handover:
         handover state; returns each one's step index there. The env's other worlds are
         stepped along and left where they end up (a collection only starts episodes there)."""
         worlds = worlds.to(env.device)
+        self.actor.to(env.device)
         states = [env.get_state(worlds)]
         running = torch.ones(worlds.numel(), dtype=torch.bool, device=env.device)
         ran = torch.zeros(worlds.numel(), dtype=torch.long, device=env.device)  # steps each ran before its end
         actor_obs = env.observe()[0]
+        if actor_obs.shape[1] != self.actor.normalizer.mean.shape[0]:
+            raise ValueError(
+                f"the policy observes {self.actor.normalizer.mean.shape[0]} values, this task's actor "
+                f"{actor_obs.shape[1]}: it was trained on another observation (task config or version)"
+            )
         for _ in range(self.max_steps):
-            action = self.actor(actor_obs.float().cpu()).to(env.device)
-            result = env.step(action)
-            ended = (result.terminated | result.truncated)[worlds]
+            result = env.step(self.actor(actor_obs.float()))
+            # an unstable world ends the policy's run as its episode would end (`PlanningLoop`)
+            diverged = ~torch.isfinite(result.critic_obs).all(dim=1) | env.sim.unstable().to(env.device)
+            ended = (result.terminated | result.truncated | diverged)[worlds]
             running &= ~ended
             if not running.any():
                 break

@@ -51,7 +51,7 @@ class JobProgress:
     success_rate: float | None
     curve: list[tuple[float, float]]  # (units done, success rate)
     log_tail: str
-    stage: str | None = None  # what the job is doing now, where it says (an ablation's current cell)
+    stage: str | None = None  # what the job is doing now, where it says (a collection's episodes, a grid's cell)
 
     @property
     def fraction(self) -> float:

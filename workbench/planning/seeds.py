@@ -12,6 +12,7 @@ from __future__ import annotations
 
 ROLLOUT_SEED_OFFSET = 1  # the planner's sample worlds
 PREDICTOR_SEED_OFFSET = 2  # the live planner's one-world predictor
+HANDOVER_SEED_OFFSET = 3  # where a recovery collection's policy hands over (`collection.handover`)
 
 # A resumed collection's seed is seed + SEED_STRIDE x (shards already stored), so it draws
 # new episodes; a weight search's trial n samples with seed x SEED_STRIDE + n.

@@ -20,6 +20,7 @@ import viser.uplot as uplot
 from pydantic import ValidationError
 
 from rl.dataset import FILTER_MODES, ContactFilter
+from tasks.registry import make_task
 from workbench.experiments.ablation_budgets import ABLATION_BUDGETS
 from workbench.experiments.ablations.figures import ALL_FIGURES, FIGURES
 from workbench.pipeline.jobs import Job, JobManager, JobProgress
@@ -47,6 +48,7 @@ class JobsPanel:
         self.gui, self.manager, self.backend, self.freeze_preset = gui, manager, backend, freeze_preset
         self.compare = compare
         toy = task == "toy_push"
+        self.has_object = make_task(task).object_body is not None  # what a contact filter can keep
         self.folder = gui.add_folder("Jobs")
         with self.folder:
             self.samples = gui.add_number("Samples to collect", initial_value=2000 if toy else 20_000, min=1, step=1)
@@ -111,6 +113,9 @@ class JobsPanel:
         mode = self.keep_mode.value
         if mode == PRESET_FILTER:
             return []
+        if not self.has_object:
+            self.message.content = "**Not started:** contact filter: this task has no object, so no contact modes"
+            return None
         try:
             chosen = ContactFilter(modes=(mode,), min_share=float(self.min_share.value))
         except ValidationError as error:

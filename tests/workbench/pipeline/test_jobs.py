@@ -107,6 +107,18 @@ def test_the_collect_starter_passes_the_chosen_contact_filter_and_refuses_one_no
         server.stop()
 
 
+def test_a_contact_filter_is_refused_in_the_panel_for_a_task_without_an_object(tmp_path: Path) -> None:
+    server = viser.ViserServer(host="127.0.0.1", port=free_port(), verbose=False)
+    manager = JobManager(tmp_path)
+    panel = JobsPanel(server.gui, manager, "mujoco", "spot_reach", freeze_preset=lambda: PRESET)
+    try:
+        panel.keep_mode.value = "arm"
+        assert panel.collect() is None and "no object" in panel.message.content
+        assert manager.jobs() == []
+    finally:
+        server.stop()
+
+
 def test_an_ablation_reads_cells_done_of_the_total_its_progress_file_gives(tmp_path: Path) -> None:
     manager = JobManager(tmp_path)
     folder = manager.next_folder("ablate", "toy")
