@@ -82,11 +82,11 @@ def planner_config(args: argparse.Namespace, base: PlannerConfig) -> PlannerConf
     return PlannerConfig(**{**base.model_dump(), **overrides, "optimizer": optimizer})
 
 
-def sim_spec(args: argparse.Namespace, device: str | None = None) -> SimSpec:
-    """The simulators a command's flags ask for: `--backend` and the rollout flags it has."""
+def sim_spec(args: argparse.Namespace) -> SimSpec:
+    """The simulators a command's flags ask for: `--backend` and the rollout flags it has
+    (a command without one plans with the scene's own physics there)."""
     return SimSpec.of(
         args.backend,
-        device,
         rollout_substeps=getattr(args, "rollout_substeps", None),
         rollout_solver_iterations=getattr(args, "rollout_iterations", None),
     )
