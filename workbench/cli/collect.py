@@ -29,7 +29,6 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
     add_field_flag(collect, Options, "workers")
     collect.add_argument("--devices", help="with --workers: one CUDA device per worker, e.g. cuda:0,cuda:1")
     collect.add_argument("--gpus", help="'all' or N: one worker per GPU (sets --workers and --devices)")
-    collect.add_argument("--first-episode-id", type=int, default=0, help=argparse.SUPPRESS)
     add_field_flag(
         collect, Options, "max_episodes_without_success", default=CollectSettings.max_episodes_without_success
     )
@@ -85,7 +84,6 @@ def cmd_collect(args: argparse.Namespace) -> int:
         sim=sim_spec(args),
         seed=args.seed,
         shard_samples=args.shard_samples,
-        first_episode_id=args.first_episode_id,
         max_episodes_without_success=args.max_episodes_without_success,
         contact_filter=_contact_filter(args),
         policy_starts=_policy_starts(args, preset),
@@ -103,7 +101,7 @@ def cmd_collect(args: argparse.Namespace) -> int:
     if workers > 1:
         from workbench.collection.parallel import collect_parallel
 
-        manifest = collect_parallel(args.preset, settings, out, workers, devices)
+        manifest = collect_parallel(preset, settings, out, workers, devices)
     else:
         manifest = collect(preset, settings, out)
     print(json.dumps({"dataset": str(out), "samples": manifest.samples, **manifest.statistics.summary()}, indent=1))

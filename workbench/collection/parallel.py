@@ -8,17 +8,17 @@ checksums and the merged teacher statistics, so DIR reads like any dataset. Reru
 the command resumes the workers and merges again. Each worker holds its own folder's
 lock (`tasks.locks`), the merger DIR's.
 
-Two launchers: `collect --workers N` starts the workers as subprocesses on this host
-(given devices, each sees only its GPU), and `torchrun ... -m workbench.cli collect`
-makes every rank a worker, on as many nodes as the rendezvous joins (DIR on a folder they
-share); rank 0 merges once all ranks are done.
+Two launchers: `collect --workers N` starts the workers as processes on this host
+(`collection.worker`, each handed its settings whole; given devices, each sees only its
+GPU), and `torchrun ... -m workbench.cli collect` makes every rank a worker, on as many
+nodes as the rendezvous joins (DIR on a folder they share); rank 0 merges once all ranks
+are done.
 """
 
 from __future__ import annotations
 
 import os
 import subprocess
-import sys
 from dataclasses import replace
 from datetime import timedelta
 from pathlib import Path
@@ -29,8 +29,9 @@ import torch.distributed as dist
 from rl.dataset import DatasetError, Manifest, ShardRecord, Statistics, load_manifest, save_manifest
 from rl.provenance import PHYSICS
 from tasks.locks import folder_lock
-from tasks.robots.base import CONTROL_DT
+from workbench.collection import worker
 from workbench.collection.collect import CollectSettings, collect
+from workbench.collection.worker import WorkerJob
 from workbench.planning.seeds import WORKER_SEED_STRIDE
 from workbench.presets import Preset
 
@@ -55,14 +56,14 @@ def gpu_devices(spec: str, available: int) -> list[str]:
 
 
 def collect_parallel(
-    preset_path: Path, settings: CollectSettings, out: Path, workers: int, devices: list[str] | None = None
+    preset: Preset, settings: CollectSettings, out: Path, workers: int, devices: list[str] | None = None
 ) -> Manifest:
     if workers < 2:
         raise ValueError(f"workers={workers} must be >= 2 (one worker: plain collect)")
     if devices is not None and len(devices) != workers:
         raise ValueError(f"devices lists {len(devices)} entries for {workers} workers; give one per worker")
     with folder_lock(out):
-        return _collect_parallel(preset_path, settings, out, workers, devices)
+        return _collect_parallel(preset, settings, out, workers, devices)
 
 
 def worker_folder(out: Path, index: int) -> Path:
@@ -81,26 +82,22 @@ def worker_settings(settings: CollectSettings, index: int, workers: int) -> Coll
 
 
 def _collect_parallel(
-    preset_path: Path, settings: CollectSettings, out: Path, workers: int, devices: list[str] | None
+    preset: Preset, settings: CollectSettings, out: Path, workers: int, devices: list[str] | None
 ) -> Manifest:
     parts = [worker_folder(out, i) for i in range(workers)]
     running = []
     for index, part in enumerate(parts):
-        mine = worker_settings(settings, index, workers)
-        command = [
-            sys.executable, "-m", "workbench.cli", "collect", "--preset", str(preset_path),
-            "--dataset-samples", str(mine.samples), "--tiles", str(mine.tiles), "--backend", mine.sim.backend,
-            "--seed", str(mine.seed), "--first-episode-id", str(mine.first_episode_id),
-            "--shard-samples", str(mine.shard_samples), "--out", str(part),
-            "--max-episodes-without-success", str(mine.max_episodes_without_success),
-        ]  # fmt: skip
-        command += _rollout_flags(settings) + _filter_flags(settings) + _policy_flags(settings)
+        job = WorkerJob(preset, worker_settings(settings, index, workers), part)
         environment = dict(os.environ)
         if devices is not None:
             environment["CUDA_VISIBLE_DEVICES"] = devices[index].removeprefix("cuda:")
         part.mkdir(parents=True, exist_ok=True)
         log = open(part / "worker.log", "a")  # noqa: SIM115 - closed after the worker exits
-        running.append((index, subprocess.Popen(command, env=environment, stdout=log, stderr=subprocess.STDOUT), log))
+        process = subprocess.Popen(worker.command(), env=environment, stdin=subprocess.PIPE, stdout=log,
+                                   stderr=subprocess.STDOUT)  # fmt: skip
+        process.stdin.write(worker.encode(job))
+        process.stdin.close()
+        running.append((index, process, log))
     failed = []
     for index, process, log in running:
         if process.wait() != 0:
@@ -110,31 +107,6 @@ def _collect_parallel(
         names = ", ".join(str(parts[i] / "worker.log") for i in failed)
         raise DatasetError(f"collection workers {failed} failed; see {names}; rerun the command to resume")
     return merge_workers(out, parts)
-
-
-def _rollout_flags(settings: CollectSettings) -> list[str]:
-    """The collect command's flags for the rollout options that are set (none by default)."""
-    flags = {
-        "--rollout-substeps": settings.sim.rollout.substeps,
-        "--rollout-iterations": settings.sim.rollout.solver_iterations,
-    }
-    return [part for flag, value in flags.items() if value is not None for part in (flag, str(value))]
-
-
-def _policy_flags(settings: CollectSettings) -> list[str]:
-    """The collect command's flags for policy starts (recovery data), where they are set."""
-    starts = settings.policy_starts
-    if starts is None:
-        return []
-    return ["--from-policy", str(starts.checkpoint), "--handover-max-s", repr(starts.max_steps * CONTROL_DT)]
-
-
-def _filter_flags(settings: CollectSettings) -> list[str]:
-    """The collect command's flags for a contact filter given on the command line."""
-    chosen = settings.contact_filter
-    if chosen is None:
-        return []
-    return ["--contact-mode", ",".join(chosen.modes), "--min-mode-share", str(chosen.min_share)]
 
 
 def collect_as_torchrun_rank(preset: Preset, settings: CollectSettings, out: Path) -> Manifest | None:

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import pickle
 import subprocess
 import sys
 from pathlib import Path
@@ -14,9 +15,12 @@ import torch
 
 from rl.dataset import DatasetError, load_manifest, read_dataset
 from tests.workbench.tabs import free_port
+from workbench.collection import worker
 from workbench.collection.collect import CollectSettings
-from workbench.collection.parallel import WORKER_EPISODE_STRIDE, _rollout_flags, collect_parallel, gpu_devices
+from workbench.collection.parallel import WORKER_EPISODE_STRIDE, collect_parallel, gpu_devices
+from workbench.collection.worker import WorkerJob
 from workbench.planning.sim_spec import SimSpec
+from workbench.presets import load_preset
 
 PRESET = Path(__file__).resolve().parents[3] / "presets" / "toy_push_cpu.json"
 
@@ -24,9 +28,12 @@ PRESET = Path(__file__).resolve().parents[3] / "presets" / "toy_push_cpu.json"
 @pytest.mark.slow
 def test_two_workers_write_one_dataset_with_disjoint_episodes_and_resume(tmp_path: Path) -> None:
     out = tmp_path / "parallel"
-    settings = CollectSettings(samples=300, tiles=4, shard_samples=100)
-    manifest = collect_parallel(PRESET, settings, out, workers=2)
+    coarse = SimSpec.of(rollout_substeps=1, rollout_solver_iterations=4)
+    settings = CollectSettings(samples=300, tiles=4, shard_samples=100, sim=coarse)
+    manifest = collect_parallel(load_preset(PRESET), settings, out, workers=2)
     workers = [load_manifest(out / "workers" / f"{i:02d}") for i in range(2)]
+    for part in workers:  # each worker collected with the parent's settings, not the defaults
+        assert (part.planner["rollout_substeps"], part.planner["rollout_solver_iterations"]) == (1, 4)
     assert manifest.samples == sum(w.samples for w in workers) >= 300
     assert all(w.samples >= 150 for w in workers)
     assert workers[0].seed != workers[1].seed
@@ -36,13 +43,13 @@ def test_two_workers_write_one_dataset_with_disjoint_episodes_and_resume(tmp_pat
     second = episodes[episodes >= WORKER_EPISODE_STRIDE]
     assert len(first) and len(second)
     assert manifest.statistics.finished_episodes == sum(w.statistics.finished_episodes for w in workers)
-    again = collect_parallel(PRESET, settings, out, workers=2)  # resumes: target met, nothing new
+    again = collect_parallel(load_preset(PRESET), settings, out, workers=2)  # resumes: target met, nothing new
     assert again.samples == manifest.samples and len(again.shards) == len(manifest.shards)
 
 
 def test_one_device_per_worker_is_required() -> None:
     with pytest.raises(ValueError, match="one per worker"):
-        collect_parallel(PRESET, CollectSettings(samples=10, tiles=1), Path("/nonexistent"), 2, ["cuda:0"])
+        collect_parallel(load_preset(PRESET), CollectSettings(samples=10, tiles=1), Path("/nonexistent"), 2, ["cuda:0"])
 
 
 def test_gpus_all_means_one_worker_per_visible_device() -> None:
@@ -63,10 +70,12 @@ def test_collect_with_gpus_on_a_machine_without_them_names_the_problem(tmp_path:
     assert not (tmp_path / "ds").exists()
 
 
-def test_workers_get_the_rollout_options_and_no_flags_when_none_are_set() -> None:
-    assert _rollout_flags(CollectSettings(samples=10, tiles=1)) == []
+def test_a_worker_job_reaches_the_worker_whole_and_nothing_else_is_read(tmp_path: Path) -> None:
     coarse = CollectSettings(samples=10, tiles=1, sim=SimSpec.of(rollout_substeps=1, rollout_solver_iterations=4))
-    assert _rollout_flags(coarse) == ["--rollout-substeps", "1", "--rollout-iterations", "4"]
+    job = WorkerJob(load_preset(PRESET), coarse, tmp_path)
+    assert worker.decode(worker.encode(job)) == job
+    with pytest.raises(TypeError, match="WorkerJob"):
+        worker.decode(pickle.dumps({"samples": 10}))
 
 
 @pytest.mark.slow
