@@ -43,11 +43,12 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
 
 def cmd_run_preset(args: argparse.Namespace) -> int:
     from workbench.pipeline.run_preset import run_preset
+    from workbench.planning.sim_spec import SimSpec
 
     preset = load_preset(args.preset)
     out = args.out or Path("runs") / f"preset-{preset.name}-{preset.content_hash}"
     _, verdicts = run_preset(
-        preset, args.budget, out, args.backend, args.train_wall_s, args.dataset_samples, args.train_steps
+        preset, args.budget, out, SimSpec(args.backend), args.train_wall_s, args.dataset_samples, args.train_steps
     )
     print(f"report: {out / 'report.md'}")
     for verdict in verdicts:

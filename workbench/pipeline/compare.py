@@ -3,7 +3,7 @@
 The paper's claim is that the student finishes sooner than its teacher. The page shows it
 episode by episode: both start from the same row of `tasks.episode_starts.draw(task,
 episodes, seed)` (object randomisation included), the policy acting on a one-world env
-and the teacher planning on a one-tile `PlanningLoop`, each on the page's backend. A pair
+and the teacher planning on a one-tile `PlanningLoop`, each on the page's `SimSpec`. A pair
 comes back as two recorded qpos trajectories and their outcomes, which the page then
 plays side by side at real time, so neither has to run live. With the seed of
 `smpc2rl eval` (100 by default) the episodes are the ones eval scores the policy on.
@@ -31,7 +31,6 @@ from tasks.env import Env, StepResult
 from tasks.files import read_document
 from tasks.registry import make_task
 from tasks.robots.base import CONTROL_DT
-from tasks.sim import Backend
 from workbench.planning.loop import PlanningLoop
 from workbench.planning.same_episodes import paired
 from workbench.planning.sim_spec import SimSpec
@@ -142,18 +141,19 @@ class Comparison:
         policy: Policy,
         cost: CostModel,
         planner: PlannerConfig,
-        backend: Backend,
+        sim: SimSpec,
         episodes: int,
         seed: int = 100,
         planner_seed: int = 0,
     ) -> None:
         """The teacher plans the policy's task as trained (its task config), with `cost` and
-        `planner` (the page's live settings, or the run's preset)."""
+        `planner` (the page's live settings, or the run's preset), on `sim` (the page's
+        simulators: its plant is the policy's, its sample worlds the teacher's)."""
         self.policy = policy
         self.task: Task = make_task(policy.task, policy.task_config)
         self.starts = episode_starts.draw(self.task, episodes, seed)
-        self.env = Env(self.task, backend, nworld=1, seed=seed)
-        self.loop = PlanningLoop(self.task, cost, planner, SimSpec(backend), parallel=1, seed=planner_seed)
+        self.env = Env(self.task, sim.backend, nworld=1, seed=seed, device=sim.device)
+        self.loop = PlanningLoop(self.task, cost, planner, sim, parallel=1, seed=planner_seed)
 
     @property
     def episodes(self) -> int:

@@ -33,7 +33,7 @@ from workbench.pipeline.budgets import BUDGETS, Budget
 from workbench.pipeline.report import write_report
 from workbench.pipeline.training import train_preset
 from workbench.planning.loop import PlanningLoop
-from workbench.planning.sim_spec import SimSpec
+from workbench.planning.sim_spec import CPU_SIM, SimSpec
 from workbench.presets import Preset
 
 log = logging.getLogger(__name__)
@@ -51,7 +51,7 @@ def run_preset(
     preset: Preset,
     budget_name: str,
     out: Path,
-    backend: Backend = "mujoco",
+    sim: SimSpec = CPU_SIM,
     train_wall_s: float | None = None,
     samples: int | None = None,
     train_steps: int | None = None,
@@ -61,7 +61,9 @@ def run_preset(
     `samples` replaces the budget's dataset size (the paper's Q2: how much expert data a
     task needs); the dataset and everything after it are keyed by it, the teacher is not.
     `train_steps` replaces the budget's environment steps: a larger number trains the
-    folder's policy on from where it stopped (a task that needs longer than its budget)."""
+    folder's policy on from where it stopped (a task that needs longer than its budget).
+    `sim` is where the teacher and the collection plan; training and evaluation run on its
+    backend."""
     if budget_name not in BUDGETS:
         raise ValueError(f"budget={budget_name!r} must be one of {', '.join(BUDGETS)}")
     for name, value in (("samples", samples), ("train_steps", train_steps)):
@@ -70,24 +72,24 @@ def run_preset(
     budget = BUDGETS[budget_name]
     budget = replace(budget, samples=samples or budget.samples, train_steps=train_steps or budget.train_steps)
     out.mkdir(parents=True, exist_ok=True)
-    key = {"preset_hash": preset.content_hash, "budget": budget_name, "backend": backend}
+    key = {"preset_hash": preset.content_hash, "budget": budget_name, "backend": sim.backend, **sim.rollout.record()}
     data_key = {**key, "target_samples": budget.samples}
     _refuse_other_dataset_size(out / "dataset.done.json", data_key)
     write_atomic(out / "preset.json", preset.model_dump_json(indent=2) + "\n")
     threads = torch.get_num_threads()
     torch.set_num_threads(1)  # MuJoCo's pool owns the cores, as in the CLI
     try:
-        teacher = _stage(out / "teacher.json", key, lambda: _teacher(preset, budget, backend))
+        teacher = _stage(out / "teacher.json", key, lambda: _teacher(preset, budget, sim))
         dataset = out / "dataset"
-        _stage(out / "dataset.done.json", data_key, lambda: _collect(preset, budget, backend, dataset))
+        _stage(out / "dataset.done.json", data_key, lambda: _collect(preset, budget, sim, dataset))
         run = out / "train"
         train_key = {**data_key, "target_env_steps": budget.train_steps}
         training = _stage(
-            out / "train.done.json", train_key, lambda: _train(preset, dataset, run, budget, backend, train_wall_s)
+            out / "train.done.json", train_key, lambda: _train(preset, dataset, run, budget, sim.backend, train_wall_s)
         )
         checkpoint = _chosen_policy(run)
         policy = evaluate_checkpoint(
-            checkpoint, budget.eval_episodes, backend, episodes_out=out / "eval_episodes.jsonl"
+            checkpoint, budget.eval_episodes, sim.backend, episodes_out=out / "eval_episodes.jsonl"
         )
         write_atomic(out / "eval.json", json.dumps({**key, **policy}, indent=1))
         exported = export_policy(checkpoint, "onnx")
@@ -152,20 +154,20 @@ def _chosen_policy(run: Path) -> Path:
     return best if best.exists() else run / "checkpoint.pt"
 
 
-def _teacher(preset: Preset, budget: Budget, backend: Backend) -> dict:
+def _teacher(preset: Preset, budget: Budget, sim: SimSpec) -> dict:
     loop = PlanningLoop(
         make_task(preset.task, preset.task_config),
         cost_model(preset.task, preset.weights),
         preset.planner,
-        SimSpec(backend),
+        sim,
         parallel=min(budget.teacher_parallel, budget.teacher_episodes),
     )
     stats = loop.run(budget.teacher_episodes)
     return {**stats.summary(), "completion_times_s": stats.completion_times_s}
 
 
-def _collect(preset: Preset, budget: Budget, backend: Backend, dataset: Path) -> dict:
-    settings = CollectSettings(samples=budget.samples, tiles=budget.tiles, sim=SimSpec(backend))
+def _collect(preset: Preset, budget: Budget, sim: SimSpec, dataset: Path) -> dict:
+    settings = CollectSettings(samples=budget.samples, tiles=budget.tiles, sim=sim)
     manifest = collect(preset, settings, dataset)
     return {"samples": manifest.samples}
 

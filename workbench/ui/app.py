@@ -114,7 +114,7 @@ class WorkbenchApp:
             self.live.plant.model,
             runs_dir,
             self.presets.folders,
-            sim.backend,
+            sim,
             self.current_preset,
             self.hold_live,
         )

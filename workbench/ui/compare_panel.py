@@ -27,7 +27,6 @@ import viser.uplot as uplot
 from costs.registry import cost_model
 from rl.completion import CompletionTimes
 from tasks.robots.base import CONTROL_DT
-from tasks.sim import Backend
 from workbench.pipeline.compare import (
     EXPORTED_SUFFIXES,
     Cancelled,
@@ -41,6 +40,7 @@ from workbench.pipeline.compare import (
     summarize,
     trained_preset,
 )
+from workbench.planning.sim_spec import SimSpec
 from workbench.presets import Preset
 from workbench.ui.scene import ModelDrawing
 
@@ -130,7 +130,7 @@ class ComparePanel:
         model: mujoco.MjModel,
         runs: Path,
         preset_folders: tuple[Path, ...],
-        backend: Backend,
+        sim: SimSpec,
         current_preset: Callable[[str], Preset],
         hold_live: Callable[[bool], None],
     ) -> None:
@@ -138,7 +138,7 @@ class ComparePanel:
         page's task); `preset_folders`: where the run's preset is looked for;
         `current_preset(name)`: the live settings; `hold_live(True)`: pause the live
         planner and hide its drawings, `hold_live(False)`: let it go as it was."""
-        self.server, self.model, self.runs, self.backend = server, model, runs, backend
+        self.server, self.model, self.runs, self.sim = server, model, runs, sim
         self.preset_folders, self.current_preset, self.hold_live = preset_folders, current_preset, hold_live
         self.task = current_preset("live").task
         self.pairs: list[EpisodePair] = []
@@ -274,7 +274,7 @@ class ComparePanel:
         else:  # a value the dropdown does not offer
             raise ValueError(f"the teacher must be one of {', '.join(TEACHERS)}")
         comparison = Comparison(
-            policy, cost_model(preset.task, preset.weights), preset.planner, self.backend, episodes, seed
+            policy, cost_model(preset.task, preset.weights), preset.planner, self.sim, episodes, seed
         )
         if comparison.env.model.nq != self.model.nq:
             raise ValueError(f"{path.name}'s task config builds another scene than the page's")

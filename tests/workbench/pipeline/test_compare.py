@@ -26,6 +26,7 @@ from workbench.pipeline.compare import (
 )
 from workbench.pipeline.training import train_preset
 from workbench.planning.loop import PlanningLoop
+from workbench.planning.sim_spec import CPU_SIM, SimSpec
 from workbench.planning.smpc import PlannerConfig
 from workbench.presets import InvalidPreset, Preset, save_preset
 
@@ -47,8 +48,8 @@ def run(tmp_path_factory: pytest.TempPathFactory) -> Path:
     return out
 
 
-def _comparison(policy_file: Path, episodes: int = 2, backend: str = "mujoco") -> Comparison:
-    return Comparison(load_policy(policy_file), cost_model("toy_push"), PRESET.planner, backend, episodes, seed=100)
+def _comparison(policy_file: Path, episodes: int = 2, sim: SimSpec = CPU_SIM) -> Comparison:
+    return Comparison(load_policy(policy_file), cost_model("toy_push"), PRESET.planner, sim, episodes, seed=100)
 
 
 def test_a_pair_starts_both_sides_from_the_same_row_and_records_each_to_its_end(run: Path) -> None:
@@ -147,7 +148,7 @@ def test_the_histogram_bins_the_solved_times_of_both_sides_on_shared_edges() -> 
 @pytest.mark.slow
 def test_a_pair_runs_on_the_warp_backend(run: Path) -> None:
     """On warp (its CPU device here; compiling the scene's kernels takes a while)."""
-    pair = _comparison(run / "checkpoint.pt", episodes=1, backend="warp").pair(0)
+    pair = _comparison(run / "checkpoint.pt", episodes=1, sim=SimSpec("warp")).pair(0)
     assert np.allclose(pair.policy.qpos[0], pair.teacher.qpos[0])
     for side in (pair.policy, pair.teacher):
         assert side.outcome in OUTCOMES and len(side.qpos) == round(side.length_s / CONTROL_DT) + 1

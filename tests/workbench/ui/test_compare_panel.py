@@ -18,6 +18,7 @@ from tests.workbench.tabs import free_port
 from tests.workbench.tiny_training import TINY_TRAINING
 from workbench.pipeline.compare import EpisodePair, Side, summarize
 from workbench.pipeline.training import train_preset
+from workbench.planning.sim_spec import CPU_SIM
 from workbench.planning.smpc import PlannerConfig
 from workbench.presets import Preset, save_preset
 from workbench.ui.compare_panel import NONE, TEACHERS, ComparePanel, step_plot, table_markdown
@@ -47,7 +48,7 @@ class Page:
         self.server = viser.ViserServer(host="127.0.0.1", port=free_port(), verbose=False)
         self.holds: list[bool] = []
         self.panel = ComparePanel(
-            self.server, make_task("toy_push").build_model(), runs, (presets,), "mujoco", self.preset, self.holds.append
+            self.server, make_task("toy_push").build_model(), runs, (presets,), CPU_SIM, self.preset, self.holds.append
         )
 
     @staticmethod
