@@ -15,7 +15,11 @@ page whose handshakes are not metered, C cycles that all go through: the memory 
 leave behind once the page has cleaned up (`workbench.ui.heap`), resident and in use by
 the C allocator. Each phase is bounded by its seconds (or its cycle count). serve-soak:
 one tab moving a slider every second for S seconds; memory and threads at the start and
-the end, and anything logged at warning level or above, or printed as a traceback.
+the end, and anything logged at warning level or above, or printed as a traceback. The
+soak also keeps a memory trace (resident and the C heap in use, every `TRACE_S`) and
+reports the growth over its second half: a page that warms up (allocator high-water
+marks, caches filled once) grows early and then stays flat, while a leak grows in
+proportion to time, so only the second half's growth rate says which it is.
 """
 
 from __future__ import annotations
@@ -49,6 +53,7 @@ UNMETERED_PER_S = 1e6
 QUIET_WAIT_S = 2 * QUIET_S + 1.0  # for the page's heap trim after the churn
 CHURN_ROUNDS = 3
 CLIENT_TIMEOUT_MARGIN_S = 120.0  # beyond a phase's own seconds: handshakes on a loaded machine
+TRACE_S = 30.0  # the soak's memory trace: one point per this many seconds
 
 
 def resident_mb() -> float:
@@ -90,6 +95,8 @@ class Sampled:
     resident_mb_end: float = 0.0
     resident_mb_peak: float = 0.0
     threads_peak: int = 0
+    # (seconds since the start, resident MB, C heap in use MB or None), every TRACE_S
+    memory_trace: list[tuple[float, float, float | None]] = field(default_factory=list)
 
     @property
     def replans_per_s(self) -> float:
@@ -106,8 +113,13 @@ class _Sampler:
         plans, started = self.app.live.plans, time.monotonic()
         last_replan = started
         self.result.resident_mb_start = self.result.resident_mb_peak = resident_mb()
+        self._trace(0.0)
+        next_trace = started + TRACE_S
         while not self._stop.wait(SAMPLE_S):
             now = time.monotonic()
+            if now >= next_trace:
+                self._trace(now - started)
+                next_trace += TRACE_S
             if self.app.live.plans != plans:
                 self.result.replans += self.app.live.plans - plans
                 plans, last_replan = self.app.live.plans, now
@@ -116,6 +128,33 @@ class _Sampler:
             self.result.threads_peak = max(self.result.threads_peak, threading.active_count())
         self.result.seconds = time.monotonic() - started
         self.result.resident_mb_end = resident_mb()
+        self._trace(self.result.seconds)
+
+    def _trace(self, at_s: float) -> None:
+        self.result.memory_trace.append((round(at_s, 1), round(resident_mb(), 1), _rounded(heap_in_use_mb())))
+
+
+def _rounded(value: float | None) -> float | None:
+    return None if value is None else round(value, 1)
+
+
+def second_half_growth(trace: list[tuple[float, float, float | None]]) -> dict[str, float | None]:
+    """Resident and heap-in-use growth from the trace's point nearest its middle to its end,
+    in MB and in MB per 10 minutes (the leak rate; 0 for a page that only warmed up)."""
+    if len(trace) < 2:
+        return {"resident_mb": None, "resident_mb_per_10_min": None, "heap_mb": None, "heap_mb_per_10_min": None}
+    end = trace[-1]
+    middle = min(trace[:-1], key=lambda point: abs(point[0] - end[0] / 2))
+    span_s = end[0] - middle[0]
+    resident = end[1] - middle[1]
+    heap = None if end[2] is None or middle[2] is None else end[2] - middle[2]
+    per_10_min = 600.0 / span_s if span_s > 0 else 0.0
+    return {
+        "resident_mb": round(resident, 1),
+        "resident_mb_per_10_min": round(resident * per_10_min, 2),
+        "heap_mb": None if heap is None else round(heap, 1),
+        "heap_mb_per_10_min": None if heap is None else round(heap * per_10_min, 2),
+    }
 
 
 @contextlib.contextmanager
@@ -349,6 +388,8 @@ def bench_serve_soak(preset: Path, seconds: float, out: str | None) -> dict:
         **_phase(sample),
         "threads_start": threads_start,
         "threads_end": threads_end,
+        "second_half_growth": second_half_growth(sample.memory_trace),
+        "memory_trace": sample.memory_trace,
         "errors_logged": len(errors.records) + tracebacks,
         "first_errors": errors.records[:3],
     }

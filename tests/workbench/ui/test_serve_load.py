@@ -24,6 +24,7 @@ from workbench.benches.serve_load import (
     heap_in_use_mb,
     hold_phase,
     resident_mb,
+    second_half_growth,
     start_app,
 )
 from workbench.cli.main import main
@@ -169,6 +170,18 @@ def test_a_soak_with_a_slider_moved_every_second_grows_nothing_and_logs_nothing(
     assert row["slider_moves"] >= 50 and row["clients_with_scene_updates"] == 1
     assert row["threads_end"] - row["threads_start"] <= 2
     assert row["resident_mb_end"] - row["resident_mb_start"] < 10.0
+    assert len(row["memory_trace"]) >= 3 and row["second_half_growth"]["resident_mb"] < 5.0
+
+
+def test_the_soak_tells_a_warm_up_from_a_leak_by_its_second_half() -> None:
+    warm_up = [(0.0, 350.0, 260.0), (300.0, 380.0, 270.0), (600.0, 380.5, 270.0)]
+    assert second_half_growth(warm_up) == {
+        "resident_mb": 0.5, "resident_mb_per_10_min": 1.0, "heap_mb": 0.0, "heap_mb_per_10_min": 0.0,
+    }  # fmt: skip
+    leak = [(0.0, 350.0, None), (100.0, 360.0, None), (200.0, 370.0, None), (400.0, 390.0, None)]
+    growth = second_half_growth(leak)  # the middle point nearest 200 s: 20 MB over 200 s
+    assert growth["resident_mb"] == 20.0 and growth["resident_mb_per_10_min"] == 60.0 and growth["heap_mb"] is None
+    assert second_half_growth([(0.0, 350.0, None)])["resident_mb"] is None
 
 
 @pytest.mark.slow
