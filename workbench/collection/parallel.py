@@ -93,8 +93,8 @@ def _collect_parallel(
             environment["CUDA_VISIBLE_DEVICES"] = devices[index].removeprefix("cuda:")
         part.mkdir(parents=True, exist_ok=True)
         log = open(part / "worker.log", "a")  # noqa: SIM115 - closed after the worker exits
-        process = subprocess.Popen(worker.command(), env=environment, stdin=subprocess.PIPE, stdout=log,
-                                   stderr=subprocess.STDOUT)  # fmt: skip
+        streams = {"stdin": subprocess.PIPE, "stdout": log, "stderr": subprocess.STDOUT}
+        process = subprocess.Popen(worker.command(), env=environment, **streams)
         process.stdin.write(worker.encode(job))
         process.stdin.close()
         running.append((index, process, log))
