@@ -190,8 +190,11 @@ def test_a_wall_clock_limit_stops_training_checkpointed_and_a_resume_refills_the
     tmp_path: Path, expert: Path
 ) -> None:
     trainer = _trainer(tmp_path, expert, checkpoint_buffer=False, checkpoint_interval=1000)
+    # A few steps first: the limit covers set-up too, which on a loaded machine can use all
+    # of it before the first step, and the test is about stopping a run under way.
+    trainer.train(3, progress=False)
     trainer.train(10_000, progress=False, max_wall_s=0.5)
-    assert trainer.stopped_early and 0 < trainer.env_steps < 10_000
+    assert trainer.stopped_early and 3 <= trainer.env_steps < 10_000
     saved = torch.load(tmp_path / "run" / "checkpoint.pt", weights_only=False)
     assert saved["buffer"] is None and saved["env_steps"] == trainer.env_steps
     resumed = _trainer(tmp_path, expert, checkpoint_buffer=False, checkpoint_interval=1000)
