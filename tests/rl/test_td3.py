@@ -261,6 +261,15 @@ def _reuses_a_stored_teacher_only_on_the_same_episodes(
     assert reused["teacher_on_same_episodes"]["episode_times_s"] == teacher["episode_times_s"][:2]  # a prefix
     assert reused["teacher_on_same_episodes"]["taken_from"] == str(stored) and reused["teacher_preset"] == "toy_cli"
     assert reused["paired"] == paired(reused["policy_episode_times_s"], teacher["episode_times_s"][:2])
+    older = json.loads(stored.read_text())  # written before a field with a neutral default existed
+    del older["task_config"]["deployment"]
+    (tmp_path / "older.json").write_text(json.dumps(older))
+    older_flags = ["eval", "--checkpoint", str(checkpoint), "--teacher-result", str(tmp_path / "older.json")]
+    assert main([*older_flags, "--episodes", "2", "--widen-ranges", "1.5"]) == 0
+    assert (
+        json.loads(capsys.readouterr().out)["teacher_on_same_episodes"]["episode_times_s"]
+        == reused["teacher_on_same_episodes"]["episode_times_s"]
+    )
     refusals = {
         "its seed is 100, this evaluation's is 101": ["--episodes", "2", "--widen-ranges", "1.5", "--seed", "101"],
         "its task_config.": ["--episodes", "2"],  # the trained ranges: other episodes

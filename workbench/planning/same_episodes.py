@@ -19,6 +19,7 @@ from rl.completion import completion_times
 from tasks import episode_starts
 from tasks.base import Task
 from tasks.files import read_document
+from tasks.registry import make_task
 from workbench.planning.loop import PlanningLoop
 from workbench.planning.sim_spec import SimSpec
 from workbench.planning.smpc import PlannerConfig
@@ -84,14 +85,16 @@ def stored_teacher(path: Path, stored: dict, task: str, task_config: dict, seed:
     checked its seed, draw rule and episode count) for the first `episodes` of `seed`'s
     episodes of `task` under `task_config`. Refused unless the file names the same task and
     the same evaluated task config (ranges, randomisation and all): with those, a longer
-    draw's first episodes are a shorter one's, so a prefix is the same episodes."""
+    draw's first episodes are a shorter one's, so a prefix is the same episodes. The task
+    configs are compared as the task reads them, defaults filled in: a file written before
+    a field with a neutral default existed (the deployment randomisation, say) still
+    stands for the same episodes."""
     teacher = stored["teacher_on_same_episodes"]  # its seed, draw and count checked on reading
-    for field, found, wanted in (
-        ("task", stored.get("task"), task),
-        ("task_config", stored.get("task_config"), task_config),
-    ):
-        if found != wanted:
-            raise StoredTeacherRefused(f"--teacher-result {path}: {_difference(field, found, wanted)}")
+    if stored.get("task") != task:
+        raise StoredTeacherRefused(f"--teacher-result {path}: {_difference('task', stored.get('task'), task)}")
+    found, wanted = _effective(task, stored.get("task_config")), _effective(task, task_config)
+    if found != wanted:
+        raise StoredTeacherRefused(f"--teacher-result {path}: {_difference('task_config', found, wanted)}")
     times = teacher["episode_times_s"][:episodes]
     solved = completion_times(t for t in times if t is not None)
     return {
@@ -104,6 +107,17 @@ def stored_teacher(path: Path, stored: dict, task: str, task_config: dict, seed:
         "planner": stored.get("teacher_preset"),
         "taken_from": str(path),
     }
+
+
+def _effective(task: str, task_config: object) -> object:
+    """`task_config` as `task` reads it (every default filled in), or as it is where the
+    task refuses it (then the comparison names the first field that differs)."""
+    if not isinstance(task_config, dict):
+        return task_config
+    try:
+        return make_task(task, task_config).config.model_dump(mode="json")
+    except ValueError:
+        return task_config
 
 
 def _difference(field: str, found: object, wanted: object) -> str:
