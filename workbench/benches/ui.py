@@ -24,7 +24,6 @@ from datetime import UTC, datetime
 from pathlib import Path
 
 from tasks.robots.base import CONTROL_DT
-from tasks.sim import Backend
 from workbench.benches.sim import append_row, device_name
 from workbench.planning.sim_spec import SimSpec
 from workbench.presets import load_preset
@@ -67,7 +66,7 @@ def _replans_per_s(app: WorkbenchApp, seconds: float, gaps: list[float]) -> floa
 
 def bench_ui(
     preset_path: Path,
-    backend: Backend,
+    sim: SimSpec,
     seconds: float,
     port: int,
     out: str | None,
@@ -76,7 +75,7 @@ def bench_ui(
 ) -> dict:
     app = WorkbenchApp(
         load_preset(preset_path),
-        SimSpec(backend),
+        sim,
         port=port,
         realtime=False,
         adaptive_samples=False,
@@ -98,8 +97,8 @@ def bench_ui(
     row = {
         "date": datetime.now(UTC).strftime("%Y-%m-%d"),
         "preset": app.preset.name,
-        "backend": backend,
-        "device": device_name(backend, app.live.plant.device),
+        "backend": sim.backend,
+        "device": device_name(sim.backend, app.live.plant.device),
         "browser_connected": connected,
         "replans_per_s_without_rendering": round(bare, 3),
         "replans_per_s_with_rendering": round(drawn, 3),
@@ -109,18 +108,16 @@ def bench_ui(
         "plant_update_gap_p95_ms": round(1000 * sorted(gaps)[int(0.95 * len(gaps))], 1) if gaps else None,
     }
     row["served_keep_real_time"] = keep_real_time
-    row.update(_as_served(preset_path, backend, seconds, port, browser, keep_real_time))
+    row.update(_as_served(preset_path, sim, seconds, port, browser, keep_real_time))
     print(json.dumps(row))
     append_row(out, row)
     return row
 
 
-def _as_served(
-    preset_path: Path, backend: Backend, seconds: float, port: int, browser: bool, keep_real_time: bool
-) -> dict:
+def _as_served(preset_path: Path, sim: SimSpec, seconds: float, port: int, browser: bool, keep_real_time: bool) -> dict:
     """The status line's own numbers on the page `serve` starts (paced, adaptive K)."""
     app = WorkbenchApp(
-        load_preset(preset_path), SimSpec(backend), port=port, idle_without_clients=False, keep_real_time=keep_real_time
+        load_preset(preset_path), sim, port=port, idle_without_clients=False, keep_real_time=keep_real_time
     )
     app.start()
     readouts: list[tuple[float, float, int]] = []

@@ -15,6 +15,7 @@ from typing import TYPE_CHECKING
 from tasks.sim import BACKENDS
 from workbench.cli.fields import add_field_flag
 from workbench.cli.options import Options
+from workbench.cli.planner_flags import sim_spec
 from workbench.experiments.ablation_budgets import ABLATION_BUDGETS, AblationBudget
 from workbench.experiments.ablations.figures import ALL_FIGURES, FIGURES, build_figure
 
@@ -90,20 +91,17 @@ def cmd_ablate(args: argparse.Namespace) -> int:
     preset = load_preset(args.preset)
     command = shlex.join(["smpc2rl", "ablate", *sys.argv[2:]]) if sys.argv[1:2] == ["ablate"] else "smpc2rl ablate"
     budget = ABLATION_BUDGETS[args.budget]
+    sim = sim_spec(args)
     if args.figure == [ALL_FIGURES]:
         names = figures_shown_by(preset, budget, names)
     if len(names) == 1:
         out = args.out or Path("runs") / f"ablate-{names[0]}-{preset.name}-{args.budget}"
-        run = run_figure(
-            names[0], preset, budget, args.budget, args.seeds, args.backend, out, args.store, command, args.workers
-        )
+        run = run_figure(names[0], preset, budget, args.budget, args.seeds, sim, out, args.store, command, args.workers)
         found = {names[0]: run}
         reports = {names[0]: out / "report.md"}
     else:
         out = args.out or Path("runs") / f"ablate-{preset.name}-{args.budget}"
-        found = run_figures(
-            names, preset, budget, args.budget, args.seeds, args.backend, out, args.store, command, args.workers
-        )
+        found = run_figures(names, preset, budget, args.budget, args.seeds, sim, out, args.store, command, args.workers)
         reports = {name: out / name / "report.md" for name in names}
     for name in names:
         print(f"report: {reports[name]}")

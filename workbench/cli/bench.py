@@ -186,7 +186,7 @@ def cmd_bench_ui(args: argparse.Namespace) -> int:
     from workbench.benches.ui import bench_ui
 
     preset = args.preset or default_serve_preset(None, args.backend)
-    bench_ui(preset, args.backend, args.seconds, args.port, args.out, not args.no_browser, args.keep_real_time)
+    bench_ui(preset, sim_spec(args), args.seconds, args.port, args.out, not args.no_browser, args.keep_real_time)
     return 0
 
 

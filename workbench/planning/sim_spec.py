@@ -4,6 +4,9 @@ One `SimSpec` is built at the boundary (a command's flags, the page's options, a
 tune request) and passed whole to the headless loop, the collector and the page's
 planner, so none of them rebuilds it from loose values and each setting has one name:
 `backend`, `device`, `nthread`, `rollout.substeps`, `rollout.solver_iterations`.
+How many worlds run is not a simulator setting and is not here: the preset's
+`planner.samples_per_tile` (K) and a collection's `tiles` (M) own it, so the count has
+one source and a SimSpec can be shared between a K=8 page and a K=256 collection.
 """
 
 from __future__ import annotations

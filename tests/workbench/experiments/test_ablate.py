@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import hashlib
 import json
 import re
 import statistics
@@ -16,6 +17,8 @@ from workbench.experiments.ablations import run_figure, run_figures
 from workbench.experiments.ablations.figures import ALL_FIGURES, FIGURES, build_figure
 from workbench.experiments.ablations.grid import cell_preset, dataset_id, ensure_dataset, run_key
 from workbench.experiments.ablations.teacher import evaluation_starts, start_distances
+from workbench.pipeline.training import td3_config
+from workbench.planning.sim_spec import CPU_SIM, SimSpec
 from workbench.presets import Preset, load_preset
 
 TINY = AblationBudget(
@@ -43,7 +46,7 @@ def tiny_preset() -> Preset:
 @pytest.fixture(scope="module")
 def training_grid(tiny_preset: Preset, tmp_path_factory: pytest.TempPathFactory) -> Path:
     out = tmp_path_factory.mktemp("ablate") / "training"
-    run_figure("training", tiny_preset, TINY, "tiny", 1, "mujoco", out, command="test")
+    run_figure("training", tiny_preset, TINY, "tiny", 1, CPU_SIM, out, command="test")
     return out
 
 
@@ -87,10 +90,47 @@ def test_a_cell_that_spells_out_a_default_shares_the_defaults_run(tiny_preset: P
     def key(figure_name: str, cell_name: str) -> dict:
         figure = build_figure(figure_name, tiny_preset, TINY)
         cell = next(c for c in figure.cells if c.name == cell_name)
-        return run_key(cell_preset(tiny_preset, figure, cell, TINY), None, TINY.train_steps, 0, "mujoco")
+        return run_key(cell_preset(tiny_preset, figure, cell, TINY), None, TINY.train_steps, 0, CPU_SIM)
 
     assert key("expert-fraction", "fraction-0.5") == key("training", "expert") == key("phase-out", "threshold-0.1")
     assert key("expert-fraction", "fraction-0.25") != key("training", "expert")
+
+
+def test_a_sim_spec_without_rollout_options_keeps_the_stores_dataset_and_run_ids(tiny_preset: Preset) -> None:
+    """A store finds its datasets and runs again by ids digested from these keys, which held
+    the bare backend name: the scene's own physics must key them byte for byte as before."""
+    old_dataset_key = {
+        "task": tiny_preset.task,
+        "task_config": tiny_preset.task_config,
+        "weights": tiny_preset.full_weights(),
+        "planner": tiny_preset.planner.model_dump(mode="json"),
+        "samples": TINY.samples,
+        "tiles": TINY.tiles,
+        "seed": 0,
+        "backend": "mujoco",
+    }
+    digest = hashlib.sha256(json.dumps(old_dataset_key, sort_keys=True, default=str).encode()).hexdigest()[:10]
+    old_dataset_id = f"{tiny_preset.task}-n{TINY.samples}-k{tiny_preset.planner.samples_per_tile}-{digest}"
+    assert dataset_id(tiny_preset, TINY.samples, TINY.tiles, CPU_SIM) == old_dataset_id
+    old_run_key = {
+        "task": tiny_preset.task,
+        "task_config": tiny_preset.task_config,
+        "td3": td3_config(tiny_preset).model_dump(mode="json"),
+        "dataset": old_dataset_id,
+        "steps": TINY.train_steps,
+        "seed": 1,
+        "backend": "mujoco",
+    }
+    dataset = Path("store") / "datasets" / old_dataset_id / "data"
+    key = run_key(tiny_preset, dataset, TINY.train_steps, 1, CPU_SIM)
+    assert json.dumps(key) == json.dumps(old_run_key)  # same order too: done.json holds the key as written
+    assert run_key(tiny_preset, dataset, TINY.train_steps, 1, SimSpec("warp"))["backend"] == "warp"
+
+
+def test_rollout_options_key_a_dataset_of_their_own(tiny_preset: Preset) -> None:
+    coarse = SimSpec.of("mujoco", rollout_substeps=1)
+    default = dataset_id(tiny_preset, TINY.samples, TINY.tiles, CPU_SIM)
+    assert dataset_id(tiny_preset, TINY.samples, TINY.tiles, coarse) != default
 
 
 def test_a_grid_writes_results_png_and_a_report_of_its_own_numbers(training_grid: Path) -> None:
@@ -121,7 +161,7 @@ def test_a_rerun_skips_finished_cells_and_trains_nothing(training_grid: Path, ti
     before = {path: path.stat().st_mtime_ns for path in markers}
     checkpoints = {path: path.stat().st_mtime_ns for path in training_grid.glob("runs/*/checkpoint.pt")}
     assert len(before) == 4 and len(checkpoints) == 2
-    run_figure("training", tiny_preset, TINY, "tiny", 1, "mujoco", training_grid, command="test")
+    run_figure("training", tiny_preset, TINY, "tiny", 1, CPU_SIM, training_grid, command="test")
     assert {path: path.stat().st_mtime_ns for path in markers} == before
     assert {path: path.stat().st_mtime_ns for path in training_grid.glob("runs/*/checkpoint.pt")} == checkpoints
 
@@ -131,7 +171,7 @@ def test_cells_run_side_by_side_give_the_sequential_grids_results(
 ) -> None:
     """Two worker processes start the expert cells of seeds 0 and 1 together: both need the
     one dataset, which the first collects under its lock while the second waits for it."""
-    run_figure("training", tiny_preset, TINY, "tiny", 2, "mujoco", tmp_path, command="test", workers=2)
+    run_figure("training", tiny_preset, TINY, "tiny", 2, CPU_SIM, tmp_path, command="test", workers=2)
     keys = ("cell", "seed", "dataset_id", "run_id", "curve", "final_success", "completion_times_s")
     for name in ("expert", "no-expert"):
         alone = json.loads((training_grid / "cells" / name / "seed-0" / "result.json").read_text())
@@ -151,13 +191,13 @@ def test_cells_run_side_by_side_give_the_sequential_grids_results(
 def test_a_folder_refuses_another_grids_settings(training_grid: Path, tiny_preset: Preset) -> None:
     other = AblationBudget(**{**TINY.__dict__, "train_steps": 32})
     with pytest.raises(ValueError, match="budget_settings"):
-        run_figure("training", tiny_preset, other, "tiny", 1, "mujoco", training_grid)
+        run_figure("training", tiny_preset, other, "tiny", 1, CPU_SIM, training_grid)
 
 
 def test_cells_with_the_same_settings_share_their_dataset(tiny_preset: Preset, training_grid: Path) -> None:
-    folder = training_grid / "datasets" / dataset_id(tiny_preset, TINY.samples, TINY.tiles, "mujoco")
+    folder = training_grid / "datasets" / dataset_id(tiny_preset, TINY.samples, TINY.tiles, CPU_SIM)
     stamp = (folder / "done.json").stat().st_mtime_ns
-    data, summary = ensure_dataset(tiny_preset, TINY.samples, TINY.tiles, "mujoco", training_grid)
+    data, summary = ensure_dataset(tiny_preset, TINY.samples, TINY.tiles, CPU_SIM, training_grid)
     assert data == folder / "data" and summary["samples"] >= TINY.samples
     assert (folder / "done.json").stat().st_mtime_ns == stamp
 
@@ -166,7 +206,7 @@ def test_q1_times_teacher_and_policy_on_the_same_episodes(tiny_preset: Preset, t
     """The q1 cell is the training figure's expert cell: through a shared store it trains
     nothing new and runs the teacher from the evaluation's initial states."""
     out = training_grid.parent / "q1"
-    run_figure("q1-speed", tiny_preset, TINY, "tiny", 1, "mujoco", out, store=training_grid, command="test")
+    run_figure("q1-speed", tiny_preset, TINY, "tiny", 1, CPU_SIM, out, store=training_grid, command="test")
     (result,) = [json.loads(line) for line in (out / "results.jsonl").read_text().splitlines()]
     assert result["trained_by_this_cell"] is False
     assert result["teacher"]["same_initial_states"] is True
@@ -188,7 +228,7 @@ def test_figures_run_together_share_one_store_and_count_every_cell(
     """Two figures in one run: q1's cell reuses the training figure's expert run, so it is
     scheduled after the runs are trained and trains nothing; each figure gets its report,
     the same numbers as when run alone, and `progress.json` counts the cells of both."""
-    found = run_figures(["training", "q1-speed"], tiny_preset, TINY, "tiny", 1, "mujoco", tmp_path)
+    found = run_figures(["training", "q1-speed"], tiny_preset, TINY, "tiny", 1, CPU_SIM, tmp_path)
     assert set(found) == {"training", "q1-speed"} and all(found.values())
     assert sorted(path.name for path in (tmp_path / "store" / "runs").iterdir()) == sorted(
         path.name for path in (training_grid / "runs").iterdir()

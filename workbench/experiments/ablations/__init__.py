@@ -12,11 +12,11 @@ from __future__ import annotations
 import time
 from pathlib import Path
 
-from tasks.sim import Backend
 from workbench.experiments.ablation_budgets import AblationBudget
 from workbench.experiments.ablations.grid import run_grids
 from workbench.experiments.ablations.report import write_report
 from workbench.experiments.ablations.verdicts import Verdict
+from workbench.planning.sim_spec import SimSpec
 from workbench.presets import Preset
 
 
@@ -26,7 +26,7 @@ def run_figure(
     budget: AblationBudget,
     budget_name: str,
     seeds: int,
-    backend: Backend,
+    sim: SimSpec,
     out: Path,
     store: Path | None = None,
     command: str = "",
@@ -35,7 +35,7 @@ def run_figure(
     """Run or resume the figure's grid into `out`, `workers` cells at a time, then write its
     results and report."""
     started = time.perf_counter()
-    grids = run_grids([figure_name], preset, budget, budget_name, seeds, backend, [out], store or out, workers)
+    grids = run_grids([figure_name], preset, budget, budget_name, seeds, sim, [out], store or out, workers)
     ((figure, results),) = grids
     return write_report(out, figure, preset, results, command, time.perf_counter() - started)
 
@@ -46,7 +46,7 @@ def run_figures(
     budget: AblationBudget,
     budget_name: str,
     seeds: int,
-    backend: Backend,
+    sim: SimSpec,
     out: Path,
     store: Path | None = None,
     command: str = "",
@@ -59,7 +59,7 @@ def run_figures(
     outs = [out / name for name in figure_names]
     store = store or out / "store"
     grids = run_grids(
-        figure_names, preset, budget, budget_name, seeds, backend, outs, store, workers, overall=out / "progress.json"
+        figure_names, preset, budget, budget_name, seeds, sim, outs, store, workers, overall=out / "progress.json"
     )
     wall_s = time.perf_counter() - started
     return {

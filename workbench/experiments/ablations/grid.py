@@ -2,7 +2,8 @@
 
 Layout under the figure's folder `out`:
 
-- `grid.json`: the figure, preset, budget, seeds and backend the folder was made for;
+- `grid.json`: the figure, preset, budget, seeds and backend the folder was made for (and
+  the sample worlds' rollout options, where set);
 - `cells/<cell>/seed-<s>/`: `preset.json` (the cell's preset variant: the base preset
   with the cell's weight, planner and training overrides), `result.json` (its numbers;
   written last, so it is the cell's done marker) and, for q1, the evaluation's episodes;
@@ -10,13 +11,14 @@ Layout under the figure's folder `out`:
 - `results.jsonl`, the figure's PNG and `report.md` (`workbench.experiments.ablations.report`).
 
 Datasets and training runs live in a store (`out` itself unless given), keyed by the
-settings that make them: `datasets/<id>/` by task, weights, planner, size, tiles, seed and
-backend; `runs/<id>/` by the cell's effective TD3 settings, its dataset, steps, seed and
-backend. So cells (and figures sharing a store) that need the same dataset or the same
-training run share it, and a rerun skips what is finished and resumes the rest:
-collection resumes its dataset folder, training its `checkpoint.pt`. Each dataset and
-run folder is built under an exclusive file lock, so cells running side by side
-(`workers` > 1, or two figures on one store) wait for a shared one instead of racing.
+settings that make them: `datasets/<id>/` by task, weights, planner, size, tiles, seed,
+backend and the sample worlds' rollout options (where set); `runs/<id>/` by the cell's
+effective TD3 settings, its dataset, steps, seed and backend. So cells (and figures
+sharing a store) that need the same dataset or the same training run share it, and a
+rerun skips what is finished and resumes the rest: collection resumes its dataset folder,
+training its `checkpoint.pt`. Each dataset and run folder is built under an exclusive
+file lock, so cells running side by side (`workers` > 1, or two figures on one store)
+wait for a shared one instead of racing.
 """
 
 from __future__ import annotations
@@ -41,7 +43,6 @@ from tasks.locks import folder_lock
 from tasks.logs import configure_logging
 from tasks.progress import Progress, write_progress
 from tasks.records import read_records
-from tasks.sim import Backend
 from workbench.collection.collect import CollectSettings, TeacherStalled, collect
 from workbench.experiments.ablation_budgets import AblationBudget
 from workbench.experiments.ablations.figures import Cell, Figure, build_figure
@@ -77,7 +78,7 @@ def run_grids(
     budget: AblationBudget,
     budget_name: str,
     seeds: int,
-    backend: Backend,
+    sim: SimSpec,
     outs: list[Path],
     store: Path,
     workers: int = 1,
@@ -98,8 +99,7 @@ def run_grids(
     if len(outs) != len(figure_names):
         raise ValueError(f"{len(figure_names)} figures but {len(outs)} folders: give one folder per figure")
     grids = [
-        _plan(name, preset, budget, budget_name, seeds, backend, out)
-        for name, out in zip(figure_names, outs, strict=True)
+        _plan(name, preset, budget, budget_name, seeds, sim, out) for name, out in zip(figure_names, outs, strict=True)
     ]
     if overall is not None:
         total = _Progress(overall, sum(len(grid.jobs) for grid in grids))
@@ -112,17 +112,17 @@ def run_grids(
                 for progress in grid.progresses():
                     progress.finished(None)
                 continue
-            run = _run_folder_of(grid.figure, cell, seed, preset, budget, backend, store)
+            run = _run_folder_of(grid.figure, cell, seed, preset, budget, sim, store)
             (reusing if run in claimed else first).append((grid, cell, seed))
             claimed.add(run)
     for batch in (first, reusing):
         if workers == 1:
             for grid, cell, seed in batch:
                 name, out = grid.figure.name, grid.out
-                result = _cell_job(name, cell.name, seed, preset, budget, backend, out, store, grid.progress)
+                result = _cell_job(name, cell.name, seed, preset, budget, sim, out, store, grid.progress)
                 _finished(grid, cell, seed, result)
         elif batch:
-            _run_side_by_side(batch, preset, budget, backend, store, workers)
+            _run_side_by_side(batch, preset, budget, sim, store, workers)
     results = []
     for grid in grids:
         for progress in grid.progresses():
@@ -133,7 +133,7 @@ def run_grids(
 
 
 def _plan(
-    figure_name: str, preset: Preset, budget: AblationBudget, budget_name: str, seeds: int, backend: Backend, out: Path
+    figure_name: str, preset: Preset, budget: AblationBudget, budget_name: str, seeds: int, sim: SimSpec, out: Path
 ) -> _Grid:
     """The figure's folder claimed for these settings, with its jobs and a fresh progress file."""
     figure = build_figure(figure_name, preset, budget)
@@ -146,7 +146,8 @@ def _plan(
             "preset_hash": preset.content_hash,
             "budget": budget_name,
             "budget_settings": asdict(budget),
-            "backend": backend,
+            "backend": sim.backend,
+            **sim.rollout.record(),
             "episodes": episode_starts.DRAW,
         },
         seeds,
@@ -156,22 +157,22 @@ def _plan(
 
 
 def _run_folder_of(
-    figure: Figure, cell: Cell, seed: int, base: Preset, budget: AblationBudget, backend: Backend, store: Path
+    figure: Figure, cell: Cell, seed: int, base: Preset, budget: AblationBudget, sim: SimSpec, store: Path
 ) -> Path:
     """The store folder of the training run this cell and seed will use, known before its
     dataset is collected (the dataset's folder is named by its settings)."""
     preset = cell_preset(base, figure, cell, budget)
     dataset = None
     if cell.samples is not None:
-        dataset = _dataset_folder(preset, cell.samples, budget.tiles, backend, store) / "data"
-    return _run_folder(preset, dataset, budget.train_steps, seed, backend, store)
+        dataset = _dataset_folder(preset, cell.samples, budget.tiles, sim, store) / "data"
+    return _run_folder(preset, dataset, budget.train_steps, seed, sim, store)
 
 
 def _run_side_by_side(
     batch: list[tuple[_Grid, Cell, int]],
     preset: Preset,
     budget: AblationBudget,
-    backend: Backend,
+    sim: SimSpec,
     store: Path,
     workers: int,
 ) -> None:
@@ -191,7 +192,7 @@ def _run_side_by_side(
     context = multiprocessing.get_context("spawn")
     with ProcessPoolExecutor(size, mp_context=context, initializer=configure_logging) as pool:
         futures = {
-            pool.submit(_cell_job, grid.figure.name, cell.name, seed, preset, budget, backend, grid.out, store): (
+            pool.submit(_cell_job, grid.figure.name, cell.name, seed, preset, budget, sim, grid.out, store): (
                 grid,
                 cell,
                 seed,
@@ -224,7 +225,7 @@ def _cell_job(
     seed: int,
     preset: Preset,
     budget: AblationBudget,
-    backend: Backend,
+    sim: SimSpec,
     out: Path,
     store: Path,
     progress: _Progress | None = None,
@@ -238,7 +239,7 @@ def _cell_job(
     try:
         started = time.perf_counter()
         folder = _done_marker(out, cell, seed).parent
-        result = _run_cell(figure, cell, seed, preset, budget, backend, folder, store, progress)
+        result = _run_cell(figure, cell, seed, preset, budget, sim, folder, store, progress)
         result["cell_wall_s"] = round(time.perf_counter() - started, 1)
         write_atomic(folder / "result.json", json.dumps(result, indent=1) + "\n")
     finally:
@@ -275,7 +276,7 @@ def _run_cell(
     seed: int,
     base: Preset,
     budget: AblationBudget,
-    backend: Backend,
+    sim: SimSpec,
     folder: Path,
     store: Path,
     progress: _Progress | None,
@@ -290,7 +291,8 @@ def _run_cell(
         "label": cell.label,
         "value": cell.value,
         "seed": seed,
-        "backend": backend,
+        "backend": sim.backend,
+        **sim.rollout.record(),
         "settings": {
             "samples": cell.samples,
             "tiles": budget.tiles if cell.samples else None,
@@ -308,25 +310,25 @@ def _run_cell(
     dataset = None
     if cell.samples is not None:
         stage(f"collect for {cell.name}")
-        dataset, summary = ensure_dataset(preset, cell.samples, budget.tiles, backend, store)
+        dataset, summary = ensure_dataset(preset, cell.samples, budget.tiles, sim, store)
         result["dataset_id"], result["dataset"] = dataset.parent.name, summary
         if summary.get("stalled"):
             logger.warning("ablate %s: %s: the teacher stalled; the cell is not trained", figure.name, cell.name)
             return {**result, "trained": False, "curve": [], "final_success": None, **_time_statistics([])}
     stage(f"train {cell.name} seed {seed}")
-    run, trained_here = ensure_run(preset, dataset, budget.train_steps, seed, backend, store)
+    run, trained_here = ensure_run(preset, dataset, budget.train_steps, seed, sim, store)
     result.update(run_id=run.name, trained_by_this_cell=trained_here)
     result["curve"] = training_curve(run / "metrics.jsonl")
     stage(f"eval {cell.name} seed {seed}")
-    evaluation = evaluate_blocks(run / "checkpoint.pt", budget.final_eval_episodes, backend, folder)
+    evaluation = evaluate_blocks(run / "checkpoint.pt", budget.final_eval_episodes, sim, folder)
     result.update(trained=True, **evaluation)
     if cell.teacher:
         stage(f"teacher {cell.name} seed {seed}")
-        result["teacher"] = teacher_blocks(preset, budget.final_eval_episodes, backend, seed, evaluation)
+        result["teacher"] = teacher_blocks(preset, budget.final_eval_episodes, sim, seed, evaluation)
     return result
 
 
-def dataset_id(preset: Preset, samples: int, tiles: int, backend: Backend) -> str:
+def dataset_id(preset: Preset, samples: int, tiles: int, sim: SimSpec) -> str:
     settings = {
         "task": preset.task,
         "task_config": preset.task_config,
@@ -335,29 +337,31 @@ def dataset_id(preset: Preset, samples: int, tiles: int, backend: Backend) -> st
         "samples": samples,
         "tiles": tiles,
         "seed": DATASET_SEED,
-        "backend": backend,
+        "backend": sim.backend,
+        # Only where set, so a dataset of the scene's own physics keeps the id it always had.
+        **sim.rollout.record(),
     }
     digest = _digest(settings)
     return f"{preset.task}-n{samples}-k{preset.planner.samples_per_tile}-{digest}"
 
 
-def _dataset_folder(preset: Preset, samples: int, tiles: int, backend: Backend, store: Path) -> Path:
-    return store / "datasets" / dataset_id(preset, samples, tiles, backend)
+def _dataset_folder(preset: Preset, samples: int, tiles: int, sim: SimSpec, store: Path) -> Path:
+    return store / "datasets" / dataset_id(preset, samples, tiles, sim)
 
 
-def ensure_dataset(preset: Preset, samples: int, tiles: int, backend: Backend, store: Path) -> tuple[Path, dict]:
+def ensure_dataset(preset: Preset, samples: int, tiles: int, sim: SimSpec, store: Path) -> tuple[Path, dict]:
     """The dataset of these settings, collected or resumed; with its teacher summary. A
     teacher that stalls (`TeacherStalled`) is recorded as the dataset's outcome, so a rerun
     does not try again."""
-    folder = _dataset_folder(preset, samples, tiles, backend, store)
+    folder = _dataset_folder(preset, samples, tiles, sim, store)
     done = folder / "done.json"
     with folder_lock(folder, wait=True):
         if not done.exists():
-            _collect_dataset(preset, samples, tiles, backend, folder)
+            _collect_dataset(preset, samples, tiles, sim, folder)
     return folder / "data", json.loads(read_document(done))
 
 
-def _collect_dataset(preset: Preset, samples: int, tiles: int, backend: Backend, folder: Path) -> None:
+def _collect_dataset(preset: Preset, samples: int, tiles: int, sim: SimSpec, folder: Path) -> None:
     done = folder / "done.json"
     # The dataset's preset: what collection records and checks on resume (training
     # overrides do not change what is collected, so they stay the base's).
@@ -365,7 +369,7 @@ def _collect_dataset(preset: Preset, samples: int, tiles: int, backend: Backend,
     write_atomic(folder / "preset.json", data_preset.model_dump_json(indent=2) + "\n")
     shard = min(20_000, max(500, samples // 4))
     settings = CollectSettings(
-        samples=samples, tiles=tiles, sim=SimSpec(backend), seed=DATASET_SEED, shard_samples=shard, progress=False
+        samples=samples, tiles=tiles, sim=sim, seed=DATASET_SEED, shard_samples=shard, progress=False
     )
     logger.info("ablate: collecting %s (%d samples, K=%d)", folder.name, samples, preset.planner.samples_per_tile)
     started = time.perf_counter()
@@ -383,7 +387,7 @@ def _collect_dataset(preset: Preset, samples: int, tiles: int, backend: Backend,
     write_atomic(done, json.dumps(summary, indent=1) + "\n")
 
 
-def run_key(preset: Preset, dataset: Path | None, steps: int, seed: int, backend: Backend) -> dict:
+def run_key(preset: Preset, dataset: Path | None, steps: int, seed: int, sim: SimSpec) -> dict:
     """What makes a training run: the effective TD3 settings, not the preset's hash, so a
     cell that spells out a default (expert_fraction 0.5) shares the run of one that does not."""
     return {
@@ -393,27 +397,27 @@ def run_key(preset: Preset, dataset: Path | None, steps: int, seed: int, backend
         "dataset": dataset.parent.name if dataset else None,
         "steps": steps,
         "seed": seed,
-        "backend": backend,
+        "backend": sim.backend,
     }
 
 
-def _run_folder(preset: Preset, dataset: Path | None, steps: int, seed: int, backend: Backend, store: Path) -> Path:
-    return store / "runs" / f"s{seed}-{_digest(run_key(preset, dataset, steps, seed, backend))}"
+def _run_folder(preset: Preset, dataset: Path | None, steps: int, seed: int, sim: SimSpec, store: Path) -> Path:
+    return store / "runs" / f"s{seed}-{_digest(run_key(preset, dataset, steps, seed, sim))}"
 
 
 def ensure_run(
-    preset: Preset, dataset: Path | None, steps: int, seed: int, backend: Backend, store: Path
+    preset: Preset, dataset: Path | None, steps: int, seed: int, sim: SimSpec, store: Path
 ) -> tuple[Path, bool]:
     """The training run of these settings, trained or resumed from its checkpoint; and
     whether this call trained it (False: another cell of the store had)."""
-    key = run_key(preset, dataset, steps, seed, backend)
-    run = _run_folder(preset, dataset, steps, seed, backend, store)
+    key = run_key(preset, dataset, steps, seed, sim)
+    run = _run_folder(preset, dataset, steps, seed, sim, store)
     done = run / "done.json"
     with folder_lock(run, wait=True):
         if done.exists():
             return run, False
         started = time.perf_counter()
-        outcome = train_preset(preset, dataset, run, steps, backend=backend, seed=seed, progress=False)
+        outcome = train_preset(preset, dataset, run, steps, backend=sim.backend, seed=seed, progress=False)
         wall = round(time.perf_counter() - started, 1)
         write_atomic(done, json.dumps({**key, **outcome, "train_wall_s": wall}) + "\n")
     return run, True
@@ -433,14 +437,14 @@ def training_curve(metrics: Path) -> list[dict]:
     return [points[step] for step in sorted(points)]
 
 
-def evaluate_blocks(checkpoint: Path, episodes: int, backend: Backend, folder: Path) -> dict:
+def evaluate_blocks(checkpoint: Path, episodes: int, sim: SimSpec, folder: Path) -> dict:
     """`smpc2rl eval` of the trained policy, in blocks of at most 64 episodes (block b on
     seed EVAL_SEED + b), so the teacher can be run on the same initial states."""
     times: list[float] = []
     successes, crashes, episodes_out = 0.0, 0.0, []
     for block, size in enumerate(_blocks(episodes)):
         records = folder / f"eval_episodes_{block}.jsonl"
-        result = evaluate_checkpoint(checkpoint, size, backend, EVAL_SEED + block, records)
+        result = evaluate_checkpoint(checkpoint, size, sim.backend, EVAL_SEED + block, records)
         times += result["policy_completion_times_s"]
         successes += result["policy_success_rate"] * size
         crashes += result["policy_crash_rate"] * size
@@ -457,7 +461,7 @@ def evaluate_blocks(checkpoint: Path, episodes: int, backend: Backend, folder: P
     }
 
 
-def teacher_blocks(preset: Preset, episodes: int, backend: Backend, seed: int, evaluation: dict) -> dict:
+def teacher_blocks(preset: Preset, episodes: int, sim: SimSpec, seed: int, evaluation: dict) -> dict:
     """The cell's teacher (its preset's planner and weights) on the evaluation's episodes,
     planner seed = training seed; `same_initial_states` compares the episodes' start
     distances with those the evaluation recorded, and `paired` times both on the episodes
@@ -466,7 +470,7 @@ def teacher_blocks(preset: Preset, episodes: int, backend: Backend, seed: int, e
     times: list[float] = []
     successes, starts, solved, taken = 0.0, [], [], []
     for block, size in enumerate(_blocks(episodes)):
-        result = teacher_on_episodes(preset, backend, size, EVAL_SEED + block, planner_seed=seed)
+        result = teacher_on_episodes(preset, sim, size, EVAL_SEED + block, planner_seed=seed)
         times += result["completion_times_s"]
         successes += result["success_rate"] * size
         starts += result["start_distances_m"]

@@ -13,7 +13,6 @@ from costs.registry import cost_model
 from tasks import episode_starts
 from tasks.env import Env
 from tasks.registry import make_task
-from tasks.sim import Backend
 from workbench.planning.same_episodes import teacher_on_episodes as plan_on_episodes
 from workbench.planning.sim_spec import SimSpec
 from workbench.presets import Preset
@@ -37,13 +36,13 @@ def start_distances(env: Env) -> list[float]:
     return (env.sensor(sensor)[:, :2] - env.goal[:, :2]).norm(dim=1).tolist()
 
 
-def teacher_on_episodes(preset: Preset, backend: Backend, episodes: int, seed: int, planner_seed: int) -> dict:
+def teacher_on_episodes(preset: Preset, sim: SimSpec, episodes: int, seed: int, planner_seed: int) -> dict:
     """Plan `episodes` episodes side by side from the evaluation's initial states."""
     result = plan_on_episodes(
         make_task(preset.task, preset.task_config),
         cost_model(preset.task, preset.weights),
         preset.planner,
-        SimSpec(backend),
+        sim,
         episodes,
         seed,
         tiles=episodes,
