@@ -5,7 +5,9 @@ a job always cites an immutable preset; the app passes in that freeze as a callb
 the panel knows nothing else of the app. Jobs are read back from `runs/` once a second,
 so jobs started before a server restart, or from another tab, show up as well. A
 finished Train job's panel has a button that selects its run in the Compare panel (the
-app passes that in as a callback too).
+app passes that in as a callback too). Jobs get the page's backend only, not its whole
+SimSpec: the page's rollout options trade planning quality for interactive speed, and a
+dataset or a trained run must not inherit that trade from the page it was launched from.
 """
 
 from __future__ import annotations
