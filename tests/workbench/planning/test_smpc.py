@@ -153,7 +153,15 @@ def test_an_uncapped_run_reports_no_unfinished_episodes() -> None:
 @pytest.mark.skipif(not torch.cuda.is_available(), reason="needs a CUDA device")
 @pytest.mark.parametrize("task", ["toy_push", "spot_box_push"])
 def test_captured_control_step_plans_like_the_eager_one(task: str) -> None:
-    """The CUDA graph of the control step must compute what the eager step computes."""
+    """The CUDA graph of the control step must compute what the eager step computes.
+
+    Not bit for bit: MuJoCo Warp accumulates contact and constraint terms with float
+    atomics on CUDA, whose order varies, so two eager plans from one state differ as well
+    (on an H200, toy_push: 0.0068 in a cost of about 6, 0.11%, as much as captured and eager
+    differed; box push 3e-5). A broken capture (a stale buffer replayed, a kernel left out)
+    plans from other states and is off by far more. So costs agree to 1%, and each elite
+    the graph picks costs, in the eager plan, within 1% of the eager elite (near-ties may
+    swap which sample wins)."""
     config = PlannerConfig(samples_per_tile=16, horizon_steps=20, control_points=5, execution_steps=5)
     plans = []
     for capture in (True, False):
@@ -162,8 +170,9 @@ def test_captured_control_step_plans_like_the_eager_one(task: str) -> None:
         start = env.get_state(torch.tensor([0, 16]))
         plans.append([smpc.plan(start), smpc.plan(start)])
     for captured, eager in zip(*plans, strict=True):
-        torch.testing.assert_close(captured.costs, eager.costs, rtol=1e-4, atol=1e-4)
-        assert torch.equal(captured.elite, eager.elite)
+        torch.testing.assert_close(captured.costs, eager.costs, rtol=1e-2, atol=1e-4)
+        chosen = eager.costs.gather(1, captured.elite[:, None]).squeeze(1)
+        torch.testing.assert_close(chosen, eager.costs.min(dim=1).values, rtol=1e-2, atol=1e-4)
 
 
 @pytest.mark.gpu
