@@ -13,6 +13,7 @@ from __future__ import annotations
 import json
 import logging
 import time
+from dataclasses import dataclass
 from pathlib import Path
 
 import torch
@@ -35,30 +36,37 @@ from tasks.sim import Backend
 log = logging.getLogger(__name__)
 
 
+@dataclass(frozen=True)
+class TrainingRun:
+    """One TD3 run's data, folder and limits, apart from its TD3 settings: built once by
+    the caller (a command's flags, a preset pipeline, an ablation cell) and passed whole.
+
+    `dataset`: the expert data (None: none); `recovery`: a second dataset of the same
+    teacher, planned from states a policy visited (`collect --from-policy`), joined to the
+    expert buffer (the teacher's numbers stay the first dataset's). Under torchrun,
+    `group` and `device` are this rank's (`rl.distributed.from_torchrun`). `progress`: the
+    bar on stderr (off where several runs share one terminal)."""
+
+    out: Path
+    env_steps: int
+    dataset: Path | None = None
+    recovery: Path | None = None
+    backend: Backend = "mujoco"
+    device: str | None = None
+    seed: int = 0
+    max_wall_s: float | None = None
+    group: Group = SINGLE
+    progress: bool = True
+
+
 def train(
-    task_name: str,
-    task_config: dict,
-    config: TD3Config,
-    dataset: Path | None,
-    out: Path,
-    env_steps: int,
-    backend: Backend = "mujoco",
-    seed: int = 0,
-    max_wall_s: float | None = None,
-    group: Group = SINGLE,
-    device: str | None = None,
-    provenance: dict | None = None,
-    progress: bool = True,
-    recovery: Path | None = None,
+    task_name: str, task_config: dict, config: TD3Config, run: TrainingRun, provenance: dict | None = None
 ) -> dict:
-    """Train into `out` (resuming its checkpoint); returns the last update's metrics plus
-    `env_steps` and `complete` (False when `max_wall_s` ended the call first). Under
-    torchrun, `group` and `device` are this rank's (`rl.distributed.from_torchrun`).
+    """Train into `run.out` (resuming its checkpoint); returns the last update's metrics plus
+    `env_steps` and `complete` (False when `run.max_wall_s` ended the call first).
     `provenance` (where the settings came from, e.g. the preset's name and hash) is
-    recorded in `run.json` as given. `progress`: the bar on stderr (off where several runs
-    share one terminal). `recovery`: a second dataset of the same teacher, planned from
-    states a policy visited (`collect --from-policy`), joined to the expert buffer; the
-    teacher's numbers stay the first dataset's."""
+    recorded in `run.json` as given."""
+    out, dataset, recovery, group = run.out, run.dataset, run.recovery, run.group
     clock_started = time.perf_counter()  # `max_wall_s` covers loading the dataset and building the envs
     expert = load_replay(dataset) if dataset is not None and config.expert_mixing else None
     manifest = load_manifest(dataset) if dataset is not None else None
@@ -79,12 +87,14 @@ def train(
                 ", ".join(changed),
             )
     task = make_task(task_name, task_config)
-    trainer = Trainer(task, config, out, expert=expert, backend=backend, seed=seed, device=device, group=group)
+    trainer = Trainer(
+        task, config, out, expert=expert, backend=run.backend, seed=run.seed, device=run.device, group=group
+    )
     checkpoint = out / "checkpoint.pt"
     if checkpoint.exists():
         trainer.load(checkpoint)
     out.mkdir(parents=True, exist_ok=True)
-    run = {
+    record = {
         **(provenance or {}),
         **trainer.provenance,
         "dataset": str(dataset) if dataset else None,
@@ -98,8 +108,10 @@ def train(
         "config": config.model_dump(mode="json"),
     }
     if group.leader:
-        write_atomic(out / "run.json", json.dumps({**run, "learners": group.world_size}, indent=1) + "\n")
-    metrics = trainer.train(env_steps, progress=progress, max_wall_s=max_wall_s, clock_started=clock_started)
+        write_atomic(out / "run.json", json.dumps({**record, "learners": group.world_size}, indent=1) + "\n")
+    metrics = trainer.train(
+        run.env_steps, progress=run.progress, max_wall_s=run.max_wall_s, clock_started=clock_started
+    )
     return {**metrics, "env_steps": trainer.env_steps, "complete": not trainer.stopped_early}
 
 

@@ -14,7 +14,7 @@ from deploy.export import export_policy
 from rl.config import TD3Config
 from rl.dataset import load_manifest, save_manifest
 from rl.provenance import PHYSICS, library_versions, physics_changes
-from rl.run import train
+from rl.run import TrainingRun, train
 
 TINY = TD3Config(
     num_envs=4, batch_size=16, learning_starts=2, eval_interval=5, eval_episodes=2, checkpoint_interval=5,
@@ -42,7 +42,7 @@ def test_dataset_checkpoint_and_export_carry_it_and_train_warns_on_other_physics
     save_manifest(older, manifest.model_copy(update={"libraries": {**manifest.libraries, "mujoco": "0.0.1"}}))
     run = tmp_path / "run"
     with caplog.at_level(logging.WARNING, logger="rl.run"):
-        train("toy_push", {}, TINY, older, run, 6, seed=3, progress=False)
+        train("toy_push", {}, TINY, TrainingRun(run, 6, dataset=older, seed=3, progress=False))
     assert "mujoco 0.0.1 ->" in caplog.text
     recorded = torch.load(run / "checkpoint.pt", weights_only=False)["provenance"]
     assert recorded["seed"] == 3 and recorded["backend"] == "mujoco" and recorded["libraries"] == library_versions()

@@ -81,6 +81,7 @@ def cmd_train(args: argparse.Namespace) -> int:
     """Also the entry of every rank under torchrun (`torchrun --nproc-per-node N -m
     workbench.cli train ...`): each rank steps --num-envs environments of its own."""
     from rl.distributed import from_torchrun
+    from rl.run import TrainingRun
     from workbench.pipeline.training import train_preset
 
     preset = load_preset(args.preset)
@@ -89,19 +90,18 @@ def cmd_train(args: argparse.Namespace) -> int:
     if args.no_expert:
         overrides["expert_mixing"] = False
     group, device = from_torchrun()
-    metrics = train_preset(
-        preset,
-        args.dataset,
+    run = TrainingRun(
         out,
         args.steps,
-        args.backend,
-        args.seed,
-        args.max_wall_s,
-        group,
-        device,
+        dataset=args.dataset,
         recovery=args.recovery_dataset,
-        **overrides,
+        backend=args.backend,
+        device=device,
+        seed=args.seed,
+        max_wall_s=args.max_wall_s,
+        group=group,
     )
+    metrics = train_preset(preset, run, **overrides)
     if group.leader:
         print(json.dumps({"run": str(out), "learners": group.world_size, **metrics}, indent=1))
     return 0

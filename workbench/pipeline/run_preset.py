@@ -23,7 +23,7 @@ from costs.registry import cost_model
 from deploy.export import export_policy
 from deploy.sim2sim import Disturbances, sim2sim
 from rl.dataset import load_manifest
-from rl.run import evaluate_checkpoint
+from rl.run import TrainingRun, evaluate_checkpoint
 from tasks.files import read_document, write_atomic
 from tasks.records import read_records
 from tasks.registry import make_task
@@ -173,7 +173,9 @@ def _collect(preset: Preset, budget: Budget, sim: SimSpec, dataset: Path) -> dic
 
 
 def _train(preset: Preset, dataset: Path, run: Path, budget: Budget, backend: Backend, wall_s: float | None) -> dict:
-    result = train_preset(preset, dataset, run, budget.train_steps, backend=backend, max_wall_s=wall_s)
+    result = train_preset(
+        preset, TrainingRun(run, budget.train_steps, dataset=dataset, backend=backend, max_wall_s=wall_s)
+    )
     records = read_records(run / "metrics.jsonl")
     last = records[-1] if records else {}
     return {

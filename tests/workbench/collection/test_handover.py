@@ -10,6 +10,7 @@ import pytest
 import torch
 
 from rl.dataset import DatasetError, joined_replays, load_manifest, load_replay
+from rl.run import TrainingRun
 from tasks.env import Env
 from tasks.registry import make_task
 from tests.workbench.tiny_training import TINY_TRAINING
@@ -30,7 +31,7 @@ PRESET = Preset(
 @pytest.fixture(scope="module")
 def policy(tmp_path_factory: pytest.TempPathFactory) -> Path:
     out = tmp_path_factory.mktemp("recovery") / "policy"
-    train_preset(PRESET, None, out, 10, progress=False, expert_mixing=False)
+    train_preset(PRESET, TrainingRun(out, 10, progress=False), expert_mixing=False)
     return out / "checkpoint.pt"
 
 
@@ -69,9 +70,13 @@ def test_recovery_data_is_the_teachers_from_the_handover_on_and_trains_beside_th
     joined = joined_replays(load_replay(tmp_path / "teacher"), arrays)
     assert len(set(joined["episode_id"].tolist())) == plain.episodes + recovery.episodes
     run = tmp_path / "run"
-    train_preset(PRESET, tmp_path / "teacher", run, 10, progress=False, recovery=tmp_path / "recovery")
+    train_preset(
+        PRESET, TrainingRun(run, 10, dataset=tmp_path / "teacher", recovery=tmp_path / "recovery", progress=False)
+    )
     recorded = json.loads((run / "run.json").read_text())
     assert recorded["recovery_dataset"] == str(tmp_path / "recovery")
     assert recorded["teacher"] == load_manifest(tmp_path / "teacher").statistics.summary()
     with pytest.raises(ValueError, match="began at the task's starts"):
-        train_preset(PRESET, tmp_path / "teacher", tmp_path / "again", 10, recovery=tmp_path / "teacher")
+        train_preset(
+            PRESET, TrainingRun(tmp_path / "again", 10, dataset=tmp_path / "teacher", recovery=tmp_path / "teacher")
+        )

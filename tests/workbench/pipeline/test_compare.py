@@ -9,6 +9,7 @@ import pytest
 
 from costs.registry import cost_model
 from deploy.export import export_policy
+from rl.run import TrainingRun
 from tasks import episode_starts
 from tasks.env import Env
 from tasks.registry import make_task
@@ -43,7 +44,7 @@ OUTCOMES = {"success", "crash", "time limit", "diverged"}
 def run(tmp_path_factory: pytest.TempPathFactory) -> Path:
     """A toy run of ten env steps, trained from PRESET, with its policy exported to ONNX."""
     out = tmp_path_factory.mktemp("compare") / "run"
-    train_preset(PRESET, None, out, 10, progress=False, expert_mixing=False)
+    train_preset(PRESET, TrainingRun(out, 10, progress=False), expert_mixing=False)
     export_policy(out / "checkpoint.pt", "onnx")
     return out
 

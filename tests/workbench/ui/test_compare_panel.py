@@ -12,6 +12,7 @@ import viser
 
 from deploy.export import export_policy
 from rl.provenance import library_versions
+from rl.run import TrainingRun
 from tasks.registry import make_task
 from tests.workbench.polling import PAGE_TIMEOUT_S, until
 from tests.workbench.tabs import free_port
@@ -36,7 +37,7 @@ def runs(tmp_path_factory: pytest.TempPathFactory) -> Path:
     """A runs folder with one toy run (ten env steps) and its exported policy."""
     runs = tmp_path_factory.mktemp("runs")
     out = runs / "train-toy_panel" / "run"
-    train_preset(PRESET, None, out, 10, progress=False, expert_mixing=False)
+    train_preset(PRESET, TrainingRun(out, 10, progress=False), expert_mixing=False)
     export_policy(out / "checkpoint.pt", "onnx")
     return runs
 

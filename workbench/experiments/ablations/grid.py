@@ -36,7 +36,7 @@ import torch
 
 from rl.completion import completion_times
 from rl.dataset import load_manifest
-from rl.run import evaluate_checkpoint
+from rl.run import TrainingRun, evaluate_checkpoint
 from tasks import episode_starts
 from tasks.files import read_document, write_atomic
 from tasks.locks import folder_lock
@@ -417,7 +417,8 @@ def ensure_run(
         if done.exists():
             return run, False
         started = time.perf_counter()
-        outcome = train_preset(preset, dataset, run, steps, backend=sim.backend, seed=seed, progress=False)
+        training = TrainingRun(run, steps, dataset=dataset, backend=sim.backend, seed=seed, progress=False)
+        outcome = train_preset(preset, training)
         wall = round(time.perf_counter() - started, 1)
         write_atomic(done, json.dumps({**key, **outcome, "train_wall_s": wall}) + "\n")
     return run, True
