@@ -99,6 +99,7 @@ def bench_ui(
         "preset": app.preset.name,
         "backend": sim.backend,
         "device": device_name(sim.backend, app.live.plant.device),
+        **sim.rollout.record(),
         "browser_connected": connected,
         "replans_per_s_without_rendering": round(bare, 3),
         "replans_per_s_with_rendering": round(drawn, 3),

@@ -1,4 +1,5 @@
-"""`smpc2rl bench sim|plan|learner|agree|ui|serve-load|serve-soak`: the measurements behind docs/BENCHMARKS.md."""
+"""`smpc2rl bench sim|plan|learner|agree|top-speed|ui|serve-load|serve-soak`: the measurements
+behind docs/BENCHMARKS.md."""
 
 from __future__ import annotations
 

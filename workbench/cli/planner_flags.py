@@ -1,5 +1,6 @@
 """The planner's flags, shared by every command that plans (plan, bench plan, tune), and
-the sample worlds' physics flags (plan, bench plan, tune, serve, collect).
+the sample worlds' physics flags (plan, bench plan, tune, serve, collect); `sim_spec`
+builds the SimSpec of every command that simulates with a planner (also ablate, bench ui).
 
 Each planner flag overrides one `PlannerConfig` field of the preset's (or the defaults');
 `--optimizer` picks an update rule and `--<rule>-<setting>` (`--cem-elite-fraction`) sets

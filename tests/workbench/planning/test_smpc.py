@@ -157,18 +157,21 @@ def test_captured_control_step_plans_like_the_eager_one(task: str) -> None:
 
     Not bit for bit: MuJoCo Warp accumulates contact and constraint terms with float
     atomics on CUDA, whose order varies, so two eager plans from one state differ as well
-    (on an H200, toy_push: 0.0068 in a cost of about 6, 0.11%, as much as captured and eager
-    differed; box push 3e-5). A broken capture (a stale buffer replayed, a kernel left out)
-    plans from other states and is off by far more. So costs agree to 1%, and each elite
-    the graph picks costs, in the eager plan, within 1% of the eager elite (near-ties may
-    swap which sample wins)."""
+    (toy_push: 0.0068 in a cost of about 6, 0.11%, as much as captured and eager differed;
+    box push 3e-5). A broken capture (a stale buffer replayed, a kernel left out) plans
+    from other states and is off by far more. So costs agree to 1%, and each elite the
+    graph picks costs, in the eager plan, within 1% of the eager elite (near-ties may swap
+    which sample wins). The warm start is forgotten before the second plan, the graph's
+    first replay, so a swapped elite in the first cannot move where the second samples."""
     config = PlannerConfig(samples_per_tile=16, horizon_steps=20, control_points=5, execution_steps=5)
     plans = []
     for capture in (True, False):
         env = Env(make_task(task), "warp", nworld=2 * 16, seed=3)
         smpc = SMPC(config, env, cost_model(task), tiles=2, seed=5, capture=capture)
         start = env.get_state(torch.tensor([0, 16]))
-        plans.append([smpc.plan(start), smpc.plan(start)])
+        first = smpc.plan(start)
+        smpc.reset_warm_start()
+        plans.append([first, smpc.plan(start)])
     for captured, eager in zip(*plans, strict=True):
         torch.testing.assert_close(captured.costs, eager.costs, rtol=1e-2, atol=1e-4)
         chosen = eager.costs.gather(1, captured.elite[:, None]).squeeze(1)

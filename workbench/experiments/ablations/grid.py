@@ -417,7 +417,9 @@ def ensure_run(
         if done.exists():
             return run, False
         started = time.perf_counter()
-        training = TrainingRun(run, steps, dataset=dataset, backend=sim.backend, seed=seed, progress=False)
+        training = TrainingRun(
+            run, steps, dataset=dataset, backend=sim.backend, device=sim.device, seed=seed, progress=False
+        )
         outcome = train_preset(preset, training)
         wall = round(time.perf_counter() - started, 1)
         write_atomic(done, json.dumps({**key, **outcome, "train_wall_s": wall}) + "\n")
@@ -517,7 +519,8 @@ def _claim(path: Path, key: dict, seeds: int) -> None:
     key = json.loads(json.dumps(key))  # tuples as the file holds them
     if path.exists():
         saved = json.loads(read_document(path))
-        differs = [name for name, value in key.items() if saved.get(name) != value]
+        names = (saved.keys() | key.keys()) - {"seeds"}  # a key only one side has differs too
+        differs = sorted(name for name in names if saved.get(name) != key.get(name))
         if differs:
             raise ValueError(
                 f"{path.parent} holds the grid of other settings ({', '.join(differs)} differ): "
