@@ -45,10 +45,13 @@ class RolloutOptions:
             model.opt.timestep = CONTROL_DT / self.substeps
         return model
 
+    def named(self) -> dict[str, int | None]:
+        """Every option (None: the scene's own), under the names the CLI and the summaries use."""
+        return {"rollout_substeps": self.substeps, "rollout_solver_iterations": self.solver_iterations}
+
     def record(self) -> dict[str, int]:
-        """The options that are set, under the names the CLI and the summaries use."""
-        named = {"rollout_substeps": self.substeps, "rollout_solver_iterations": self.solver_iterations}
-        return {name: value for name, value in named.items() if value is not None}
+        """The options that are set, by `named`'s names."""
+        return {name: value for name, value in self.named().items() if value is not None}
 
 
 @dataclass(frozen=True)

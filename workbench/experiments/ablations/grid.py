@@ -2,8 +2,8 @@
 
 Layout under the figure's folder `out`:
 
-- `grid.json`: the figure, preset, budget, seeds and backend the folder was made for (and
-  the sample worlds' rollout options, where set);
+- `grid.json`: the figure, preset, budget, seeds, backend and sample worlds' rollout
+  options the folder was made for;
 - `cells/<cell>/seed-<s>/`: `preset.json` (the cell's preset variant: the base preset
   with the cell's weight, planner and training overrides), `result.json` (its numbers;
   written last, so it is the cell's done marker) and, for q1, the evaluation's episodes;
@@ -147,7 +147,7 @@ def _plan(
             "budget": budget_name,
             "budget_settings": asdict(budget),
             "backend": sim.backend,
-            **sim.rollout.record(),
+            **sim.rollout.named(),  # unset ones too: a rerun without them must not take a folder made with them
             "episodes": episode_starts.DRAW,
         },
         seeds,
@@ -519,8 +519,7 @@ def _claim(path: Path, key: dict, seeds: int) -> None:
     key = json.loads(json.dumps(key))  # tuples as the file holds them
     if path.exists():
         saved = json.loads(read_document(path))
-        names = (saved.keys() | key.keys()) - {"seeds"}  # a key only one side has differs too
-        differs = sorted(name for name in names if saved.get(name) != key.get(name))
+        differs = [name for name, value in key.items() if saved.get(name) != value]
         if differs:
             raise ValueError(
                 f"{path.parent} holds the grid of other settings ({', '.join(differs)} differ): "
