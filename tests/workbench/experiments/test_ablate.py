@@ -81,9 +81,18 @@ def test_every_figure_has_cells_and_a_cli_entry(tiny_preset: Preset) -> None:
 
 def test_multimodality_turns_the_tasks_mode_terms_off(tiny_preset: Preset) -> None:
     figure = build_figure("q4-multimodality", tiny_preset, TINY)
-    single, multi = figure.cells
+    single, multi, filtered = figure.cells
     assert single.weights == {} and multi.weights == {"pusher_behind_puck": 0.0}
-    assert single.samples == multi.samples
+    assert single.samples == multi.samples == filtered.samples
+    # the remedy: the free teacher's data, kept only where it stays in the task's mode
+    assert filtered.weights == multi.weights and filtered.contact_filter.modes == ("arm",)
+    assert single.contact_filter is None and multi.contact_filter is None
+    ids = {
+        dataset_id(cell_preset(tiny_preset, figure, cell, TINY), TINY.samples, TINY.tiles, CPU_SIM)
+        for cell in figure.cells
+    }
+    assert len(ids) == 3  # the filter keys a dataset of its own
+    assert cell_preset(tiny_preset, figure, filtered, TINY).contact_filter == filtered.contact_filter
 
 
 def test_a_cell_that_spells_out_a_default_shares_the_defaults_run(tiny_preset: Preset) -> None:

@@ -11,6 +11,8 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 from costs.registry import COST_MODELS
+from rl.dataset import ContactFilter
+from tasks.registry import TASKS
 from workbench.experiments.ablation_budgets import AblationBudget
 from workbench.presets import Preset
 
@@ -28,6 +30,7 @@ class Cell:
     planner: dict[str, object] = field(default_factory=dict)  # the dataset's planner overrides
     training: dict[str, object] = field(default_factory=dict)  # TD3Config overrides
     teacher: bool = False  # also run the SMPC teacher on the policy's evaluation episodes (q1)
+    contact_filter: ContactFilter | None = None  # the dataset keeps only these modes' episodes (q4's remedy)
 
 
 @dataclass(frozen=True)
@@ -79,6 +82,14 @@ def build_figure(name: str, preset: Preset, budget: AblationBudget) -> Figure:
             Cell("single-mode", "single-mode data", "single", samples),
             Cell("multi-mode", "multi-mode data", "multi", samples, weights=off),
         )
+        intended = TASKS[preset.task].intended_mode
+        if intended is not None:
+            # The remedy: the same free teacher, its episodes kept only where they stay in
+            # the intended mode (`collect --contact-mode`).
+            mode = intended.name.lower()
+            only = ContactFilter(modes=(mode,))
+            label = f"multi-mode data, {mode} episodes only"
+            cells += (Cell("multi-mode-filtered", label, "filtered", samples, weights=off, contact_filter=only),)
         return Figure(name, "Q4: single-mode against multi-mode SMPC data", "contact-mode terms", cells)
     if name == "expert-fraction":
         cells = tuple(

@@ -258,12 +258,14 @@ def cell_preset(base: Preset, figure: Figure, cell: Cell, budget: AblationBudget
         **cell.training,
     }
     name = f"{base.name}.{figure.name}.{cell.name}"[:80]
+    contact_filter = cell.contact_filter.model_dump(mode="json") if cell.contact_filter else data["contact_filter"]
     return Preset(
         **{
             **data,
             "name": name,
             "weights": {**base.weights, **cell.weights},
             "planner": {**data["planner"], **cell.planner},
+            "contact_filter": contact_filter,
             "training": training,
             "metadata": {**base.metadata, "ablation": {"figure": figure.name, "cell": cell.name}},
         }
@@ -298,6 +300,7 @@ def _run_cell(
             "tiles": budget.tiles if cell.samples else None,
             "weights": cell.weights,
             "planner": cell.planner,
+            "contact_filter": cell.contact_filter.model_dump(mode="json") if cell.contact_filter else None,
             "training": cell.training,
             "train_steps": budget.train_steps,
             "num_envs": preset.training.get("num_envs"),
@@ -338,8 +341,10 @@ def dataset_id(preset: Preset, samples: int, tiles: int, sim: SimSpec) -> str:
         "tiles": tiles,
         "seed": DATASET_SEED,
         "backend": sim.backend,
-        # Only where set, so a dataset of the scene's own physics keeps the id it always had.
+        # Only where set, so a dataset of the scene's own physics, or one kept whole, keeps
+        # the id it always had.
         **sim.rollout.record(),
+        **({"contact_filter": preset.contact_filter.model_dump(mode="json")} if preset.contact_filter else {}),
     }
     digest = _digest(settings)
     return f"{preset.task}-n{samples}-k{preset.planner.samples_per_tile}-{digest}"

@@ -228,7 +228,7 @@ def _multimodality(cells: dict[str, CellSummary], mode: str) -> list[Verdict]:
     single_share, multi_share = intended_share(single, mode), intended_share(multi, mode)
     single_final, multi_final = CellSummary.mean(single.final), CellSummary.mean(multi.final)
     single_teacher, multi_teacher = single.teacher_success[0], multi.teacher_success[0]
-    return [
+    found = [
         _judge(
             "Switching the contact-mode terms off makes the data multi-modal",
             f"the multi-mode dataset's {mode} share of contact steps is at least 5 points below the single-mode one's",
@@ -246,6 +246,25 @@ def _multimodality(cells: dict[str, CellSummary], mode: str) -> list[Verdict]:
             f"mean final success on multi-mode data <= {NOTHING} while single-mode data's > {NOTHING}",
             f"final success single {fmt(single_final)}, multi {fmt(multi_final)}",
             lambda: None if not _both(single_final, multi_final) else multi_final <= NOTHING < single_final,
+        ),
+    ]
+    filtered = cells.get("multi-mode-filtered")
+    if filtered is None:
+        return found
+    filtered_share, filtered_final = intended_share(filtered, mode), CellSummary.mean(filtered.final)
+    return [
+        *found,
+        _judge(
+            f"Keeping only the {mode} episodes of the multi-modal teacher is a remedy (not the paper's claim)",
+            f"the filtered dataset's {mode} share >= the multi-mode one's + 5 points, and its policies' "
+            "mean final success > the multi-mode ones'",
+            f"{mode} share: multi {fmt(multi_share)}, filtered {fmt(filtered_share)}; "
+            f"final success multi {fmt(multi_final)}, filtered {fmt(filtered_final)}",
+            lambda: (
+                None
+                if not _both(multi_share, filtered_share, multi_final, filtered_final)
+                else filtered_share >= multi_share + 0.05 and filtered_final > multi_final
+            ),
         ),
     ]
 
