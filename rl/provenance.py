@@ -10,6 +10,7 @@ quiet source of such differences. So every artefact carries `provenance()`, and
 
 from __future__ import annotations
 
+import os
 import subprocess
 from importlib.metadata import PackageNotFoundError, version
 from pathlib import Path
@@ -18,8 +19,16 @@ PHYSICS = ("mujoco", "mujoco-warp", "warp-lang")
 LIBRARIES = (*PHYSICS, "torch", "numpy")
 
 
+CODE_VERSION_VARIABLE = "SMPC2RL_CODE_VERSION"
+
+
 def code_version() -> str:
-    """`git describe` of the checkout this code runs from ("-dirty" with local edits)."""
+    """`git describe` of the checkout this code runs from ("-dirty" with local edits). A
+    tree shipped without its `.git` (a `git archive` copied to a cluster or a cloud GPU)
+    names its commit in `SMPC2RL_CODE_VERSION`, so its artefacts are not "unknown"."""
+    named = os.environ.get(CODE_VERSION_VARIABLE)
+    if named:
+        return named
     here = Path(__file__).resolve().parent
     try:
         described = subprocess.run(

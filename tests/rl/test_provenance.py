@@ -13,7 +13,7 @@ import torch
 from deploy.export import export_policy
 from rl.config import TD3Config
 from rl.dataset import load_manifest, save_manifest
-from rl.provenance import PHYSICS, library_versions, physics_changes
+from rl.provenance import CODE_VERSION_VARIABLE, PHYSICS, code_version, library_versions, physics_changes
 from rl.run import TrainingRun, train
 
 TINY = TD3Config(
@@ -27,6 +27,12 @@ def test_the_running_libraries_are_named_and_a_changed_physics_version_is_report
     assert running["mujoco"] and running["torch"] and set(PHYSICS) <= set(running)
     assert physics_changes(running) == [] and physics_changes({}) == []
     assert physics_changes({**running, "mujoco": "0.0.1"}) == [f"mujoco 0.0.1 -> {running['mujoco']}"]
+
+
+def test_a_tree_without_git_names_its_commit_in_the_environment(monkeypatch: pytest.MonkeyPatch) -> None:
+    assert code_version() != "abc1234"
+    monkeypatch.setenv(CODE_VERSION_VARIABLE, "abc1234")
+    assert code_version() == "abc1234"
 
 
 def test_dataset_checkpoint_and_export_carry_it_and_train_warns_on_other_physics(
