@@ -17,6 +17,7 @@ from workbench.experiments.ablations import run_figure, run_figures
 from workbench.experiments.ablations.figures import ALL_FIGURES, FIGURES, build_figure
 from workbench.experiments.ablations.grid import cell_preset, dataset_id, ensure_dataset, run_key
 from workbench.experiments.ablations.teacher import evaluation_starts, start_distances
+from workbench.experiments.ablations.verdicts import FAILS, HOLDS, CellSummary, verdicts
 from workbench.pipeline.training import td3_config
 from workbench.planning.sim_spec import CPU_SIM, SimSpec
 from workbench.presets import Preset, load_preset
@@ -93,6 +94,28 @@ def test_multimodality_turns_the_tasks_mode_terms_off(tiny_preset: Preset) -> No
     }
     assert len(ids) == 3  # the filter keys a dataset of its own
     assert cell_preset(tiny_preset, figure, filtered, TINY).contact_filter == filtered.contact_filter
+
+
+def _q4_cell(name: str, final: float, arm_share: float) -> CellSummary:
+    none = [None, None]
+    return CellSummary(
+        name, name, name, 2, [final, final], none, none, none, none, none, none, [1.0, 1.0],
+        {"arm": arm_share, "legs": 1 - arm_share}, [True, True], [],
+    )  # fmt: skip
+
+
+def test_the_filter_is_judged_a_remedy_only_when_it_purifies_the_data_and_trains_better() -> None:
+    single, multi = _q4_cell("single-mode", 0.9, 0.95), _q4_cell("multi-mode", 0.1, 0.5)
+    two = verdicts("q4-multimodality", {"single-mode": single, "multi-mode": multi}, "arm")
+    assert len(two) == 3  # a grid from before the remedy cell: the paper's three claims only
+    for filtered, state in (
+        (_q4_cell("multi-mode-filtered", 0.6, 0.9), HOLDS),
+        (_q4_cell("multi-mode-filtered", 0.05, 0.9), FAILS),  # purer, but trains no better
+        (_q4_cell("multi-mode-filtered", 0.6, 0.52), FAILS),  # trains better, but the filter kept the mix
+    ):
+        cells = {"single-mode": single, "multi-mode": multi, "multi-mode-filtered": filtered}
+        remedy = verdicts("q4-multimodality", cells, "arm")[-1]
+        assert "remedy" in remedy.claim and remedy.state == state
 
 
 def test_a_cell_that_spells_out_a_default_shares_the_defaults_run(tiny_preset: Preset) -> None:

@@ -170,6 +170,14 @@ def _notes(figure: Figure, cells: dict[str, CellSummary], results: list[dict]) -
             notes.append(f"- {cell.label}: contact-mode mix of the stored steps: {shares or 'n/a'}.")
         weights = next((r["settings"]["weights"] for r in results if r["cell"] == "multi-mode"), {})
         notes.append(f"- multi-mode weights set to 0: {', '.join(weights) or 'none'}.")
+        filtered = next((r for r in results if r["settings"].get("contact_filter")), None)
+        if filtered is not None:
+            data, rule = filtered["dataset"] or {}, filtered["settings"]["contact_filter"]
+            notes.append(
+                f"- {filtered['label']}: episodes kept where >= {rule['min_share']:.0%} of their contact steps are "
+                f"{' or '.join(rule['modes'])}; {data.get('dropped_by_contact_filter', 0)} of the teacher's "
+                f"{data.get('successful_episodes', 0)} successes dropped."
+            )
     stalled = sorted({r["cell"] for r in results if (r.get("dataset") or {}).get("stalled")})
     if stalled:
         notes.append(f"- not trained (the teacher stalled while collecting): {', '.join(stalled)}.")
