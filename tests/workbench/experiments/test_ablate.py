@@ -110,7 +110,7 @@ def test_the_filter_is_judged_a_remedy_only_when_it_purifies_the_data_and_trains
     assert len(two) == 3  # a grid from before the remedy cell: the paper's three claims only
     for filtered, state in (
         (_q4_cell("multi-mode-filtered", 0.6, 0.9), HOLDS),
-        (_q4_cell("multi-mode-filtered", 0.05, 0.9), FAILS),  # purer, but trains no better
+        (_q4_cell("multi-mode-filtered", 0.15, 0.9), FAILS),  # purer, but trains hardly better
         (_q4_cell("multi-mode-filtered", 0.6, 0.52), FAILS),  # trains better, but the filter kept the mix
     ):
         cells = {"single-mode": single, "multi-mode": multi, "multi-mode-filtered": filtered}

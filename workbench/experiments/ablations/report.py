@@ -14,6 +14,7 @@ from __future__ import annotations
 import io
 import json
 import statistics
+import textwrap
 from pathlib import Path
 
 import matplotlib
@@ -266,13 +267,17 @@ def _teacher_quality(axis: plt.Axes, cells: dict[str, CellSummary]) -> None:
 
 
 def _mode_mix(axis: plt.Axes, cells: dict[str, CellSummary]) -> None:
-    labels = [c.label for c in cells.values()]
-    modes = sorted({m for c in cells.values() for m in c.dataset_mode_shares})
+    """Each dataset's contact steps by mode. Steps without contact are left out: in a push
+    they are most of the data (the walk to the object) and would flatten the bars."""
+    labels = [textwrap.fill(c.label, 18) for c in cells.values()]
+    touching = {name: {m: v for m, v in c.dataset_mode_shares.items() if m != "none"} for name, c in cells.items()}
+    modes = sorted({m for shares in touching.values() for m in shares})
     bottom = [0.0] * len(labels)
     for mode in modes:
-        shares = [c.dataset_mode_shares.get(mode, 0.0) for c in cells.values()]
+        shares = [s.get(mode, 0.0) / (sum(s.values()) or 1.0) for s in touching.values()]
         axis.bar(labels, shares, bottom=bottom, label=mode)
         bottom = [b + s for b, s in zip(bottom, shares, strict=True)]
-    axis.set_ylabel("share of stored steps")
+    axis.set_ylabel("share of contact steps")
     axis.set_title("contact-mode mix of the datasets", fontsize="small")
+    axis.tick_params(axis="x", labelsize="small")
     axis.legend(fontsize="small")

@@ -257,13 +257,13 @@ def _multimodality(cells: dict[str, CellSummary], mode: str) -> list[Verdict]:
         _judge(
             f"Keeping only the {mode} episodes of the multi-modal teacher is a remedy (not the paper's claim)",
             f"the filtered dataset's {mode} share >= the multi-mode one's + 5 points, and its policies' "
-            "mean final success > the multi-mode ones'",
+            f"mean final success more than {LITTLE_EFFECT} above the multi-mode ones'",
             f"{mode} share: multi {fmt(multi_share)}, filtered {fmt(filtered_share)}; "
             f"final success multi {fmt(multi_final)}, filtered {fmt(filtered_final)}",
             lambda: (
                 None
                 if not _both(multi_share, filtered_share, multi_final, filtered_final)
-                else filtered_share >= multi_share + 0.05 and filtered_final > multi_final
+                else filtered_share >= multi_share + 0.05 and filtered_final > multi_final + LITTLE_EFFECT
             ),
         ),
     ]
