@@ -92,13 +92,24 @@ class ExpertBuffer(ReplayBuffer):
 class MixedReplay:
     """An update's batch of `batch_size` transitions: from the online buffer alone, or,
     while expert mixing is on, a share `expert_fraction` of it from the expert buffer.
-    The trainer fills both buffers and decides when mixing ends; the agent samples."""
+    A recovery buffer (the teacher from the policy's own states), where kept apart, gives
+    its `recovery_fraction` of every batch for the whole run: it is the data for the
+    states the policy reaches late in training, after the expert data has gone.
+    The trainer fills the buffers and decides when mixing ends; the agent samples."""
 
-    def __init__(self, online: ReplayBuffer, expert: ExpertBuffer | None, config: TD3Config) -> None:
+    def __init__(
+        self,
+        online: ReplayBuffer,
+        expert: ExpertBuffer | None,
+        config: TD3Config,
+        recovery: ExpertBuffer | None = None,
+    ) -> None:
         self.online = online
         self.expert = expert
+        self.recovery = recovery
         self.batch_size = config.batch_size
         self.expert_fraction = config.expert_fraction
+        self.recovery_size = round(config.batch_size * config.recovery_fraction) if recovery is not None else 0
         self.return_floor = config.expert_return_floor
 
     def sample(self, mixing: bool, generator: torch.Generator | None = None) -> dict[str, torch.Tensor]:
@@ -110,8 +121,9 @@ class MixedReplay:
 
     def _draw(self, mixing: bool, draw: Callable[[ReplayBuffer, int], dict[str, torch.Tensor]]) -> dict:
         expert_size = round(self.batch_size * self.expert_fraction) if mixing else 0
-        sources = [(self.online, self.batch_size - expert_size), (self.expert, expert_size)]
+        online_size = self.batch_size - expert_size - self.recovery_size
+        sources = [(self.online, online_size), (self.expert, expert_size), (self.recovery, self.recovery_size)]
         parts = [draw(source, n) for source, n in sources if n > 0]
-        if self.return_floor and self.batch_size - expert_size > 0:  # online returns are not known
+        if self.return_floor and online_size > 0:  # online returns are not known
             parts[0]["return_to_go"] = torch.full_like(parts[0]["reward"], -torch.inf)
         return parts[0] if len(parts) == 1 else {key: torch.cat([part[key] for part in parts]) for key in parts[0]}

@@ -48,6 +48,14 @@ class TD3Config(StrictModel):
     )
     expert_fraction: float = Field(default=0.5, ge=0, le=1, description="share of a batch from the expert data")
     expert_mixing: bool = True
+    recovery_fraction: float = Field(
+        default=0.0,
+        ge=0,
+        lt=1,
+        description="share of every batch from the recovery dataset (`train --recovery-dataset`) for the whole "
+        "run, after the phase-out too (not the paper's); 0: the recovery data joins the expert data and is "
+        "phased out with it",
+    )
     bounded_critic: bool = True
     clipped_double_q: bool = Field(
         default=True,
@@ -102,6 +110,11 @@ class TD3Config(StrictModel):
             raise ValueError(
                 f"exploration_noise_min={self.exploration_noise_min} must be <= "
                 f"exploration_noise_max={self.exploration_noise_max}"
+            )
+        if self.recovery_fraction > 0 and self.expert_fraction + self.recovery_fraction >= 1:
+            raise ValueError(
+                f"expert_fraction={self.expert_fraction} + recovery_fraction={self.recovery_fraction} must be < 1: "
+                "the online buffer needs a share of every batch"
             )
         return self
 

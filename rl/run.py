@@ -43,7 +43,8 @@ class TrainingRun:
 
     `dataset`: the expert data (None: none); `recovery`: a second dataset of the same
     teacher, planned from states a policy visited (`collect --from-policy`), joined to the
-    expert buffer (the teacher's numbers stay the first dataset's). Under torchrun,
+    expert buffer (the teacher's numbers stay the first dataset's), or, with
+    `training.recovery_fraction`, kept in a buffer of its own that outlives the phase-out. Under torchrun,
     `group` and `device` are this rank's (`rl.distributed.from_torchrun`). `progress`: the
     bar on stderr (off where several runs share one terminal)."""
 
@@ -70,12 +71,17 @@ def train(
     clock_started = time.perf_counter()  # `max_wall_s` covers loading the dataset and building the envs
     expert = load_replay(dataset) if dataset is not None and config.expert_mixing else None
     manifest = load_manifest(dataset) if dataset is not None else None
-    recovery_manifest = None
+    recovery_manifest, kept_apart = None, None
     if recovery is not None:
         if expert is None:
             raise ValueError(f"recovery dataset {recovery}: it joins the expert data, which this run does not mix in")
         recovery_manifest = _recovery_manifest(recovery, manifest)
-        expert = joined_replays(expert, load_replay(recovery))
+        if config.recovery_fraction > 0:
+            kept_apart = load_replay(recovery)  # a buffer of its own, sampled past the phase-out
+        else:
+            expert = joined_replays(expert, load_replay(recovery))
+    elif config.recovery_fraction > 0:
+        raise ValueError(f"training.recovery_fraction={config.recovery_fraction} needs a --recovery-dataset")
     teacher = manifest.statistics.summary() if manifest is not None else None
     for folder, recorded in ((dataset, manifest), (recovery, recovery_manifest)):
         changed = physics_changes(recorded.libraries) if recorded is not None else []
@@ -88,7 +94,15 @@ def train(
             )
     task = make_task(task_name, task_config)
     trainer = Trainer(
-        task, config, out, expert=expert, backend=run.backend, seed=run.seed, device=run.device, group=group
+        task,
+        config,
+        out,
+        expert=expert,
+        recovery=kept_apart,
+        backend=run.backend,
+        seed=run.seed,
+        device=run.device,
+        group=group,
     )
     checkpoint = out / "checkpoint.pt"
     if checkpoint.exists():

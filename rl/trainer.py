@@ -67,13 +67,16 @@ class Trainer:
         config: TD3Config,
         out: Path,
         expert: dict[str, torch.Tensor] | None = None,
+        recovery: dict[str, torch.Tensor] | None = None,
         backend: Backend = "mujoco",
         seed: int = 0,
         device: str | None = None,
         group: Group = SINGLE,
     ) -> None:
         """`expert`: the SMPC dataset's transitions (`rl.dataset.load_replay`), mixed in
-        while `config.expert_mixing`. `out` is the run folder of metrics and checkpoints.
+        while `config.expert_mixing`; `recovery`: the teacher's transitions from the policy's
+        states, kept apart from it and sampled for the whole run (`config.recovery_fraction`).
+        `out` is the run folder of metrics and checkpoints.
         Nothing is built before the worlds and buffers are known to fit in memory
         (`rl.footprint`); the first `train()`'s wall-clock limit counts from here."""
         self._set_up_started: float | None = time.perf_counter()
@@ -94,7 +97,13 @@ class Trainer:
         # are more (a GPU run evaluates 256 episodes in one batch for the time of 64)
         eval_worlds = min(config.eval_episodes, max(64, config.num_envs // 4))
         model = task.build_model()
+        if (recovery is not None) != (config.recovery_fraction > 0):
+            raise ValueError(
+                f"training.recovery_fraction={config.recovery_fraction} needs a recovery dataset kept apart, "
+                "and one is used only with recovery_fraction > 0"
+            )
         expert_transitions = len(expert["reward"]) if expert is not None and config.expert_mixing else 0
+        expert_transitions += len(recovery["reward"]) if recovery is not None else 0
         require_training_memory(task, config, backend, model, sim_device, self.device, eval_worlds, expert_transitions)
         self.env = Env(task, backend, nworld=config.num_envs, seed=seed, device=sim_device, model=model)
         if config.random_episode_start:
@@ -120,7 +129,11 @@ class Trainer:
         if expert is not None and config.expert_mixing:
             replay = nstep_dataset(expert, config.n_step, config.gamma, with_return_to_go=config.expert_return_floor)
             self.expert = ExpertBuffer(replay, self.device)
-        self.replay = MixedReplay(self.buffer, self.expert, config)
+        self.recovery: ExpertBuffer | None = None
+        if recovery is not None:
+            replay = nstep_dataset(recovery, config.n_step, config.gamma, with_return_to_go=config.expert_return_floor)
+            self.recovery = ExpertBuffer(replay, self.device)
+        self.replay = MixedReplay(self.buffer, self.expert, config, self.recovery)
         critic_input_size = critic_size if config.asymmetric else actor_size
         self.agent = TD3Agent(
             config, actor_size, critic_input_size, action_size, self.replay, self.device, seed, graphed, group
@@ -134,10 +147,11 @@ class Trainer:
                 self.agent.precision,
             )
         self.mixing = self.expert is not None
-        if self.expert is not None:
-            data, size = self.expert.data, self.expert.size
-            critic_view = self.agent.critic_view(data["actor_obs"], data["critic_obs"])
-            self.agent.update_normalizers(data["actor_obs"][:size], critic_view[:size])
+        for teacher in (self.expert, self.recovery):
+            if teacher is not None:
+                data, size = teacher.data, teacher.size
+                critic_view = self.agent.critic_view(data["actor_obs"], data["critic_obs"])
+                self.agent.update_normalizers(data["actor_obs"][:size], critic_view[:size])
         self.env_steps = 0
         self.best: tuple[float, float] | None = None  # (success rate, -mean time) of best.pt
         self.last_metrics: dict[str, torch.Tensor] = {}

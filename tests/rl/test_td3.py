@@ -117,6 +117,28 @@ def test_expert_mixing_fills_half_the_batch_until_phase_out(
     assert ablated.expert is None and not ablated.mixing
 
 
+def test_recovery_data_kept_apart_keeps_its_share_of_every_batch_past_the_phase_out(
+    tmp_path: Path, expert: Path
+) -> None:
+    data = load_replay(expert)
+    config = TD3Config(**{**SMALL, "batch_size": 100, "recovery_fraction": 0.2, "phase_out_threshold": 0.0})
+    trainer = Trainer(make_task("toy_push"), config, tmp_path / "run", expert=data, recovery=data, device="cpu")
+    for _ in range(3):
+        trainer.explore()
+    trainer.expert.data["reward"][:] = 7.0  # sentinels no online transition can carry
+    trainer.recovery.data["reward"][:] = 9.0
+    for mixing, expert_rows in ((True, 50), (False, 0)):  # before and after the phase-out
+        batch = trainer.replay.sample(mixing, trainer.agent.generator)
+        assert len(batch["reward"]) == 100
+        assert int((batch["reward"] == 7.0).sum()) == expert_rows and int((batch["reward"] == 9.0).sum()) == 20
+    for fraction, recovery in ((0.2, None), (0.0, data)):  # the setting and the buffer come together
+        with pytest.raises(ValueError, match="recovery_fraction"):
+            config = TD3Config(**{**SMALL, "recovery_fraction": fraction})
+            Trainer(make_task("toy_push"), config, tmp_path / "x", expert=data, recovery=recovery, device="cpu")
+    with pytest.raises(ValidationError, match=r"expert_fraction=0.5 \+ recovery_fraction=0.5 must be < 1"):
+        TD3Config(recovery_fraction=0.5)
+
+
 def test_asymmetric_critic_sees_exact_observations_actor_noisy_ones(tmp_path: Path) -> None:
     asymmetric = _trainer(tmp_path, None).agent
     symmetric = _trainer(tmp_path / "s", None, asymmetric=False).agent

@@ -21,7 +21,8 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
         "--recovery-dataset",
         type=Path,
         metavar="DIR",
-        help="also mix in this dataset of the same teacher planning from a policy's states (collect --from-policy)",
+        help="also mix in this dataset of the same teacher planning from a policy's states (collect --from-policy); "
+        "joined to the expert data, or with training.recovery_fraction > 0 a share of every batch all run",
     )
     add_field_flag(training, Options, "steps", required=True)
     training.add_argument("--out", type=Path, help="run folder (resumed if it has a checkpoint)")

@@ -1,5 +1,6 @@
 """Recovery data: the teacher's episodes from where a trained policy hands over, recorded,
-resumed only with the same policy, and joined to the expert buffer in training."""
+resumed only with the same policy, and joined to the expert buffer in training or kept in
+a buffer of its own past the phase-out."""
 
 from __future__ import annotations
 
@@ -76,6 +77,15 @@ def test_recovery_data_is_the_teachers_from_the_handover_on_and_trains_beside_th
     recorded = json.loads((run / "run.json").read_text())
     assert recorded["recovery_dataset"] == str(tmp_path / "recovery")
     assert recorded["teacher"] == load_manifest(tmp_path / "teacher").statistics.summary()
+    apart = tmp_path / "apart"  # the recovery data in a buffer of its own, past the phase-out
+    train_preset(
+        PRESET,
+        TrainingRun(apart, 10, dataset=tmp_path / "teacher", recovery=tmp_path / "recovery", progress=False),
+        recovery_fraction=0.25,
+    )
+    assert json.loads((apart / "run.json").read_text())["config"]["recovery_fraction"] == 0.25
+    with pytest.raises(ValueError, match="needs a --recovery-dataset"):
+        train_preset(PRESET, TrainingRun(tmp_path / "none", 10, dataset=tmp_path / "teacher"), recovery_fraction=0.25)
     with pytest.raises(ValueError, match="began at the task's starts"):
         train_preset(
             PRESET, TrainingRun(tmp_path / "again", 10, dataset=tmp_path / "teacher", recovery=tmp_path / "teacher")

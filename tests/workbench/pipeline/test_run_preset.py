@@ -5,11 +5,13 @@ The first run is the session's `toy_preset_run`, started in the background (test
 from __future__ import annotations
 
 import json
+from pathlib import Path
 
 import pytest
 
 from tests.toy_run import TOY_PRESET, Finished, run_preset
 from workbench.pipeline.run_preset import _verdicts
+from workbench.pipeline.run_preset import run_preset as run_preset_stages
 from workbench.presets import load_preset
 
 PRESET = TOY_PRESET
@@ -69,3 +71,10 @@ def test_the_reports_command_names_every_flag_that_changed_its_numbers() -> None
         "smpc2rl run-preset <run folder>/preset.json --budget cpu --backend warp --dataset-samples 123 "
         "--train-steps 456 --train-wall-s 60"
     )
+
+
+def test_a_preset_that_needs_recovery_data_is_refused_before_anything_runs(tmp_path: Path) -> None:
+    preset = load_preset("presets/spot_box_push_cpu_recovery.json")
+    with pytest.raises(ValueError, match="recovery_fraction needs a recovery dataset"):
+        run_preset_stages(preset, "small", tmp_path / "out")
+    assert not (tmp_path / "out").exists()
