@@ -1,8 +1,8 @@
 """Replay storage as preallocated tensors on the learner's device.
 
-`ReplayBuffer` is the online ring buffer; `ExpertBuffer` holds the SMPC dataset,
-sampled uniformly. Both yield the same batch layout, so mixing is a concatenation:
-`MixedReplay` draws an update's batch from the two. Terminated and truncated are kept
+`ReplayBuffer` is the online ring buffer; `ExpertBuffer` holds an SMPC dataset (the
+expert data, or recovery data kept apart), sampled uniformly. All yield the same batch
+layout, so mixing is a concatenation: `MixedReplay` draws an update's batch from them. Terminated and truncated are kept
 apart: only termination stops the bootstrap.
 """
 

@@ -8,7 +8,10 @@ TD3's own: `clipped_double_q` (the twin targets' minimum; off, their mean, as Fa
 offers for its manipulation tasks). `expert_return_floor` is not the paper's: an expert
 transition's target is held at or above the return its episode realised (Monte Carlo
 augmented actor-critic, Wilcox et al. 2022), so the critic cannot value the teacher's
-actions below what they achieved while the learner's own policy still fails. The reward
+actions below what they achieved while the learner's own policy still fails. Nor is
+`recovery_fraction`: the teacher's transitions from a trained policy's states (`train
+--recovery-dataset`) in a buffer of their own, a share of every batch for the whole run,
+so that data outlives the phase-out. The reward
 the learner sees is the task's sparse reward, times `reward_scale`; nothing dense.
 """
 
@@ -111,11 +114,20 @@ class TD3Config(StrictModel):
                 f"exploration_noise_min={self.exploration_noise_min} must be <= "
                 f"exploration_noise_max={self.exploration_noise_max}"
             )
-        if self.recovery_fraction > 0 and self.expert_fraction + self.recovery_fraction >= 1:
-            raise ValueError(
-                f"expert_fraction={self.expert_fraction} + recovery_fraction={self.recovery_fraction} must be < 1: "
-                "the online buffer needs a share of every batch"
-            )
+        if self.recovery_fraction > 0:
+            # as MixedReplay rounds them: every source the settings name gets rows of each batch
+            recovery_rows = round(self.batch_size * self.recovery_fraction)
+            online_rows = self.batch_size - round(self.batch_size * self.expert_fraction) - recovery_rows
+            if recovery_rows < 1:
+                raise ValueError(
+                    f"recovery_fraction={self.recovery_fraction} gives no row of a batch_size={self.batch_size} "
+                    f"batch: at least {0.5 / self.batch_size:.4g}"
+                )
+            if online_rows < 1:
+                raise ValueError(
+                    f"expert_fraction={self.expert_fraction} + recovery_fraction={self.recovery_fraction} leave no "
+                    f"row of a batch_size={self.batch_size} batch to the online buffer: their sum must be < 1"
+                )
         return self
 
 

@@ -111,7 +111,8 @@ def require_training_memory(
          f"num_envs={config.num_envs:,} (+ {eval_worlds:,} evaluation) worlds x {_size(cost.bytes_per_world)}"),
         (_on(learner_device), config.buffer_size * transition,
          f"buffer_size={config.buffer_size:,} transitions x {transition} B"),
-        (_on(learner_device), expert_transitions * transition, f"{expert_transitions:,} expert transitions"),
+        (_on(learner_device), expert_transitions * transition,
+         f"{expert_transitions:,} expert (and recovery) transitions"),
     ]  # fmt: skip
     for device in dict.fromkeys(device for device, _, _ in parts):
         here = [(needed, what) for where, needed, what in parts if where == device and needed]

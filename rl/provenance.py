@@ -25,10 +25,8 @@ CODE_VERSION_VARIABLE = "SMPC2RL_CODE_VERSION"
 def code_version() -> str:
     """`git describe` of the checkout this code runs from ("-dirty" with local edits). A
     tree shipped without its `.git` (a `git archive` copied to a cluster or a cloud GPU)
-    names its commit in `SMPC2RL_CODE_VERSION`, so its artefacts are not "unknown"."""
-    named = os.environ.get(CODE_VERSION_VARIABLE)
-    if named:
-        return named
+    names its commit in `SMPC2RL_CODE_VERSION`, so its artefacts are not "unknown"; a
+    checkout's own git wins over a stale variable."""
     here = Path(__file__).resolve().parent
     try:
         described = subprocess.run(
@@ -36,7 +34,7 @@ def code_version() -> str:
         )
         return described.stdout.strip()
     except (OSError, subprocess.CalledProcessError):
-        return "unknown"
+        return os.environ.get(CODE_VERSION_VARIABLE) or "unknown"
 
 
 def library_versions() -> dict[str, str | None]:

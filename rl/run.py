@@ -69,19 +69,21 @@ def train(
     recorded in `run.json` as given."""
     out, dataset, recovery, group = run.out, run.dataset, run.recovery, run.group
     clock_started = time.perf_counter()  # `max_wall_s` covers loading the dataset and building the envs
+    if recovery is not None and (dataset is None or not config.expert_mixing):
+        raise ValueError(
+            f"recovery dataset {recovery}: it trains beside the expert data, which this run does not mix in"
+        )
+    if recovery is None and config.recovery_fraction > 0:
+        raise ValueError(f"training.recovery_fraction={config.recovery_fraction} needs a --recovery-dataset")
     expert = load_replay(dataset) if dataset is not None and config.expert_mixing else None
     manifest = load_manifest(dataset) if dataset is not None else None
     recovery_manifest, kept_apart = None, None
     if recovery is not None:
-        if expert is None:
-            raise ValueError(f"recovery dataset {recovery}: it joins the expert data, which this run does not mix in")
         recovery_manifest = _recovery_manifest(recovery, manifest)
         if config.recovery_fraction > 0:
             kept_apart = load_replay(recovery)  # a buffer of its own, sampled past the phase-out
         else:
             expert = joined_replays(expert, load_replay(recovery))
-    elif config.recovery_fraction > 0:
-        raise ValueError(f"training.recovery_fraction={config.recovery_fraction} needs a --recovery-dataset")
     teacher = manifest.statistics.summary() if manifest is not None else None
     for folder, recorded in ((dataset, manifest), (recovery, recovery_manifest)):
         changed = physics_changes(recorded.libraries) if recorded is not None else []

@@ -7,7 +7,8 @@ Many environments step together; every environment step adds one transition per 
 to the online buffer and runs `gradient_steps` updates. While expert mixing is on, a
 share `expert_fraction` of every batch comes from the SMPC dataset; it is switched off
 for good the first time the evaluated success rate reaches `phase_out_threshold` (never
-where that is null).
+where that is null). Recovery data kept apart (`recovery_fraction`) keeps its share of
+every batch throughout.
 Under torchrun each rank is one data-parallel learner (`rl.distributed`): its own
 environments and buffer, gradients averaged, rank 0 evaluating and checkpointing.
 Only termination (success or crash) stops the bootstrap; a time-limit truncation
@@ -97,11 +98,12 @@ class Trainer:
         # are more (a GPU run evaluates 256 episodes in one batch for the time of 64)
         eval_worlds = min(config.eval_episodes, max(64, config.num_envs // 4))
         model = task.build_model()
-        if (recovery is not None) != (config.recovery_fraction > 0):
+        if recovery is not None and config.recovery_fraction == 0:
             raise ValueError(
-                f"training.recovery_fraction={config.recovery_fraction} needs a recovery dataset kept apart, "
-                "and one is used only with recovery_fraction > 0"
+                "a recovery buffer kept apart needs training.recovery_fraction > 0 (0: join it to the expert data)"
             )
+        if recovery is None and config.recovery_fraction > 0:
+            raise ValueError(f"training.recovery_fraction={config.recovery_fraction} needs a recovery dataset")
         expert_transitions = len(expert["reward"]) if expert is not None and config.expert_mixing else 0
         expert_transitions += len(recovery["reward"]) if recovery is not None else 0
         require_training_memory(task, config, backend, model, sim_device, self.device, eval_worlds, expert_transitions)
@@ -358,6 +360,12 @@ class Trainer:
             raise ValueError(
                 f"{path} was still mixing expert data in at step {self.env_steps}: resume it with its --dataset "
                 "(training on without it would change the algorithm mid-run)"
+            )
+        saved = state["config"].get("recovery_fraction", 0.0)
+        if saved != self.config.recovery_fraction:
+            raise ValueError(
+                f"{path} was trained with recovery_fraction={saved}, not {self.config.recovery_fraction}: resume it "
+                "with its own settings (changing where the recovery data goes would change the algorithm mid-run)"
             )
         self.mixing = state["mixing"]
         self.best = tuple(state["best"]) if state.get("best") is not None else None

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import json
 import logging
+import subprocess
 from pathlib import Path
 
 import pytest
@@ -30,9 +31,17 @@ def test_the_running_libraries_are_named_and_a_changed_physics_version_is_report
 
 
 def test_a_tree_without_git_names_its_commit_in_the_environment(monkeypatch: pytest.MonkeyPatch) -> None:
-    assert code_version() != "abc1234"
+    monkeypatch.setenv(CODE_VERSION_VARIABLE, "stale")
+    assert code_version() not in ("stale", "unknown")  # this checkout's own git wins
+
+    def no_git(*args: object, **kwargs: object) -> None:  # a copied tree: git finds no repository
+        raise subprocess.CalledProcessError(128, "git")
+
+    monkeypatch.setattr("rl.provenance.subprocess.run", no_git)
     monkeypatch.setenv(CODE_VERSION_VARIABLE, "abc1234")
     assert code_version() == "abc1234"
+    monkeypatch.setenv(CODE_VERSION_VARIABLE, "")
+    assert code_version() == "unknown"
 
 
 def test_dataset_checkpoint_and_export_carry_it_and_train_warns_on_other_physics(

@@ -117,11 +117,12 @@ def test_expert_mixing_fills_half_the_batch_until_phase_out(
     assert ablated.expert is None and not ablated.mixing
 
 
+@pytest.mark.parametrize("floor", [False, True])
 def test_recovery_data_kept_apart_keeps_its_share_of_every_batch_past_the_phase_out(
-    tmp_path: Path, expert: Path
+    tmp_path: Path, expert: Path, floor: bool
 ) -> None:
     data = load_replay(expert)
-    config = TD3Config(**{**SMALL, "batch_size": 100, "recovery_fraction": 0.2, "phase_out_threshold": 0.0})
+    config = TD3Config(**{**SMALL, "batch_size": 100, "recovery_fraction": 0.2, "expert_return_floor": floor})
     trainer = Trainer(make_task("toy_push"), config, tmp_path / "run", expert=data, recovery=data, device="cpu")
     for _ in range(3):
         trainer.explore()
@@ -129,14 +130,30 @@ def test_recovery_data_kept_apart_keeps_its_share_of_every_batch_past_the_phase_
     trainer.recovery.data["reward"][:] = 9.0
     for mixing, expert_rows in ((True, 50), (False, 0)):  # before and after the phase-out
         batch = trainer.replay.sample(mixing, trainer.agent.generator)
-        assert len(batch["reward"]) == 100
+        assert len(batch["reward"]) == 100 and ("return_to_go" in batch) == floor
         assert int((batch["reward"] == 7.0).sum()) == expert_rows and int((batch["reward"] == 9.0).sum()) == 20
-    for fraction, recovery in ((0.2, None), (0.0, data)):  # the setting and the buffer come together
-        with pytest.raises(ValueError, match="recovery_fraction"):
-            config = TD3Config(**{**SMALL, "recovery_fraction": fraction})
-            Trainer(make_task("toy_push"), config, tmp_path / "x", expert=data, recovery=recovery, device="cpu")
-    with pytest.raises(ValidationError, match=r"expert_fraction=0.5 \+ recovery_fraction=0.5 must be < 1"):
-        TD3Config(recovery_fraction=0.5)
+        if floor:  # online rows have no known return; the teachers' rows keep theirs
+            online = (batch["reward"] != 7.0) & (batch["reward"] != 9.0)
+            assert bool(torch.isinf(batch["return_to_go"][online]).all())
+            assert bool(torch.isfinite(batch["return_to_go"][~online]).all())
+    trainer.save(tmp_path / "run" / "checkpoint.pt")
+    joined = TD3Config(**{**SMALL, "batch_size": 100})
+    with pytest.raises(ValueError, match=r"trained with recovery_fraction=0.2, not 0.0"):
+        Trainer(make_task("toy_push"), joined, tmp_path / "run", expert=data, device="cpu").load(
+            tmp_path / "run" / "checkpoint.pt"
+        )
+    plain = TD3Config(**SMALL)
+    with pytest.raises(ValueError, match=r"needs training\.recovery_fraction > 0"):
+        Trainer(make_task("toy_push"), plain, tmp_path / "x", expert=data, recovery=data, device="cpu")
+    with pytest.raises(ValueError, match=r"recovery_fraction=0\.2 needs a recovery dataset"):
+        Trainer(make_task("toy_push"), config, tmp_path / "y", expert=data, device="cpu")
+    for settings, message in (
+        ({"recovery_fraction": 0.5}, r"expert_fraction=0.5 \+ recovery_fraction=0.5 leave no row"),
+        ({"batch_size": 512, "recovery_fraction": 0.4995}, "leave no row of a batch_size=512 batch"),
+        ({"batch_size": 64, "recovery_fraction": 0.005}, "gives no row of a batch_size=64 batch"),
+    ):
+        with pytest.raises(ValidationError, match=message):
+            TD3Config(**settings)
 
 
 def test_asymmetric_critic_sees_exact_observations_actor_noisy_ones(tmp_path: Path) -> None:

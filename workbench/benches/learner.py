@@ -75,7 +75,10 @@ def _bench_variant(
 ) -> dict:
     config = td3_config(preset, batch_size=batch_size, precision=precision, cuda_graph=graph)
     buffer_size = 4 * config.batch_size  # the update's cost does not depend on the capacity
-    small = config.model_copy(update={"num_envs": 1, "eval_episodes": 1, "buffer_size": buffer_size})
+    # recovery_fraction off: where a batch's rows come from does not change an update's cost
+    small = config.model_copy(
+        update={"num_envs": 1, "eval_episodes": 1, "buffer_size": buffer_size, "recovery_fraction": 0.0}
+    )
     with tempfile.TemporaryDirectory() as folder:
         agent = Trainer(make_task(preset.task, preset.task_config), small, Path(folder), device=device).agent
     agent.precision = precision  # timed as asked, not as the fallback would run it

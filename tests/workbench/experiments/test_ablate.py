@@ -17,7 +17,7 @@ from workbench.experiments.ablations import run_figure, run_figures
 from workbench.experiments.ablations.figures import ALL_FIGURES, FIGURES, build_figure
 from workbench.experiments.ablations.grid import cell_preset, dataset_id, ensure_dataset, run_key
 from workbench.experiments.ablations.teacher import evaluation_starts, start_distances
-from workbench.experiments.ablations.verdicts import FAILS, HOLDS, CellSummary, verdicts
+from workbench.experiments.ablations.verdicts import FAILS, HOLDS, NOT_MEASURED, CellSummary, verdicts
 from workbench.pipeline.training import td3_config
 from workbench.planning.sim_spec import CPU_SIM, SimSpec
 from workbench.presets import Preset, load_preset
@@ -99,8 +99,9 @@ def test_multimodality_turns_the_tasks_mode_terms_off(tiny_preset: Preset) -> No
 def _q4_cell(name: str, final: float, arm_share: float) -> CellSummary:
     none = [None, None]
     return CellSummary(
-        name, name, name, 2, [final, final], none, none, none, none, none, none, [1.0, 1.0],
-        {"arm": arm_share, "legs": 1 - arm_share}, [True, True], [],
+        name=name, label=name, value=name, seeds=2, final=[final, final], area=none, max_drop=none,
+        time_mean=none, time_std=none, teacher_time_mean=none, teacher_time_std=none, teacher_success=[1.0, 1.0],
+        dataset_mode_shares={"arm": arm_share, "legs": 1 - arm_share}, same_initial_states=[True, True], paired=[],
     )  # fmt: skip
 
 
@@ -116,6 +117,10 @@ def test_the_filter_is_judged_a_remedy_only_when_it_purifies_the_data_and_trains
         cells = {"single-mode": single, "multi-mode": multi, "multi-mode-filtered": filtered}
         remedy = verdicts("q4-multimodality", cells, "arm")[-1]
         assert "remedy" in remedy.claim and remedy.state == state
+    # a budget where not even single-mode data learns tells the data apart in neither claim
+    idle = {"single-mode": _q4_cell("single-mode", 0.0, 0.95), "multi-mode": multi}
+    idle["multi-mode-filtered"] = _q4_cell("multi-mode-filtered", 0.6, 0.9)
+    assert [v.state for v in verdicts("q4-multimodality", idle, "arm")[2:]] == [NOT_MEASURED, NOT_MEASURED]
 
 
 def test_a_cell_that_spells_out_a_default_shares_the_defaults_run(tiny_preset: Preset) -> None:
@@ -275,3 +280,10 @@ def test_figures_run_together_share_one_store_and_count_every_cell(
     assert q1["run_id"] == together["run_id"]
     progress = json.loads((tmp_path / "progress.json").read_text())
     assert (progress["done"], progress["total"], progress["stage"]) == (3, 3, "report")
+
+
+def test_a_preset_that_needs_recovery_data_is_refused_before_any_cell_runs(tmp_path: Path) -> None:
+    preset = load_preset("presets/spot_box_push_cpu_recovery.json")
+    with pytest.raises(ValueError, match="recovery_fraction needs a recovery dataset"):
+        run_figure("training", preset, TINY, "tiny", 1, CPU_SIM, tmp_path / "grid", command="test")
+    assert not (tmp_path / "grid").exists()

@@ -98,6 +98,10 @@ def run_grids(
         raise ValueError(f"workers={workers} must be >= 1")
     if len(outs) != len(figure_names):
         raise ValueError(f"{len(figure_names)} figures but {len(outs)} folders: give one folder per figure")
+    if td3_config(preset).recovery_fraction > 0:
+        raise ValueError(
+            f"preset {preset.name}: training.recovery_fraction needs a recovery dataset, which ablate does not collect"
+        )
     grids = [
         _plan(name, preset, budget, budget_name, seeds, sim, out) for name, out in zip(figure_names, outs, strict=True)
     ]

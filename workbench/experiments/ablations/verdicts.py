@@ -228,6 +228,9 @@ def _multimodality(cells: dict[str, CellSummary], mode: str) -> list[Verdict]:
     single_share, multi_share = intended_share(single, mode), intended_share(multi, mode)
     single_final, multi_final = CellSummary.mean(single.final), CellSummary.mean(multi.final)
     single_teacher, multi_teacher = single.teacher_success[0], multi.teacher_success[0]
+    # Where not even single-mode data learns, the budget is too short to tell the data apart:
+    # the training claims are not measured rather than failed.
+    learnt = None if single_final is None else single_final > NOTHING
     found = [
         _judge(
             "Switching the contact-mode terms off makes the data multi-modal",
@@ -245,7 +248,7 @@ def _multimodality(cells: dict[str, CellSummary], mode: str) -> list[Verdict]:
             "A policy trained on multi-modal data fails to learn",
             f"mean final success on multi-mode data <= {NOTHING} while single-mode data's > {NOTHING}",
             f"final success single {fmt(single_final)}, multi {fmt(multi_final)}",
-            lambda: None if not _both(single_final, multi_final) else multi_final <= NOTHING < single_final,
+            lambda: None if not _both(single_final, multi_final) or not learnt else multi_final <= NOTHING,
         ),
     ]
     filtered = cells.get("multi-mode-filtered")
@@ -262,7 +265,7 @@ def _multimodality(cells: dict[str, CellSummary], mode: str) -> list[Verdict]:
             f"final success multi {fmt(multi_final)}, filtered {fmt(filtered_final)}",
             lambda: (
                 None
-                if not _both(multi_share, filtered_share, multi_final, filtered_final)
+                if not _both(multi_share, filtered_share, multi_final, filtered_final) or not learnt
                 else filtered_share >= multi_share + 0.05 and filtered_final > multi_final + LITTLE_EFFECT
             ),
         ),
