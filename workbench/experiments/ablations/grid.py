@@ -5,20 +5,21 @@ Layout under the figure's folder `out`:
 - `grid.json`: the figure, preset, budget, seeds, backend and sample worlds' rollout
   options the folder was made for;
 - `cells/<cell>/seed-<s>/`: `preset.json` (the cell's preset variant: the base preset
-  with the cell's weight, planner and training overrides), `result.json` (its numbers;
-  written last, so it is the cell's done marker) and, for q1, the evaluation's episodes;
+  with the cell's weight, planner, contact-filter and training overrides),
+  `result.json` (its numbers; written last, so it is the cell's done marker) and, for
+  q1, the evaluation's episodes;
 - `progress.json`: cells done of cells planned, and what runs now (the page reads it);
 - `results.jsonl`, the figure's PNG and `report.md` (`workbench.experiments.ablations.report`).
 
 Datasets and training runs live in a store (`out` itself unless given), keyed by the
 settings that make them: `datasets/<id>/` by task, weights, planner, size, tiles, seed,
-backend and the sample worlds' rollout options (where set); `runs/<id>/` by the cell's
-effective TD3 settings, its dataset, steps, seed and backend. So cells (and figures
-sharing a store) that need the same dataset or the same training run share it, and a
-rerun skips what is finished and resumes the rest: collection resumes its dataset folder,
-training its `checkpoint.pt`. Each dataset and run folder is built under an exclusive
-file lock, so cells running side by side (`workers` > 1, or two figures on one store)
-wait for a shared one instead of racing.
+backend, the sample worlds' rollout options and the contact filter (each where set);
+`runs/<id>/` by the cell's effective TD3 settings, its dataset, steps, seed and
+backend. So cells (and figures sharing a store) that need the same dataset or the
+same training run share it, and a rerun skips what is finished and resumes the rest:
+collection resumes its dataset folder, training its `checkpoint.pt`. Each dataset and
+run folder is built under an exclusive file lock, so cells running side by side
+(`workers` > 1, or two figures on one store) wait for a shared one instead of racing.
 """
 
 from __future__ import annotations
