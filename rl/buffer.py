@@ -2,8 +2,8 @@
 
 `ReplayBuffer` is the online ring buffer; `ExpertBuffer` holds an SMPC dataset (the
 expert data, or recovery data kept apart), sampled uniformly. All yield the same batch
-layout, so mixing is a concatenation: `MixedReplay` draws an update's batch from them. Terminated and truncated are kept
-apart: only termination stops the bootstrap.
+layout, so mixing is a concatenation: `MixedReplay` draws an update's batch from them.
+Terminated and truncated are kept apart: only termination stops the bootstrap.
 """
 
 from __future__ import annotations
@@ -108,8 +108,8 @@ class MixedReplay:
         self.expert = expert
         self.recovery = recovery
         self.batch_size = config.batch_size
-        self.expert_fraction = config.expert_fraction
-        self.recovery_size = round(config.batch_size * config.recovery_fraction) if recovery is not None else 0
+        self.expert_rows = config.expert_rows
+        self.recovery_rows = config.recovery_rows if recovery is not None else 0
         self.return_floor = config.expert_return_floor
 
     def sample(self, mixing: bool, generator: torch.Generator | None = None) -> dict[str, torch.Tensor]:
@@ -120,9 +120,9 @@ class MixedReplay:
         return self._draw(mixing, lambda source, n: source.sample_in_graph(n))
 
     def _draw(self, mixing: bool, draw: Callable[[ReplayBuffer, int], dict[str, torch.Tensor]]) -> dict:
-        expert_size = round(self.batch_size * self.expert_fraction) if mixing else 0
-        online_size = self.batch_size - expert_size - self.recovery_size
-        sources = [(self.online, online_size), (self.expert, expert_size), (self.recovery, self.recovery_size)]
+        expert_size = self.expert_rows if mixing else 0
+        online_size = self.batch_size - expert_size - self.recovery_rows
+        sources = [(self.online, online_size), (self.expert, expert_size), (self.recovery, self.recovery_rows)]
         parts = [draw(source, n) for source, n in sources if n > 0]
         if self.return_floor and online_size > 0:  # online returns are not known
             parts[0]["return_to_go"] = torch.full_like(parts[0]["reward"], -torch.inf)

@@ -11,8 +11,8 @@ augmented actor-critic, Wilcox et al. 2022), so the critic cannot value the teac
 actions below what they achieved while the learner's own policy still fails. Nor is
 `recovery_fraction`: the teacher's transitions from a trained policy's states (`train
 --recovery-dataset`) in a buffer of their own, a share of every batch for the whole run,
-so that data outlives the phase-out. The reward
-the learner sees is the task's sparse reward, times `reward_scale`; nothing dense.
+so that data outlives the phase-out. The reward the learner sees is the task's sparse
+reward, times `reward_scale`; nothing dense.
 """
 
 from __future__ import annotations
@@ -115,9 +115,9 @@ class TD3Config(StrictModel):
                 f"exploration_noise_max={self.exploration_noise_max}"
             )
         if self.recovery_fraction > 0:
-            # as MixedReplay rounds them: every source the settings name gets rows of each batch
-            recovery_rows = round(self.batch_size * self.recovery_fraction)
-            online_rows = self.batch_size - round(self.batch_size * self.expert_fraction) - recovery_rows
+            # every source the settings name gets rows of each batch
+            recovery_rows = self.recovery_rows
+            online_rows = self.batch_size - self.expert_rows - recovery_rows
             if recovery_rows < 1:
                 raise ValueError(
                     f"recovery_fraction={self.recovery_fraction} gives no row of a batch_size={self.batch_size} "
@@ -129,6 +129,16 @@ class TD3Config(StrictModel):
                     f"row of a batch_size={self.batch_size} batch to the online buffer: their sum must be < 1"
                 )
         return self
+
+    @property
+    def expert_rows(self) -> int:
+        """Rows of a batch from the expert data while it is mixed in (`rl.buffer.MixedReplay`)."""
+        return round(self.batch_size * self.expert_fraction)
+
+    @property
+    def recovery_rows(self) -> int:
+        """Rows of every batch from recovery data kept apart."""
+        return round(self.batch_size * self.recovery_fraction)
 
 
 def for_task(task: str, **overrides: object) -> TD3Config:

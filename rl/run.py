@@ -44,8 +44,8 @@ class TrainingRun:
     `dataset`: the expert data (None: none); `recovery`: a second dataset of the same
     teacher, planned from states a policy visited (`collect --from-policy`), joined to the
     expert buffer (the teacher's numbers stay the first dataset's), or, with
-    `training.recovery_fraction`, kept in a buffer of its own that outlives the phase-out. Under torchrun,
-    `group` and `device` are this rank's (`rl.distributed.from_torchrun`). `progress`: the
+    `training.recovery_fraction`, kept in a buffer of its own that outlives the phase-out.
+    Under torchrun, `group` and `device` are this rank's (`rl.distributed.from_torchrun`). `progress`: the
     bar on stderr (off where several runs share one terminal)."""
 
     out: Path

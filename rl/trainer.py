@@ -127,14 +127,13 @@ class Trainer:
         sizes = transition_sizes(actor_size, critic_size, action_size)
         self.window = NStepWindow(config.n_step, config.gamma)
         self.buffer = ReplayBuffer(config.buffer_size, sizes, self.device)
-        self.expert: ExpertBuffer | None = None
-        if expert is not None and config.expert_mixing:
-            replay = nstep_dataset(expert, config.n_step, config.gamma, with_return_to_go=config.expert_return_floor)
-            self.expert = ExpertBuffer(replay, self.device)
-        self.recovery: ExpertBuffer | None = None
-        if recovery is not None:
-            replay = nstep_dataset(recovery, config.n_step, config.gamma, with_return_to_go=config.expert_return_floor)
-            self.recovery = ExpertBuffer(replay, self.device)
+
+        def teacher_buffer(data: dict[str, torch.Tensor]) -> ExpertBuffer:
+            replay = nstep_dataset(data, config.n_step, config.gamma, with_return_to_go=config.expert_return_floor)
+            return ExpertBuffer(replay, self.device)
+
+        self.expert = teacher_buffer(expert) if expert is not None and config.expert_mixing else None
+        self.recovery = teacher_buffer(recovery) if recovery is not None else None
         self.replay = MixedReplay(self.buffer, self.expert, config, self.recovery)
         critic_input_size = critic_size if config.asymmetric else actor_size
         self.agent = TD3Agent(

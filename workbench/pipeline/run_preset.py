@@ -31,7 +31,7 @@ from tasks.sim import Backend
 from workbench.collection.collect import CollectSettings, collect
 from workbench.pipeline.budgets import BUDGETS, Budget
 from workbench.pipeline.report import write_report
-from workbench.pipeline.training import td3_config, train_preset
+from workbench.pipeline.training import refuse_recovery_training, train_preset
 from workbench.planning.loop import PlanningLoop
 from workbench.planning.sim_spec import CPU_SIM, SimSpec
 from workbench.presets import Preset
@@ -69,11 +69,7 @@ def run_preset(
     for name, value in (("samples", samples), ("train_steps", train_steps)):
         if value is not None and value < 1:
             raise ValueError(f"{name}={value} must be >= 1")
-    if td3_config(preset).recovery_fraction > 0:
-        raise ValueError(
-            f"preset {preset.name}: training.recovery_fraction needs a recovery dataset, which run-preset does not "
-            "collect: `collect --from-policy` it, then `train --recovery-dataset`"
-        )
+    refuse_recovery_training(preset, "run-preset")
     budget = BUDGETS[budget_name]
     budget = replace(budget, samples=samples or budget.samples, train_steps=train_steps or budget.train_steps)
     out.mkdir(parents=True, exist_ok=True)

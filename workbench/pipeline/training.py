@@ -14,6 +14,16 @@ def td3_config(preset: Preset, **overrides: object) -> TD3Config:
     return for_task(preset.task, **{**preset.training, **{k: v for k, v in overrides.items() if v is not None}})
 
 
+def refuse_recovery_training(preset: Preset, command: str) -> None:
+    """`command` collects only the teacher's own dataset, so a preset whose training needs
+    recovery data (`training.recovery_fraction`) is refused before anything runs."""
+    if td3_config(preset).recovery_fraction > 0:
+        raise ValueError(
+            f"preset {preset.name}: training.recovery_fraction needs a recovery dataset, which {command} does not "
+            "collect: `collect --from-policy` it, then `train --recovery-dataset`"
+        )
+
+
 def train_preset(preset: Preset, run: TrainingRun, **overrides: object) -> dict:
     """`rl.run.train` on the preset's task with its settings (and `overrides` over them);
     `run.json` names the preset."""

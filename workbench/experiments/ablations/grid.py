@@ -48,7 +48,7 @@ from workbench.collection.collect import CollectSettings, TeacherStalled, collec
 from workbench.experiments.ablation_budgets import AblationBudget
 from workbench.experiments.ablations.figures import Cell, Figure, build_figure
 from workbench.experiments.ablations.teacher import EVALUATION_WORLDS, teacher_on_episodes
-from workbench.pipeline.training import td3_config, train_preset
+from workbench.pipeline.training import refuse_recovery_training, td3_config, train_preset
 from workbench.planning.sim_spec import SimSpec
 from workbench.presets import Preset
 
@@ -99,10 +99,7 @@ def run_grids(
         raise ValueError(f"workers={workers} must be >= 1")
     if len(outs) != len(figure_names):
         raise ValueError(f"{len(figure_names)} figures but {len(outs)} folders: give one folder per figure")
-    if td3_config(preset).recovery_fraction > 0:
-        raise ValueError(
-            f"preset {preset.name}: training.recovery_fraction needs a recovery dataset, which ablate does not collect"
-        )
+    refuse_recovery_training(preset, "ablate")
     grids = [
         _plan(name, preset, budget, budget_name, seeds, sim, out) for name, out in zip(figure_names, outs, strict=True)
     ]
