@@ -84,6 +84,7 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
     page.add_argument("--port", type=int, default=8097)
     page.add_argument("--no-browser", action="store_true", help="no Chromium tab: the server's cost alone")
     page.add_argument("--keep-real-time", action="store_true", help="the page as served with serve's --keep-real-time")
+    add_rollout_flags(page, iterations=False)
     page.add_argument("--out", help="append JSON lines here")
     page.set_defaults(run=cmd_bench_ui)
 

@@ -10,10 +10,13 @@ command that takes one spells, bounds and explains it the same way. Nothing buil
 
 from __future__ import annotations
 
+from typing import Literal
+
 from pydantic import BaseModel, Field
 
 from tasks.ranges import MAX_WIDEN_FACTOR
 from tasks.sim import Backend
+from workbench.planning.sim_spec import INTEGRATORS
 
 SECONDS = {"unit": "seconds"}
 
@@ -32,6 +35,9 @@ class Options(BaseModel):
         "default the robot's)",
     )
     rollout_iterations: int = Field(ge=1, description="cap the solver's iterations in the sample worlds only")
+    rollout_integrator: Literal[tuple(INTEGRATORS)] = Field(  # type: ignore[valid-type]
+        description="the sample worlds' integrator only (default the robot's: implicitfast); euler is cheaper per step"
+    )
     shard_samples: int = Field(ge=1, description="samples per dataset shard")
     handover_max_s: float = Field(
         gt=0,

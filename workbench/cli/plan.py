@@ -41,6 +41,7 @@ def cmd_plan(args: argparse.Namespace) -> int:
     from tasks.registry import make_task
     from workbench.benches.sim import device_name
     from workbench.planning.loop import PlanningLoop
+    from workbench.planning.sim_spec import integrator_name
 
     if args.preset:
         preset = load_preset(args.preset)
@@ -77,6 +78,7 @@ def cmd_plan(args: argparse.Namespace) -> int:
         "samples_per_tile": config.samples_per_tile,
         "rollout_solver_iterations": loop.rollouts.model.opt.iterations,
         "rollout_substeps": loop.rollouts.physics_substeps,
+        "rollout_integrator": integrator_name(loop.rollouts.model),
         **stats.summary(),
     }
     emit(summary, args.out)

@@ -90,6 +90,7 @@ def sim_spec(args: argparse.Namespace) -> SimSpec:
         args.backend,
         rollout_substeps=getattr(args, "rollout_substeps", None),
         rollout_solver_iterations=getattr(args, "rollout_iterations", None),
+        rollout_integrator=getattr(args, "rollout_integrator", None),
     )
 
 
@@ -98,3 +99,4 @@ def add_rollout_flags(parser: argparse.ArgumentParser, *, iterations: bool = Tru
     if iterations:
         add_field_flag(parser, Options, "rollout_iterations", metavar="N")
     add_field_flag(parser, Options, "rollout_substeps", metavar="N")
+    add_field_flag(parser, Options, "rollout_integrator")

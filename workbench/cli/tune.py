@@ -99,6 +99,7 @@ def cmd_tune(args: argparse.Namespace) -> int:
         startup_trials=args.startup_trials,
         max_wall_s=args.max_wall_s,
         rollout_substeps=args.rollout_substeps,
+        rollout_integrator=args.rollout_integrator,
     )
     result = run_search(request, log=lambda line: print(line, flush=True))
     if args.freeze_into and "preset" in result:

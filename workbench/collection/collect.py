@@ -61,7 +61,7 @@ from tasks.robots.base import CONTROL_DT
 from workbench.collection.handover import Handover, PolicyStarts
 from workbench.planning.assembly import assemble
 from workbench.planning.seeds import HANDOVER_SEED_OFFSET, SEED_STRIDE
-from workbench.planning.sim_spec import CPU_SIM, SimSpec
+from workbench.planning.sim_spec import CPU_SIM, RolloutOptions, SimSpec
 from workbench.presets import Preset
 
 log = logging.getLogger(__name__)
@@ -349,7 +349,7 @@ def open_dataset(preset: Preset, settings: CollectSettings, out: Path) -> Manife
             f"{out} was collected with --seed {manifest.seed}, not {settings.seed}: resume it with "
             f"--seed {manifest.seed} or choose another --out"
         )
-    recorded = {name: manifest.planner.get(name) for name in ("rollout_substeps", "rollout_solver_iterations")}
+    recorded = {name: manifest.planner.get(name) for name in RolloutOptions().named()}
     asked = {name: settings.sim.rollout.record().get(name) for name in recorded}
     if recorded != asked:
         raise DatasetError(

@@ -304,6 +304,7 @@ class SearchRequest:
     startup_trials: int = 10
     max_wall_s: float | None = None
     rollout_substeps: int | None = None
+    rollout_integrator: str | None = None
 
 
 def search_settings(request: SearchRequest) -> SearchSettings:
@@ -394,7 +395,9 @@ def _search(request: SearchRequest, settings: SearchSettings, log) -> dict[str, 
         )
     if records:
         log(f"resuming: {len(records)} trial(s) in {trials_path}")
-    sim = SimSpec.of(settings.backend, rollout_substeps=request.rollout_substeps)  # every candidate plans alike
+    sim = SimSpec.of(  # every candidate plans alike
+        settings.backend, rollout_substeps=request.rollout_substeps, rollout_integrator=request.rollout_integrator
+    )
     started = time.perf_counter()
     while len(records) < request.trials:
         if request.max_wall_s is not None and time.perf_counter() - started > request.max_wall_s:

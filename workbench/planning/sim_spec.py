@@ -3,7 +3,8 @@
 One `SimSpec` is built at the boundary (a command's flags, the page's options, a stored
 tune request) and passed whole to the headless loop, the collector and the page's
 planner, so none of them rebuilds it from loose values and each setting has one name:
-`backend`, `device`, `nthread`, `rollout.substeps`, `rollout.solver_iterations`.
+`backend`, `device`, `nthread`, `rollout.substeps`, `rollout.solver_iterations`,
+`rollout.integrator`.
 How many worlds run is not a simulator setting and is not here: the preset's
 `planner.samples_per_tile` (K) and a collection's `tiles` (M) own it, so the count has
 one source and a SimSpec can be shared between a K=8 page and a K=256 collection.
@@ -19,37 +20,64 @@ import mujoco
 from tasks.robots.base import CONTROL_DT
 from tasks.sim import Backend
 
+# MuJoCo's integrators by the names the CLI and the summaries use.
+INTEGRATORS: dict[str, mujoco.mjtIntegrator] = {
+    "euler": mujoco.mjtIntegrator.mjINT_EULER,
+    "implicitfast": mujoco.mjtIntegrator.mjINT_IMPLICITFAST,
+    "implicit": mujoco.mjtIntegrator.mjINT_IMPLICIT,
+    "rk4": mujoco.mjtIntegrator.mjINT_RK4,
+}
+
+
+def integrator_name(model: mujoco.MjModel) -> str:
+    """The name `INTEGRATORS` gives `model`'s integrator."""
+    return next(name for name, value in INTEGRATORS.items() if value == model.opt.integrator)
+
 
 @dataclass(frozen=True)
 class RolloutOptions:
     """How the sample worlds' physics differs from the plant's (None: the scene's own).
 
-    Both change the sample worlds only, at the price of a planning model that differs from
+    Each changes the sample worlds only, at the price of a planning model that differs from
     the plant. `solver_iterations` caps the constraint solver's iterations: on the GPU the
     K worlds iterate until the slowest converges, so the cap bounds a replan's cost.
     `substeps` takes fewer, longer physics steps per control step (1 x 0.02 s instead of
     Spot's 2 x 0.01 s): the planner is physics-bound, so this is the lever on its speed (a
-    CPU probe: Spot walks the same to within 3 cm over 5 s)."""
+    CPU probe: Spot walks the same to within 3 cm over 5 s). `integrator` swaps the
+    scene's integrator (Spot's and G1's `implicitfast`) for another of `INTEGRATORS`:
+    semi-implicit `euler` skips factorising the damped mass matrix every step, which is
+    about 40% of a Spot box-push step on the CPU (docs/BENCHMARKS.md)."""
 
     substeps: int | None = None
     solver_iterations: int | None = None
+    integrator: str | None = None
+
+    def __post_init__(self) -> None:
+        if self.integrator is not None and self.integrator not in INTEGRATORS:
+            raise ValueError(f"rollout integrator {self.integrator!r} is not one of {', '.join(INTEGRATORS)}")
 
     def model(self, plant: mujoco.MjModel) -> mujoco.MjModel:
         """The plant's model, or a copy with these options applied."""
-        if self.solver_iterations is None and self.substeps is None:
+        if self.solver_iterations is None and self.substeps is None and self.integrator is None:
             return plant
         model = copy.deepcopy(plant)
         if self.solver_iterations is not None:
             model.opt.iterations = self.solver_iterations
         if self.substeps is not None:
             model.opt.timestep = CONTROL_DT / self.substeps
+        if self.integrator is not None:
+            model.opt.integrator = INTEGRATORS[self.integrator]
         return model
 
-    def named(self) -> dict[str, int | None]:
+    def named(self) -> dict[str, int | str | None]:
         """Every option (None: the scene's own), under the names the CLI and the summaries use."""
-        return {"rollout_substeps": self.substeps, "rollout_solver_iterations": self.solver_iterations}
+        return {
+            "rollout_substeps": self.substeps,
+            "rollout_solver_iterations": self.solver_iterations,
+            "rollout_integrator": self.integrator,
+        }
 
-    def record(self) -> dict[str, int]:
+    def record(self) -> dict[str, int | str]:
         """The options that are set, by `named`'s names."""
         return {name: value for name, value in self.named().items() if value is not None}
 
@@ -73,9 +101,12 @@ class SimSpec:
         rollout_substeps: int | None = None,
         rollout_solver_iterations: int | None = None,
         nthread: int | None = None,
+        rollout_integrator: str | None = None,
     ) -> SimSpec:
         """From the flat values a command line or a stored request holds."""
-        rollout = RolloutOptions(substeps=rollout_substeps, solver_iterations=rollout_solver_iterations)
+        rollout = RolloutOptions(
+            substeps=rollout_substeps, solver_iterations=rollout_solver_iterations, integrator=rollout_integrator
+        )
         return cls(backend=backend, device=device, nthread=nthread, rollout=rollout)
 
 

@@ -17,7 +17,7 @@ from workbench.collection.collect import Collector, CollectSettings, collect, op
 from workbench.planning.assembly import assemble
 from workbench.planning.live import LivePlanner
 from workbench.planning.loop import PlanningLoop
-from workbench.planning.sim_spec import RolloutOptions, SimSpec
+from workbench.planning.sim_spec import RolloutOptions, SimSpec, integrator_name
 from workbench.planning.smpc import PlannerConfig
 from workbench.presets import Preset
 
@@ -39,6 +39,18 @@ def test_rollout_options_change_the_sample_worlds_only() -> None:
     plain = task.build_model()
     assert parts.plant.model.opt.iterations == plain.opt.iterations
     assert parts.plant.model.opt.timestep == plain.opt.timestep
+
+
+def test_a_rollout_integrator_reaches_the_sample_worlds_only() -> None:
+    task = make_task("spot_reach")
+    sim = SimSpec.of(rollout_integrator="euler")
+    parts = assemble(task, cost_model("spot_reach"), SMALL, tiles=1, sim=sim)
+    assert integrator_name(parts.rollouts.model) == "euler"
+    assert integrator_name(parts.plant.model) == integrator_name(task.build_model()) == "implicitfast"
+    assert sim.rollout.record() == {"rollout_integrator": "euler"}
+    assert RolloutOptions().model(parts.plant.model) is parts.plant.model  # nothing set: the plant's own
+    with pytest.raises(ValueError, match="rollout integrator 'eulr' is not one of euler"):
+        RolloutOptions(integrator="eulr")
 
 
 def test_every_tile_plans_with_its_plant_worlds_object() -> None:
@@ -72,3 +84,6 @@ def test_collection_records_its_rollout_options_and_a_resume_must_match(tmp_path
     assert manifest.samples >= 20 and manifest.planner["rollout_substeps"] == 1
     with pytest.raises(DatasetError, match="rollout options"):
         open_dataset(preset, CollectSettings(samples=40, tiles=2), out)
+    euler = SimSpec.of(rollout_substeps=1, rollout_integrator="euler")
+    with pytest.raises(DatasetError, match="rollout_integrator"):
+        open_dataset(preset, CollectSettings(samples=40, tiles=2, sim=euler), out)
