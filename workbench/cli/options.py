@@ -36,7 +36,8 @@ class Options(BaseModel):
     )
     rollout_iterations: int = Field(ge=1, description="cap the solver's iterations in the sample worlds only")
     rollout_integrator: Literal[tuple(INTEGRATORS)] = Field(  # type: ignore[valid-type]
-        description="the sample worlds' integrator only (default the robot's: implicitfast); euler is cheaper per step"
+        description="the sample worlds' integrator only (default the scene's: implicitfast for Spot); "
+        "euler is cheaper per step"
     )
     shard_samples: int = Field(ge=1, description="samples per dataset shard")
     handover_max_s: float = Field(

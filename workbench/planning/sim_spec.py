@@ -44,7 +44,7 @@ class RolloutOptions:
     `substeps` takes fewer, longer physics steps per control step (1 x 0.02 s instead of
     Spot's 2 x 0.01 s): the planner is physics-bound, so this is the lever on its speed (a
     CPU probe: Spot walks the same to within 3 cm over 5 s). `integrator` swaps the
-    scene's integrator (Spot's and G1's `implicitfast`) for another of `INTEGRATORS`:
+    scene's integrator (Spot's `implicitfast`; G1's is already `euler`) for another of `INTEGRATORS`:
     semi-implicit `euler` skips factorising the damped mass matrix every step, which is
     about 40% of a Spot box-push step on the CPU (docs/BENCHMARKS.md)."""
 
