@@ -215,8 +215,8 @@ class Task(ABC):
         groups = self.robot.part_groups
         if self.object_body is None:
             return torch.zeros(env.nworld, len(groups), dtype=torch.bool, device=env.device)
-        found = [sum(env.sensor(f"contact_{group}_{i}")[:, 0] for i in range(len(groups[group]))) for group in groups]
-        return torch.stack(found, dim=1) > 0
+        sensors = tuple(tuple(f"contact_{group}_{i}" for i in range(len(parts))) for group, parts in groups.items())
+        return env.sensor_sums(sensors) > 0
 
     def contact_mode(self, env: Env) -> torch.Tensor:
         """(nworld,) ContactMode of the current step."""

@@ -93,6 +93,7 @@ class Env:
             self.model.sensor(i).name: (int(self.model.sensor_adr[i]), int(self.model.sensor_dim[i]))
             for i in range(self.model.nsensor)
         }
+        self._sensor_sums: dict[tuple[tuple[str, ...], ...], tuple[torch.Tensor, torch.Tensor]] = {}
         arm = task.robot.arm_actuators
         joints = self.model.actuator_trnid[arm.start : arm.stop, 0]
         # qpos addresses of the arm's joints, made once (observations read them inside captured steps)
@@ -107,6 +108,32 @@ class Env:
         except KeyError:
             raise KeyError(f"sensor {name!r} not in the {self.task.name} scene") from None
         return self.sim.sensordata[:, address : address + dim].float()
+
+    def sensor_sums(self, groups: tuple[tuple[str, ...], ...]) -> torch.Tensor:
+        """(nworld, len(groups)) float32: per group, the sum of its sensors' first values.
+
+        One gather and one product however many sensors: the planner's rollouts ask for the
+        robot's contact groups every step, and per-sensor reads were a tenth of a CPU
+        control step's tensor operations. The index and the group matrix are made on the
+        first call (eagerly: a captured step is recorded after eager runs) and kept."""
+        made = self._sensor_sums.get(groups)
+        if made is None:
+            addresses = [self._sensor_address(name) for group in groups for name in group]
+            index = torch.as_tensor(addresses, dtype=torch.long, device=self.device)
+            membership = torch.zeros(len(addresses), len(groups), device=self.device)
+            row = 0
+            for column, group in enumerate(groups):
+                membership[row : row + len(group), column] = 1.0
+                row += len(group)
+            made = self._sensor_sums[groups] = (index, membership)
+        index, membership = made
+        return self.sim.sensordata.index_select(1, index).float() @ membership
+
+    def _sensor_address(self, name: str) -> int:
+        try:
+            return self._sensors[name][0]
+        except KeyError:
+            raise KeyError(f"sensor {name!r} not in the {self.task.name} scene") from None
 
     def position_sensors(self) -> tuple[str, ...]:
         """Names of the scene's world-position sensors (base, hands, objects): its key points."""
