@@ -162,6 +162,17 @@ def test_contact_mode_labels_the_touching_part_group() -> None:
     assert env.task.contact_mode(env).tolist() == [ContactMode.ARM, ContactMode.NONE]
 
 
+def test_sensor_sums_add_each_groups_first_values() -> None:
+    env = Env(make_task("spot_box_push"), "mujoco", nworld=3)
+    env.sim.sensordata.uniform_(0.0, 5.0)  # any values: the sums must match the named reads
+    groups = (("contact_legs_0", "contact_legs_1", "contact_legs_3"), ("contact_arm_0",), ("box_pos", "base_pos"))
+    expected = torch.stack([sum(env.sensor(name)[:, 0] for name in group) for group in groups], dim=1)
+    torch.testing.assert_close(env.sensor_sums(groups), expected)
+    torch.testing.assert_close(env.sensor_sums(groups), expected)  # the kept index, read again
+    with pytest.raises(KeyError, match="sensor 'no_such' not in the spot_box_push scene"):
+        env.sensor_sums((("no_such",),))
+
+
 @pytest.mark.parametrize("name", ["spot_box_push", "g1_box_push"])
 def test_state_round_trip_replays_identically(name: str) -> None:
     """get_state/set_state carries everything (physics, command, policy memory, goal)."""
