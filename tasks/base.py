@@ -10,6 +10,7 @@ backends. Dense SMPC costs are not here: they live in `costs/<task>.py`.
 
 from __future__ import annotations
 
+import functools
 import math
 from abc import ABC, abstractmethod
 from enum import IntEnum
@@ -170,11 +171,20 @@ class Task(ABC):
         spec.add_key(name="home", qpos=qpos.tolist(), ctrl=ctrl.tolist())
         return spec.compile()
 
+    @functools.cached_property
+    def contact_sensors(self) -> tuple[tuple[str, ...], ...]:
+        """Per part group (in `robot.part_groups`' order), the names of its contact sensors
+        with the object: one per member body or subtree."""
+        return tuple(
+            tuple(f"contact_{group}_{i}" for i in range(len(members)))
+            for group, members in self.robot.part_groups.items()
+        )
+
     def _add_contact_sensors(self, spec: mujoco.MjSpec) -> None:
-        for group, members in self.robot.part_groups.items():
-            for i, member in enumerate(members):
+        for names, members in zip(self.contact_sensors, self.robot.part_groups.values(), strict=True):
+            for name, member in zip(names, members, strict=True):
                 sensor = spec.add_sensor(
-                    name=f"contact_{group}_{i}",
+                    name=name,
                     type=mujoco.mjtSensor.mjSENS_CONTACT,
                     objtype=mujoco.mjtObj.mjOBJ_XBODY if member.startswith("subtree:") else mujoco.mjtObj.mjOBJ_BODY,
                     objname=member.removeprefix("subtree:"),
@@ -215,8 +225,7 @@ class Task(ABC):
         groups = self.robot.part_groups
         if self.object_body is None:
             return torch.zeros(env.nworld, len(groups), dtype=torch.bool, device=env.device)
-        sensors = tuple(tuple(f"contact_{group}_{i}" for i in range(len(parts))) for group, parts in groups.items())
-        return env.sensor_sums(sensors) > 0
+        return env.sensor_sums(self.contact_sensors) > 0
 
     def contact_mode(self, env: Env) -> torch.Tensor:
         """(nworld,) ContactMode of the current step."""

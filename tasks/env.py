@@ -103,10 +103,7 @@ class Env:
     # --- reading ------------------------------------------------------------------------
     def sensor(self, name: str) -> torch.Tensor:
         """(nworld, dim) view of one named sensor, as float32."""
-        try:
-            address, dim = self._sensors[name]
-        except KeyError:
-            raise KeyError(f"sensor {name!r} not in the {self.task.name} scene") from None
+        address, dim = self._sensor_slot(name)
         return self.sim.sensordata[:, address : address + dim].float()
 
     def sensor_sums(self, groups: tuple[tuple[str, ...], ...]) -> torch.Tensor:
@@ -118,7 +115,7 @@ class Env:
         first call (eagerly: a captured step is recorded after eager runs) and kept."""
         made = self._sensor_sums.get(groups)
         if made is None:
-            addresses = [self._sensor_address(name) for group in groups for name in group]
+            addresses = [self._sensor_slot(name)[0] for group in groups for name in group]
             index = torch.as_tensor(addresses, dtype=torch.long, device=self.device)
             membership = torch.zeros(len(addresses), len(groups), device=self.device)
             row = 0
@@ -129,9 +126,10 @@ class Env:
         index, membership = made
         return self.sim.sensordata.index_select(1, index).float() @ membership
 
-    def _sensor_address(self, name: str) -> int:
+    def _sensor_slot(self, name: str) -> tuple[int, int]:
+        """(address in sensordata, dimension) of a named sensor."""
         try:
-            return self._sensors[name][0]
+            return self._sensors[name]
         except KeyError:
             raise KeyError(f"sensor {name!r} not in the {self.task.name} scene") from None
 

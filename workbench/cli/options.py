@@ -10,13 +10,11 @@ command that takes one spells, bounds and explains it the same way. Nothing buil
 
 from __future__ import annotations
 
-from typing import Literal
-
 from pydantic import BaseModel, Field
 
 from tasks.ranges import MAX_WIDEN_FACTOR
 from tasks.sim import Backend
-from workbench.planning.sim_spec import INTEGRATORS
+from workbench.planning.sim_spec import Integrator
 
 SECONDS = {"unit": "seconds"}
 
@@ -35,7 +33,7 @@ class Options(BaseModel):
         "default the robot's)",
     )
     rollout_iterations: int = Field(ge=1, description="cap the solver's iterations in the sample worlds only")
-    rollout_integrator: Literal[tuple(INTEGRATORS)] = Field(  # type: ignore[valid-type]
+    rollout_integrator: Integrator = Field(
         description="the sample worlds' integrator only (default the scene's: implicitfast for Spot); "
         "euler is cheaper per step"
     )

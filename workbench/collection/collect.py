@@ -18,7 +18,7 @@ its episode as invalid (counted, never stored), and a teacher that finishes
 `TeacherStalled`: more of the same would never reach the target.
 
 With rollout options (`SimSpec.rollout`, the `--rollout-*` flags of
-`smpc2rl plan`) the sample worlds use coarser physics, and since the committed steps are
+`smpc2rl collect`) the sample worlds use other physics, and since the committed steps are
 the elite rollout's own, so do the stored transitions; the manifest records the options
 and a resume refuses other ones. With policy starts (`collect --from-policy`, recovery
 data) each episode begins where a trained policy hands over (`collection.handover`); the
@@ -61,7 +61,7 @@ from tasks.robots.base import CONTROL_DT
 from workbench.collection.handover import Handover, PolicyStarts
 from workbench.planning.assembly import assemble
 from workbench.planning.seeds import HANDOVER_SEED_OFFSET, SEED_STRIDE
-from workbench.planning.sim_spec import CPU_SIM, RolloutOptions, SimSpec
+from workbench.planning.sim_spec import CPU_SIM, SimSpec
 from workbench.presets import Preset
 
 log = logging.getLogger(__name__)
@@ -349,8 +349,8 @@ def open_dataset(preset: Preset, settings: CollectSettings, out: Path) -> Manife
             f"{out} was collected with --seed {manifest.seed}, not {settings.seed}: resume it with "
             f"--seed {manifest.seed} or choose another --out"
         )
-    recorded = {name: manifest.planner.get(name) for name in RolloutOptions().named()}
-    asked = {name: settings.sim.rollout.record().get(name) for name in recorded}
+    asked = settings.sim.rollout.named()
+    recorded = {name: manifest.planner.get(name) for name in asked}
     if recorded != asked:
         raise DatasetError(
             f"{out} was collected with rollout options {recorded}, not {asked}: resume it with those "

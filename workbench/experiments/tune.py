@@ -40,7 +40,7 @@ from tasks.records import append_record, read_records
 from tasks.registry import make_task
 from workbench.migration import planner_in_todays_form
 from workbench.planning.seeds import SEED_STRIDE
-from workbench.planning.sim_spec import SimSpec
+from workbench.planning.sim_spec import Integrator, SimSpec
 from workbench.planning.smpc import PlannerConfig
 from workbench.presets import Preset, save_preset
 
@@ -241,6 +241,9 @@ class SearchSettings(BaseModel):
     startup_trials: int = Field(ge=0)
     sampler: str
     dimensions: list[dict[str, Any]]
+    rollout: dict[str, int | str] = Field(
+        default_factory=dict, description="the sample worlds' physics where not the scene's (RolloutOptions.record)"
+    )
 
 
 def read_trials(path: Path) -> list[dict]:
@@ -304,7 +307,13 @@ class SearchRequest:
     startup_trials: int = 10
     max_wall_s: float | None = None
     rollout_substeps: int | None = None
-    rollout_integrator: str | None = None
+    rollout_integrator: Integrator | None = None
+
+    def sim(self) -> SimSpec:
+        """Where every candidate plans: the backend and the sample worlds' physics."""
+        return SimSpec.of(
+            self.backend, rollout_substeps=self.rollout_substeps, rollout_integrator=self.rollout_integrator
+        )
 
 
 def search_settings(request: SearchRequest) -> SearchSettings:
@@ -331,6 +340,7 @@ def search_settings(request: SearchRequest) -> SearchSettings:
         startup_trials=request.startup_trials,
         sampler=f"optuna {optuna.__version__} TPESampler(multivariate), reseeded per trial from (seed, trial number)",
         dimensions=[vars(d) for d in _dimensions(preset.task, planner, request.search_planner)],
+        rollout=request.sim().rollout.record(),
     )
 
 
@@ -349,6 +359,7 @@ def _check_same_search(folder: Path, settings: SearchSettings) -> None:
         stored["planner"] = json.loads(PlannerConfig(**planner).model_dump_json())
     fresh = json.loads(settings.model_dump_json())
     stored.pop("sampler", None), fresh.pop("sampler", None)  # an optuna upgrade keeps the folder usable
+    stored.setdefault("rollout", {})  # stored before rollout options were recorded: the scene's physics
     differing = [key for key in fresh if stored.get(key) != fresh[key]]
     if differing:
         details = "; ".join(f"{key}: {stored.get(key)!r} there, {fresh[key]!r} asked" for key in differing)
@@ -395,9 +406,7 @@ def _search(request: SearchRequest, settings: SearchSettings, log) -> dict[str, 
         )
     if records:
         log(f"resuming: {len(records)} trial(s) in {trials_path}")
-    sim = SimSpec.of(  # every candidate plans alike
-        settings.backend, rollout_substeps=request.rollout_substeps, rollout_integrator=request.rollout_integrator
-    )
+    sim = request.sim()  # every candidate plans alike
     started = time.perf_counter()
     while len(records) < request.trials:
         if request.max_wall_s is not None and time.perf_counter() - started > request.max_wall_s:

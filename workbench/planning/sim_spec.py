@@ -14,24 +14,23 @@ from __future__ import annotations
 
 import copy
 from dataclasses import dataclass, field
+from typing import Literal, get_args
 
 import mujoco
 
 from tasks.robots.base import CONTROL_DT
 from tasks.sim import Backend
 
+Integrator = Literal["euler", "implicitfast", "implicit", "rk4"]
 # MuJoCo's integrators by the names the CLI and the summaries use.
 INTEGRATORS: dict[str, mujoco.mjtIntegrator] = {
-    "euler": mujoco.mjtIntegrator.mjINT_EULER,
-    "implicitfast": mujoco.mjtIntegrator.mjINT_IMPLICITFAST,
-    "implicit": mujoco.mjtIntegrator.mjINT_IMPLICIT,
-    "rk4": mujoco.mjtIntegrator.mjINT_RK4,
+    name: getattr(mujoco.mjtIntegrator, f"mjINT_{name.upper()}") for name in get_args(Integrator)
 }
 
 
 def integrator_name(model: mujoco.MjModel) -> str:
-    """The name `INTEGRATORS` gives `model`'s integrator."""
-    return next(name for name, value in INTEGRATORS.items() if value == model.opt.integrator)
+    """`model`'s integrator by MuJoCo's own name, lower case ("implicitfast")."""
+    return mujoco.mjtIntegrator(model.opt.integrator).name.removeprefix("mjINT_").lower()
 
 
 @dataclass(frozen=True)
@@ -46,11 +45,11 @@ class RolloutOptions:
     CPU probe: Spot walks the same to within 3 cm over 5 s). `integrator` swaps the
     scene's integrator (Spot's `implicitfast`; G1's is already `euler`) for another of `INTEGRATORS`:
     semi-implicit `euler` skips factorising the damped mass matrix every step, which is
-    about 40% of a Spot box-push step on the CPU (docs/BENCHMARKS.md)."""
+    about 40% of a Spot box-push step on the CPU (`docs/probes/step_timers.py`)."""
 
     substeps: int | None = None
     solver_iterations: int | None = None
-    integrator: str | None = None
+    integrator: Integrator | None = None
 
     def __post_init__(self) -> None:
         if self.integrator is not None and self.integrator not in INTEGRATORS:
@@ -101,7 +100,7 @@ class SimSpec:
         rollout_substeps: int | None = None,
         rollout_solver_iterations: int | None = None,
         nthread: int | None = None,
-        rollout_integrator: str | None = None,
+        rollout_integrator: Integrator | None = None,
     ) -> SimSpec:
         """From the flat values a command line or a stored request holds."""
         rollout = RolloutOptions(

@@ -95,6 +95,18 @@ def test_a_folder_holding_another_search_is_refused(tmp_path: Path) -> None:
         run_search(_request(tmp_path, 2, seed=6), log=lambda _: None)
 
 
+def test_the_sample_worlds_physics_is_part_of_a_search(tmp_path: Path) -> None:
+    run_search(_request(tmp_path, 1), log=lambda _: None)
+    with pytest.raises(TuneError, match="rollout: {} there, {'rollout_integrator': 'rk4'} asked"):
+        run_search(_request(tmp_path, 2, rollout_integrator="rk4"), log=lambda _: None)
+    path = tmp_path / "search.json"
+    stored = json.loads(path.read_text())
+    del stored["rollout"]  # stored before the sample worlds' physics was recorded
+    path.write_text(json.dumps(stored))
+    run_search(_request(tmp_path, 2), log=lambda _: None)
+    assert [r["number"] for r in read_trials(tmp_path / TRIALS_FILE)] == [0, 1]
+
+
 def test_a_search_stored_with_the_old_flat_optimizer_resumes(tmp_path: Path) -> None:
     run_search(_request(tmp_path, 1), log=lambda _: None)
     path = tmp_path / "search.json"
