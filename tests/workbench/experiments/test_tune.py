@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import os
+import re
 from dataclasses import asdict
 from pathlib import Path
 
@@ -97,7 +98,7 @@ def test_a_folder_holding_another_search_is_refused(tmp_path: Path) -> None:
 
 def test_the_sample_worlds_physics_is_part_of_a_search(tmp_path: Path) -> None:
     run_search(_request(tmp_path, 1), log=lambda _: None)
-    with pytest.raises(TuneError, match="rollout: {} there, {'rollout_integrator': 'rk4'} asked"):
+    with pytest.raises(TuneError, match=re.escape("rollout: {} there, {'rollout_integrator': 'rk4'} asked")):
         run_search(_request(tmp_path, 2, rollout_integrator="rk4"), log=lambda _: None)
     path = tmp_path / "search.json"
     stored = json.loads(path.read_text())
