@@ -26,7 +26,7 @@ from tasks.registry import make_task
 from tasks.robots.base import CONTROL_DT
 from workbench.benches.sim import append_row, device_name
 from workbench.planning.loop import PlanningLoop
-from workbench.planning.sim_spec import SimSpec, integrator_name
+from workbench.planning.sim_spec import SimSpec, sample_world_physics
 from workbench.planning.smpc import PlannerConfig
 
 
@@ -79,9 +79,7 @@ def bench_plan(
         "samples_per_tile": config.samples_per_tile,
         "horizon_steps": config.horizon_steps,
         "execution_steps": config.execution_steps,
-        "rollout_solver_iterations": loop.rollouts.model.opt.iterations,
-        "rollout_substeps": loop.rollouts.physics_substeps,
-        "rollout_integrator": integrator_name(loop.rollouts.model),
+        **sample_world_physics(loop.rollouts.model, loop.rollouts.physics_substeps),
         "replan_ms": round(1000 * plan_time, 2),
         "bare_physics_ms": round(1000 * physics, 2),
         "physics_to_replan_ratio": round(physics / plan_time, 3),

@@ -41,7 +41,7 @@ def cmd_plan(args: argparse.Namespace) -> int:
     from tasks.registry import make_task
     from workbench.benches.sim import device_name
     from workbench.planning.loop import PlanningLoop
-    from workbench.planning.sim_spec import integrator_name
+    from workbench.planning.sim_spec import sample_world_physics
 
     if args.preset:
         preset = load_preset(args.preset)
@@ -76,9 +76,7 @@ def cmd_plan(args: argparse.Namespace) -> int:
         "tiles": args.tiles,
         "parallel": args.tiles,  # the old name of "tiles", deprecated (docs/CLI.md)
         "samples_per_tile": config.samples_per_tile,
-        "rollout_solver_iterations": loop.rollouts.model.opt.iterations,
-        "rollout_substeps": loop.rollouts.physics_substeps,
-        "rollout_integrator": integrator_name(loop.rollouts.model),
+        **sample_world_physics(loop.rollouts.model, loop.rollouts.physics_substeps),
         **stats.summary(),
     }
     emit(summary, args.out)

@@ -33,6 +33,16 @@ def integrator_name(model: mujoco.MjModel) -> str:
     return mujoco.mjtIntegrator(model.opt.integrator).name.removeprefix("mjINT_").lower()
 
 
+def sample_world_physics(model: mujoco.MjModel, substeps: int) -> dict[str, int | str]:
+    """The physics the sample worlds planned with, as the plan summaries record it (what
+    was used, the scene's own included, unlike `RolloutOptions.record`)."""
+    return {
+        "rollout_solver_iterations": model.opt.iterations,
+        "rollout_substeps": substeps,
+        "rollout_integrator": integrator_name(model),
+    }
+
+
 @dataclass(frozen=True)
 class RolloutOptions:
     """How the sample worlds' physics differs from the plant's (None: the scene's own).
