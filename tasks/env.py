@@ -57,10 +57,12 @@ class Env:
         device: str | None = None,
         model: mujoco.MjModel | None = None,
         physics_substeps: int | None = None,
+        compile_captures: bool = False,
     ) -> None:
         """`physics_substeps`: physics steps per 50 Hz control step, the robot's own by
         default; fewer make a coarser, cheaper model (a planner's sample worlds), and then
-        `model`'s timestep must be CONTROL_DT / physics_substeps."""
+        `model`'s timestep must be CONTROL_DT / physics_substeps. `compile_captures`
+        (mujoco): steps captured on this env's simulator are compiled (`Simulator.capture`)."""
         self.task = task
         self.model = model if model is not None else task.build_model()
         self.physics_substeps = physics_substeps or task.robot.physics_substeps
@@ -70,7 +72,9 @@ class Env:
                 f"physics_substeps={self.physics_substeps} with timestep {self.model.opt.timestep} s makes a "
                 f"{control_dt} s control step; it must be {CONTROL_DT} s (timestep = CONTROL_DT / physics_substeps)"
             )
-        self.sim: Simulator = make_simulator(self.model, backend, nworld, nthread=nthread, device=device)
+        self.sim: Simulator = make_simulator(
+            self.model, backend, nworld, nthread=nthread, device=device, compile_captures=compile_captures
+        )
         self.nworld = nworld
         self.device = self.sim.device
         self.controller = task.robot.controller(self.model, nworld, self.device)
@@ -237,13 +241,25 @@ class Env:
         self.sim.refresh_constants()
 
     def step(self, action: torch.Tensor, observe: bool = True) -> StepResult:
-        """One 50 Hz high-level step of every world (planner rollouts skip `observe`)."""
+        """One 50 Hz high-level step of every world (planner rollouts skip `observe`):
+        `command`, the physics substeps, `judge`."""
         action = torch.as_tensor(action, device=self.device)
         if action.shape != (self.nworld, self.task.robot.limits.size):
             raise ValueError(f"action shape {tuple(action.shape)} must be ({self.nworld}, {self.action_size})")
+        self.command(action)
+        self.sim.step(self.physics_substeps)
+        return self.judge(observe)
+
+    def command(self, action: torch.Tensor) -> None:
+        """The step's part before physics: the delta action moves the command and the frozen
+        policy turns it into the actuators' targets (torch only: `Simulator.fused` can
+        compile it)."""
         targets = self.controller.act(self.sim.qpos, self.sim.qvel, action)
         self.sim.ctrl[:] = targets.to(self.sim.dtype)
-        self.sim.step(self.physics_substeps)
+
+    def judge(self, observe: bool = True) -> StepResult:
+        """The step's part after physics: the task's judgement of the new state, and the
+        observation where asked (torch only, like `command`)."""
         self.steps += 1
         success = self.task.success(self)
         crashed = self.task.crashed(self)
@@ -263,6 +279,23 @@ class Env:
             crashed=crashed,
             contact_mode=self.task.contact_mode(self),
         )
+
+    def fused_step(self) -> Callable[[torch.Tensor], StepResult]:
+        """`step` without the observation, its torch parts `Simulator.fused` (compiled on the
+        CPU where asked): the page's plant and predictor, one world each, whose eager step
+        is mostly dispatch."""
+        command = self.sim.fused(self.command)
+        judge = self.sim.fused(self._judge_unobserved)
+
+        def step(action: torch.Tensor) -> StepResult:
+            command(torch.as_tensor(action, device=self.device))
+            self.sim.step(self.physics_substeps)
+            return judge()
+
+        return step
+
+    def _judge_unobserved(self) -> StepResult:
+        return self.judge(observe=False)
 
     def captured_step(self) -> Callable[[torch.Tensor], StepResult]:
         """`step`, observation included, as one CUDA graph where the simulator records one

@@ -26,12 +26,17 @@ def make_simulator(
     nthread: int | None = None,
     device: str | None = None,
     sizes: BufferSizes | None = None,
+    compile_captures: bool = False,
 ) -> Simulator:
-    """Build `nworld` worlds of `model` on a backend (warp is imported only when asked for)."""
+    """Build `nworld` worlds of `model` on a backend (warp is imported only when asked for).
+    `compile_captures` (mujoco only): `Simulator.capture` compiles its work with
+    `torch.compile`; warp records a CUDA graph instead."""
     if backend == "mujoco":
         from tasks.sim.mujoco_backend import MujocoSimulator
 
-        return MujocoSimulator(model, nworld, nthread=nthread)
+        return MujocoSimulator(model, nworld, nthread=nthread, compile_captures=compile_captures)
+    if compile_captures:
+        raise ValueError("compiled steps are for the mujoco backend; warp records each step as a CUDA graph")
     if backend == "warp":
         from tasks.sim.warp_backend import WarpSimulator
 

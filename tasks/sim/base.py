@@ -100,6 +100,12 @@ class Simulator(ABC):
         and must not synchronise with the host. Here, on the host, it simply runs."""
         return work
 
+    def fused(self, work: Callable[..., Result]) -> Callable[..., Result]:
+        """`work`, a torch-only part of a step (no simulator call), in the form this backend
+        runs fastest: as it is here and on CUDA (where `capture` records the whole step);
+        compiled by the CPU backend where asked (`MujocoSimulator.fused`)."""
+        return work
+
     # --- shared behaviour --------------------------------------------------------------
     def indices(self, worlds: Worlds) -> torch.Tensor:
         """World indices as a long tensor on `device`, checked against nworld."""

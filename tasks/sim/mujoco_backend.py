@@ -13,13 +13,14 @@ from __future__ import annotations
 
 import os
 import warnings
+from collections.abc import Callable
 
 import mujoco
 import numpy as np
 import torch
 from mujoco import batch as mjbatch
 
-from tasks.sim.base import PER_WORLD_FIELDS, Simulator, Worlds
+from tasks.sim.base import PER_WORLD_FIELDS, Result, Simulator, Worlds
 
 _OVERFLOW_WARNINGS = [int(w) for w in (mujoco.mjtWarning.mjWARN_CONTACTFULL, mujoco.mjtWarning.mjWARN_CNSTRFULL)]
 # MuJoCo resets a world whose state went bad to its default pose and only warns: without
@@ -42,13 +43,17 @@ def _view(array: np.ndarray) -> torch.Tensor:
 class MujocoSimulator(Simulator):
     backend = "mujoco"
 
-    def __init__(self, model: mujoco.MjModel, nworld: int, nthread: int | None = None) -> None:
+    def __init__(
+        self, model: mujoco.MjModel, nworld: int, nthread: int | None = None, compile_captures: bool = False
+    ) -> None:
+        """`compile_captures`: `capture` compiles its work with `torch.compile` (see there)."""
         super().__init__(model, nworld)
         if nthread is None:
             nthread = os.cpu_count() or 1
         if nthread < 1:
             raise ValueError(f"nthread={nthread} must be >= 1")
         self.nthread = nthread
+        self.compile_captures = compile_captures
         self.device = torch.device("cpu")
         self.dtype = torch.float64
         self._batch = mjbatch.Batch(model, nworld, nthread=nthread)
@@ -77,6 +82,28 @@ class MujocoSimulator(Simulator):
             raise ValueError(f"nsubsteps={nsubsteps} must be >= 1")
         self._batch.step(nstep=nsubsteps)
         self._note_warnings()
+
+    def fused(self, work: Callable[..., Result]) -> Callable[..., Result]:
+        """`work` compiled where asked (`compile_captures`). On the host a control step's
+        torch part costs mostly the dispatch of a few hundred small tensor operations, not
+        their arithmetic: `torch.compile` (inductor, the machine's C++ compiler) fuses them
+        into a few C++ loops. Dynamic shapes, so one compilation serves any world count (the
+        page's adaptive K), after at most one recompilation: the first world count is
+        compiled as static, and the second one seen makes the sizes dynamic. The first
+        call runs eagerly, so that what a step makes on its first call (`Env.sensor_sums`'s
+        index) exists before it is traced, as before a CUDA graph is recorded; the second
+        compiles (tens of seconds; seconds from inductor's on-disk cache on later runs)."""
+        if not self.compile_captures:
+            return work
+        compiled = torch.compile(work, dynamic=True, fullgraph=True)
+        calls = 0
+
+        def run(*args: object, **kwargs: object) -> Result:
+            nonlocal calls
+            calls += 1
+            return work(*args, **kwargs) if calls == 1 else compiled(*args, **kwargs)
+
+        return run
 
     def forward(self) -> None:
         self._batch.forward()

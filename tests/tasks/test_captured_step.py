@@ -1,4 +1,5 @@
-"""The learner's environment step replayed as a CUDA graph must step like the eager one."""
+"""The learner's environment step replayed as a CUDA graph, and the page's one-world step
+compiled on the CPU, must step like the eager one."""
 
 from __future__ import annotations
 
@@ -32,3 +33,24 @@ def test_captured_env_step_steps_like_the_eager_one(task: str) -> None:
         if t == 2:
             for env in (captured_env, eager_env):
                 env.reset(torch.tensor([1, 5], device=env.device))
+
+
+@pytest.mark.slow
+def test_compiled_one_world_step_steps_like_the_eager_one() -> None:
+    """The page's plant and predictor (`Env.fused_step` with `compile_captures`): the same
+    states and judgements as `step` without observing, to float32 rounding, through a
+    reset between steps."""
+    task = make_task("spot_box_push")
+    compiled_env, eager_env = (Env(task, "mujoco", nworld=1, seed=3, compile_captures=c) for c in (True, False))
+    step = compiled_env.fused_step()
+    actions = torch.Generator().manual_seed(0)
+    for t in range(8):
+        action = torch.rand(1, eager_env.action_size, generator=actions) * 2 - 1
+        results = step(action), eager_env.step(action, observe=False)
+        for field in fields(results[0]):
+            compiled, eager = (getattr(result, field.name) for result in results)
+            torch.testing.assert_close(compiled, eager, rtol=1e-4, atol=1e-4)
+        torch.testing.assert_close(compiled_env.sim.qpos, eager_env.sim.qpos, rtol=1e-4, atol=1e-4)
+        if t == 3:
+            for env in (compiled_env, eager_env):
+                env.reset()

@@ -21,6 +21,8 @@ import statistics
 import time
 from datetime import UTC, datetime
 
+import torch
+
 from costs.registry import cost_model
 from tasks.registry import make_task
 from tasks.robots.base import CONTROL_DT
@@ -73,7 +75,7 @@ def bench_plan(
         "task": task_name,
         "backend": sim.backend,
         "device": device_name(sim.backend, plant.device),
-        "control_step": "captured" if capture and plant.device.type == "cuda" else "eager",
+        "control_step": _control_step(sim, capture, plant.device),
         "tiles": tiles,
         "recorded": record,
         "samples_per_tile": config.samples_per_tile,
@@ -89,3 +91,12 @@ def bench_plan(
     print(json.dumps(row))
     append_row(out, row)
     return row
+
+
+def _control_step(sim: SimSpec, capture: bool, device: torch.device) -> str:
+    """How the sample worlds' control step ran: recorded as a CUDA graph, compiled, or eager."""
+    if not capture:
+        return "eager"
+    if device.type == "cuda":
+        return "captured"
+    return "compiled" if sim.compile_step else "eager"

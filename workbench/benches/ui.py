@@ -30,6 +30,8 @@ from workbench.presets import load_preset
 from workbench.ui.app import WorkbenchApp
 
 ROUNDS = 5
+SETTLE_REPLANS = 3
+SETTLE_TIMEOUT_S = 300.0  # the most a first compilation may take before timing starts anyway
 
 
 @contextmanager
@@ -49,6 +51,16 @@ def _browser_tab(url: str, wanted: bool):
         page.goto(url)
         yield True
         browser.close()
+
+
+def _settle(app: WorkbenchApp, seconds: float) -> None:
+    """Page load and the first plans, before anything is timed: at least 5 s (or the
+    window), and until three replans are done, which with `--compile-step` includes the
+    compilation (tens of seconds on a cold cache)."""
+    started = time.perf_counter()
+    while app.live.plans < SETTLE_REPLANS and time.perf_counter() - started < SETTLE_TIMEOUT_S:
+        time.sleep(0.05)
+    time.sleep(max(0.0, min(5.0, seconds) - (time.perf_counter() - started)))
 
 
 def _replans_per_s(app: WorkbenchApp, seconds: float, gaps: list[float]) -> float:
@@ -84,7 +96,7 @@ def bench_ui(
     app.start()
     try:
         with _browser_tab(app.url, browser) as connected:
-            time.sleep(min(5.0, seconds))  # page load, first plans
+            _settle(app, seconds)
             rates: dict[bool, list[float]] = {False: [], True: []}
             gaps: list[float] = []
             for _ in range(ROUNDS):  # alternate, so slow drifts (episode phases, heat) hit both alike
@@ -100,6 +112,7 @@ def bench_ui(
         "backend": sim.backend,
         "device": device_name(sim.backend, app.live.plant.device),
         **sim.rollout.record(),
+        **sim.execution(),
         "browser_connected": connected,
         "replans_per_s_without_rendering": round(bare, 3),
         "replans_per_s_with_rendering": round(drawn, 3),
@@ -124,7 +137,7 @@ def _as_served(preset_path: Path, sim: SimSpec, seconds: float, port: int, brows
     readouts: list[tuple[float, float, int]] = []
     try:
         with _browser_tab(app.url, browser):
-            time.sleep(min(5.0, seconds))  # page load; adaptive K settles
+            _settle(app, seconds)  # and adaptive K settles
             started, last, steps_before = time.perf_counter(), None, app.live.executed_steps
             while time.perf_counter() - started < seconds:
                 snapshot = app.live.snapshot

@@ -56,14 +56,8 @@ def cmd_plan(args: argparse.Namespace) -> int:
     task = make_task(task_name, merged(task_config, task_config_changes(args)))
     if args.widen_ranges != 1.0:
         task = make_task(task_name, widened(task.config, args.widen_ranges))
-    loop = PlanningLoop(
-        task,
-        cost_model(task_name, weights),
-        config,
-        sim_spec(args),
-        args.tiles,
-        args.seed,
-    )
+    sim = sim_spec(args)
+    loop = PlanningLoop(task, cost_model(task_name, weights), config, sim, args.tiles, args.seed)
     starts = episode_starts.draw(task, args.episodes, args.seed)  # those `eval --seed` runs too
     stats = loop.run(args.episodes, max_wall_s=args.max_wall_s, starts=starts)
     summary = {
@@ -77,6 +71,7 @@ def cmd_plan(args: argparse.Namespace) -> int:
         "parallel": args.tiles,  # the old name of "tiles", deprecated (docs/CLI.md)
         "samples_per_tile": config.samples_per_tile,
         **sample_world_physics(loop.rollouts.model, loop.rollouts.physics_substeps),
+        **sim.execution(),
         **stats.summary(),
     }
     emit(summary, args.out)

@@ -1,5 +1,6 @@
 """The planner's flags, shared by every command that plans (plan, bench plan, tune), and
-the sample worlds' physics flags (plan, bench plan, tune, serve, collect); `sim_spec`
+the sample worlds' flags, their physics and `--compile-step` (plan, bench plan, tune,
+serve, collect, bench ui); `sim_spec`
 builds the SimSpec of every command that simulates with a planner (also ablate, bench ui).
 
 Each planner flag overrides one `PlannerConfig` field of the preset's (or the defaults');
@@ -91,6 +92,7 @@ def sim_spec(args: argparse.Namespace) -> SimSpec:
         rollout_substeps=getattr(args, "rollout_substeps", None),
         rollout_solver_iterations=getattr(args, "rollout_iterations", None),
         rollout_integrator=getattr(args, "rollout_integrator", None),
+        compile_step=getattr(args, "compile_step", False),
     )
 
 
@@ -100,3 +102,10 @@ def add_rollout_flags(parser: argparse.ArgumentParser, *, iterations: bool = Tru
         add_field_flag(parser, Options, "rollout_iterations", metavar="N")
     add_field_flag(parser, Options, "rollout_substeps", metavar="N")
     add_field_flag(parser, Options, "rollout_integrator")
+    parser.add_argument(
+        "--compile-step",
+        action="store_true",
+        help="mujoco: compile the planner's control step with torch.compile (needs a C++ compiler; "
+        "the first replan waits for it, tens of seconds, seconds once cached); about twice as fast "
+        "a replan at small K",
+    )

@@ -100,6 +100,7 @@ def cmd_tune(args: argparse.Namespace) -> int:
         max_wall_s=args.max_wall_s,
         rollout_substeps=args.rollout_substeps,
         rollout_integrator=args.rollout_integrator,
+        compile_step=args.compile_step,
     )
     result = run_search(request, log=lambda line: print(line, flush=True))
     if args.freeze_into and "preset" in result:

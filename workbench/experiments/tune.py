@@ -308,11 +308,15 @@ class SearchRequest:
     max_wall_s: float | None = None
     rollout_substeps: int | None = None
     rollout_integrator: Integrator | None = None
+    compile_step: bool = False  # how the sample worlds' step runs, not what it computes: not in search.json
 
     def sim(self) -> SimSpec:
-        """Where every candidate plans: the backend and the sample worlds' physics."""
+        """Where every candidate plans: the backend, the sample worlds' physics and step."""
         return SimSpec.of(
-            self.backend, rollout_substeps=self.rollout_substeps, rollout_integrator=self.rollout_integrator
+            self.backend,
+            rollout_substeps=self.rollout_substeps,
+            rollout_integrator=self.rollout_integrator,
+            compile_step=self.compile_step,
         )
 
 

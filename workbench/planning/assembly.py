@@ -57,6 +57,7 @@ def sample_worlds(
         device=sim.device,
         model=sim.rollout.model(plant.model),
         physics_substeps=sim.rollout.substeps,
+        compile_captures=sim.compile_step,
     )
 
 
@@ -78,7 +79,15 @@ def assemble(
     backend records one: eagerly a plant step is a few hundred small kernel launches, a
     large share of a coarse planning cycle on a GPU (docs/BENCHMARKS.md). Recording resets every plant world, so it
     comes before the objects are shared."""
-    plant = Env(task, sim.backend, nworld=tiles, seed=seed, nthread=sim.nthread, device=sim.device)
+    plant = Env(
+        task,
+        sim.backend,
+        nworld=tiles,
+        seed=seed,
+        nthread=sim.nthread,
+        device=sim.device,
+        compile_captures=sim.compile_step,
+    )
     rollouts = sample_worlds(task, plant, tiles, config.samples_per_tile, sim, seed)
     smpc = SMPC(config, rollouts, cost, tiles=tiles, seed=seed, capture=capture)
     plant_step = plant.captured_step() if capture_plant_step else plant.step

@@ -157,8 +157,13 @@ class LivePlanner:
             seed=seed + PREDICTOR_SEED_OFFSET,
             device=sim.device,
             model=self.plant.model,
+            compile_captures=sim.compile_step,
         )
         share_objects(self.plant, self.predictor, torch.arange(1), 1)  # the episode's true object
+        # Neither needs observations (the page draws states); their torch parts are compiled
+        # where `sim.compile_step` asks it.
+        self._step_predictor = self.predictor.fused_step()
+        self._step_plant = self.plant.fused_step()
         self.smpc: SMPC | None = None
         self._no_lower_than = 0  # adaptive K: a K below this planned no faster than this one
         self._install(assembly.smpc)
@@ -457,7 +462,7 @@ class LivePlanner:
         for step in range(now, now + steps):
             while waiting and step >= waiting[0].first_step:
                 following, waiting = waiting[0], waiting[1:]
-            self.predictor.step(_action_at(following, step)[None], observe=False)
+            self._step_predictor(_action_at(following, step)[None])
         return self.predictor.get_state()
 
     def execute_step(self) -> Snapshot | None:
@@ -468,7 +473,7 @@ class LivePlanner:
             view = self._view
             if view is None or self._episode_over:
                 return None
-            result = self.plant.step(_action_at(view, self._plant_step)[None])
+            result = self._step_plant(_action_at(view, self._plant_step)[None])
             self._plant_step += 1
             mode = int(result.contact_mode[0])
             if mode:

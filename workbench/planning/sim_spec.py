@@ -4,7 +4,7 @@ One `SimSpec` is built at the boundary (a command's flags, the page's options, a
 tune request) and passed whole to the headless loop, the collector and the page's
 planner, so none of them rebuilds it from loose values and each setting has one name:
 `backend`, `device`, `nthread`, `rollout.substeps`, `rollout.solver_iterations`,
-`rollout.integrator`.
+`rollout.integrator`, `compile_step`.
 How many worlds run is not a simulator setting and is not here: the preset's
 `planner.samples_per_tile` (K) and a collection's `tiles` (M) own it, so the count has
 one source and a SimSpec can be shared between a K=8 page and a K=256 collection.
@@ -13,6 +13,8 @@ one source and a SimSpec can be shared between a K=8 page and a K=256 collection
 from __future__ import annotations
 
 import copy
+import os
+import shutil
 from dataclasses import dataclass, field
 from typing import Literal, get_args
 
@@ -95,12 +97,36 @@ class RolloutOptions:
 class SimSpec:
     """The simulators of one assembly: the backend and its device (`None`: warp's default
     CUDA device, or the CPU for mujoco), MuJoCo's thread-pool size for the CPU backend
-    (`None`: one thread per core) and the sample worlds' `rollout` options."""
+    (`None`: one thread per core), the sample worlds' `rollout` options, and
+    `compile_step`: on the CPU, the planner's control step compiled with `torch.compile`
+    (`MujocoSimulator.capture`), the same computation with its torch parts fused; it needs
+    a C++ compiler and makes the first replan wait for the compilation."""
 
     backend: Backend = "mujoco"
     device: str | None = None
     nthread: int | None = None
     rollout: RolloutOptions = field(default_factory=RolloutOptions)
+    compile_step: bool = False
+
+    def __post_init__(self) -> None:
+        if not self.compile_step:
+            return
+        if self.backend != "mujoco":
+            raise ValueError(
+                f"compile_step is for the mujoco backend, not {self.backend}: warp records each step as a CUDA graph"
+            )
+        compiler = os.environ.get("CXX", "g++")
+        if shutil.which(compiler) is None:
+            raise ValueError(
+                f"compile_step needs a C++ compiler for torch.compile's CPU backend: {compiler!r} is not on PATH "
+                "(install g++, or set CXX)"
+            )
+
+    def execution(self) -> dict[str, bool]:
+        """How the sample worlds' step ran, where not as by default: the bench rows and plan
+        summaries record it beside the physics, since it changes the speed (and the float32
+        rounding) but not what is computed."""
+        return {"compile_step": True} if self.compile_step else {}
 
     @classmethod
     def of(
@@ -111,12 +137,13 @@ class SimSpec:
         rollout_solver_iterations: int | None = None,
         nthread: int | None = None,
         rollout_integrator: Integrator | None = None,
+        compile_step: bool = False,
     ) -> SimSpec:
         """From the flat values a command line or a stored request holds."""
         rollout = RolloutOptions(
             substeps=rollout_substeps, solver_iterations=rollout_solver_iterations, integrator=rollout_integrator
         )
-        return cls(backend=backend, device=device, nthread=nthread, rollout=rollout)
+        return cls(backend=backend, device=device, nthread=nthread, rollout=rollout, compile_step=compile_step)
 
 
 CPU_SIM = SimSpec()  # classic MuJoCo on the CPU's threads, the scene's own physics: the default

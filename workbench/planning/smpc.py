@@ -170,6 +170,8 @@ class SMPC:
         self._invalid = torch.zeros(worlds, dtype=torch.bool, device=self.device)
         self._rollout_step: Callable[[], tuple[StepResult, torch.Tensor]] | None = None
         self.capture = capture
+        fuse = env.sim.fused if capture else _as_is
+        self._before_physics, self._after_physics = fuse(self._command), fuse(self._judge)
         # Steps the warm start moves forward after each plan: the N_e steps a synchronous
         # caller executes. An asynchronous caller sets 0 and calls advance_warm_start with
         # the steps that really passed.
@@ -262,9 +264,21 @@ class SMPC:
         """One control step of every rollout: policy, physics, task judgement, cost terms.
 
         On CUDA this is captured once and replayed, so it reads its action and step index
-        from fixed buffers, updates the running costs in place, and never asks the host."""
+        from fixed buffers, updates the running costs in place, and never asks the host.
+        Its torch parts either side of the physics are `Simulator.fused` (compiled on the
+        CPU where asked)."""
+        self._before_physics()
+        self.env.sim.step(self.env.physics_substeps)
+        return self._after_physics()
+
+    def _command(self) -> None:
+        """The step's action from the fixed buffers, through the walking policy."""
+        self.env.command(self._actions.index_select(1, self._step_index).squeeze(1))
+
+    def _judge(self) -> tuple[StepResult, torch.Tensor]:
+        """The task's judgement and the cost terms of the new state, into the running costs."""
         env = self.env
-        result = env.step(self._actions.index_select(1, self._step_index).squeeze(1), observe=False)
+        result = env.judge(observe=False)
         terms = self.cost.terms(env)
         alive = self._alive
         self._invalid |= alive & ~torch.isfinite(terms).all(dim=1)
@@ -324,3 +338,8 @@ def _elite_steps(recorded: list[tuple[StepResult, torch.Tensor, torch.Tensor]], 
     steps["smpc_cost"] = torch.stack([cost[chosen] for _, cost, _ in recorded], dim=1)
     steps["qpos"] = torch.stack([qpos[chosen] for _, _, qpos in recorded], dim=1)
     return steps
+
+
+def _as_is(work: Callable[..., Any]) -> Callable[..., Any]:
+    """The eager baseline's form of a step part (`capture=False`): as it is."""
+    return work

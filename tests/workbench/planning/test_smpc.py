@@ -217,3 +217,35 @@ def test_coarser_rollout_substeps_change_the_sample_worlds_only_and_keep_the_con
     torch.testing.assert_close(coarse.sim.qpos, fine.sim.qpos, atol=0.02, rtol=0)
     with pytest.raises(ValueError, match="physics_substeps=3"):
         Env(make_task("toy_push"), physics_substeps=3)  # 3 x 0.01 s is not a 0.02 s control step
+
+
+@pytest.mark.slow
+def test_compiled_control_step_plans_like_the_eager_one_at_any_world_count() -> None:
+    """`--compile-step` fuses the step's torch parts (inductor) around MuJoCo's own call: it
+    must compute what the eager step computes, to float32 rounding (fused arithmetic may
+    round differently, so not bit for bit; a stale input or a step part left out plans from
+    other states and is off by far more), and keep doing so at a second world count, the
+    page's adaptive K, which recompiles once with dynamic sizes."""
+    task = make_task("spot_box_push")
+    for samples in (4, 6):
+        config = PlannerConfig(samples_per_tile=samples, horizon_steps=10, control_points=4, execution_steps=5)
+        plans = []
+        for compiled in (True, False):
+            env = Env(task, "mujoco", nworld=samples, seed=3, compile_captures=compiled)
+            smpc = SMPC(config, env, cost_model("spot_box_push"), seed=5)
+            start = env.get_state(torch.tensor([0]))
+            plans.append([smpc.plan(start) for _ in range(3)])  # eager, compiling, compiled
+        for compiled, eager in zip(*plans, strict=True):
+            torch.testing.assert_close(compiled.costs, eager.costs, rtol=1e-4, atol=1e-4)
+            torch.testing.assert_close(compiled.actions, eager.actions, rtol=1e-4, atol=1e-4)
+
+
+def test_a_compiled_step_is_for_the_cpu_backend_and_needs_a_compiler(monkeypatch: pytest.MonkeyPatch) -> None:
+    with pytest.raises(ValueError, match="compile_step is for the mujoco backend, not warp"):
+        SimSpec("warp", compile_step=True)
+    monkeypatch.setenv("CXX", "no-such-compiler++")
+    with pytest.raises(ValueError, match="'no-such-compiler\\+\\+' is not on PATH"):
+        SimSpec.of(compile_step=True)
+    monkeypatch.delenv("CXX")
+    assert SimSpec.of(compile_step=True).execution() == {"compile_step": True}
+    assert SimSpec.of().execution() == {}
