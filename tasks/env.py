@@ -57,12 +57,13 @@ class Env:
         device: str | None = None,
         model: mujoco.MjModel | None = None,
         physics_substeps: int | None = None,
-        compile_captures: bool = False,
+        compile_fused: bool = False,
     ) -> None:
         """`physics_substeps`: physics steps per 50 Hz control step, the robot's own by
         default; fewer make a coarser, cheaper model (a planner's sample worlds), and then
-        `model`'s timestep must be CONTROL_DT / physics_substeps. `compile_captures`
-        (mujoco): steps captured on this env's simulator are compiled (`Simulator.capture`)."""
+        `model`'s timestep must be CONTROL_DT / physics_substeps. `compile_fused`
+        (mujoco): the step parts `Simulator.fused` is given are compiled (`fused_step`, the
+        planner's control step)."""
         self.task = task
         self.model = model if model is not None else task.build_model()
         self.physics_substeps = physics_substeps or task.robot.physics_substeps
@@ -73,7 +74,7 @@ class Env:
                 f"{control_dt} s control step; it must be {CONTROL_DT} s (timestep = CONTROL_DT / physics_substeps)"
             )
         self.sim: Simulator = make_simulator(
-            self.model, backend, nworld, nthread=nthread, device=device, compile_captures=compile_captures
+            self.model, backend, nworld, nthread=nthread, device=device, compile_fused=compile_fused
         )
         self.nworld = nworld
         self.device = self.sim.device
@@ -243,10 +244,7 @@ class Env:
     def step(self, action: torch.Tensor, observe: bool = True) -> StepResult:
         """One 50 Hz high-level step of every world (planner rollouts skip `observe`):
         `command`, the physics substeps, `judge`."""
-        action = torch.as_tensor(action, device=self.device)
-        if action.shape != (self.nworld, self.task.robot.limits.size):
-            raise ValueError(f"action shape {tuple(action.shape)} must be ({self.nworld}, {self.action_size})")
-        self.command(action)
+        self.command(self._checked(action))
         self.sim.step(self.physics_substeps)
         return self.judge(observe)
 
@@ -288,11 +286,18 @@ class Env:
         judge = self.sim.fused(self._judge_unobserved)
 
         def step(action: torch.Tensor) -> StepResult:
-            command(torch.as_tensor(action, device=self.device))
+            command(self._checked(action))
             self.sim.step(self.physics_substeps)
             return judge()
 
         return step
+
+    def _checked(self, action: torch.Tensor) -> torch.Tensor:
+        """`action` on this env's device, its shape checked (outside any compiled part)."""
+        action = torch.as_tensor(action, device=self.device)
+        if action.shape != (self.nworld, self.action_size):
+            raise ValueError(f"action shape {tuple(action.shape)} must be ({self.nworld}, {self.action_size})")
+        return action
 
     def _judge_unobserved(self) -> StepResult:
         return self.judge(observe=False)

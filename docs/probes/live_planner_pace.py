@@ -43,7 +43,10 @@ def main() -> None:
     )
     live.start()
     try:
+        waited = time.perf_counter()
         while live.plans < 4:  # the first replans (and the compilation) are not timed
+            if live.error or time.perf_counter() - waited > 300:
+                raise SystemExit(f"no plans: {live.error or 'still compiling after 300 s'}")
             time.sleep(0.05)
         factors, last = [], None
         started, steps_before = time.perf_counter(), live.executed_steps

@@ -26,16 +26,16 @@ def make_simulator(
     nthread: int | None = None,
     device: str | None = None,
     sizes: BufferSizes | None = None,
-    compile_captures: bool = False,
+    compile_fused: bool = False,
 ) -> Simulator:
     """Build `nworld` worlds of `model` on a backend (warp is imported only when asked for).
-    `compile_captures` (mujoco only): `Simulator.capture` compiles its work with
-    `torch.compile`; warp records a CUDA graph instead."""
+    `compile_fused` (mujoco only): `Simulator.fused` compiles the step parts it is given
+    with `torch.compile`; warp records whole steps as CUDA graphs (`capture`) instead."""
     if backend == "mujoco":
         from tasks.sim.mujoco_backend import MujocoSimulator
 
-        return MujocoSimulator(model, nworld, nthread=nthread, compile_captures=compile_captures)
-    if compile_captures:
+        return MujocoSimulator(model, nworld, nthread=nthread, compile_fused=compile_fused)
+    if compile_fused:
         raise ValueError("compiled steps are for the mujoco backend; warp records each step as a CUDA graph")
     if backend == "warp":
         from tasks.sim.warp_backend import WarpSimulator

@@ -44,16 +44,16 @@ class MujocoSimulator(Simulator):
     backend = "mujoco"
 
     def __init__(
-        self, model: mujoco.MjModel, nworld: int, nthread: int | None = None, compile_captures: bool = False
+        self, model: mujoco.MjModel, nworld: int, nthread: int | None = None, compile_fused: bool = False
     ) -> None:
-        """`compile_captures`: `capture` compiles its work with `torch.compile` (see there)."""
+        """`compile_fused`: `fused` compiles the step parts it is given (see there)."""
         super().__init__(model, nworld)
         if nthread is None:
             nthread = os.cpu_count() or 1
         if nthread < 1:
             raise ValueError(f"nthread={nthread} must be >= 1")
         self.nthread = nthread
-        self.compile_captures = compile_captures
+        self.compile_fused = compile_fused
         self.device = torch.device("cpu")
         self.dtype = torch.float64
         self._batch = mjbatch.Batch(model, nworld, nthread=nthread)
@@ -84,16 +84,17 @@ class MujocoSimulator(Simulator):
         self._note_warnings()
 
     def fused(self, work: Callable[..., Result]) -> Callable[..., Result]:
-        """`work` compiled where asked (`compile_captures`). On the host a control step's
+        """`work` compiled where asked (`compile_fused`). On the host a control step's
         torch part costs mostly the dispatch of a few hundred small tensor operations, not
         their arithmetic: `torch.compile` (inductor, the machine's C++ compiler) fuses them
         into a few C++ loops. Dynamic shapes, so one compilation serves any world count (the
-        page's adaptive K), after at most one recompilation: the first world count is
-        compiled as static, and the second one seen makes the sizes dynamic. The first
+        page's adaptive K, tune's trials), after one recompilation: the step reads the
+        world count as a Python int (`Env.nworld`), which is specialised at first, so the
+        second count seen recompiles once with it dynamic. The first
         call runs eagerly, so that what a step makes on its first call (`Env.sensor_sums`'s
         index) exists before it is traced, as before a CUDA graph is recorded; the second
         compiles (tens of seconds; seconds from inductor's on-disk cache on later runs)."""
-        if not self.compile_captures:
+        if not self.compile_fused:
             return work
         compiled = torch.compile(work, dynamic=True, fullgraph=True)
         calls = 0

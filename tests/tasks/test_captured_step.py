@@ -37,11 +37,11 @@ def test_captured_env_step_steps_like_the_eager_one(task: str) -> None:
 
 @pytest.mark.slow
 def test_compiled_one_world_step_steps_like_the_eager_one() -> None:
-    """The page's plant and predictor (`Env.fused_step` with `compile_captures`): the same
+    """The page's plant and predictor (`Env.fused_step` with `compile_fused`): the same
     states and judgements as `step` without observing, to float32 rounding, through a
     reset between steps."""
     task = make_task("spot_box_push")
-    compiled_env, eager_env = (Env(task, "mujoco", nworld=1, seed=3, compile_captures=c) for c in (True, False))
+    compiled_env, eager_env = (Env(task, "mujoco", nworld=1, seed=3, compile_fused=c) for c in (True, False))
     step = compiled_env.fused_step()
     actions = torch.Generator().manual_seed(0)
     for t in range(8):

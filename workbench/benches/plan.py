@@ -5,7 +5,8 @@ factor of the closed loop (N_e executed steps of plant time per replan plus thei
 execution), and the ratio of the bare physics time for the same number of steps
 (K worlds x T steps x substeps, stepping only) to the replan time: 1.0 would mean the
 planner costs nothing beyond physics. `--eager` turns off the CUDA graphs of the control
-step and of the plant's step, the baseline they are measured against;
+step and of the plant's step, the baseline they are measured against (and on the CPU
+the same baseline for `--compile-step`, so the two flags do not go together);
 `--rollout-iterations` caps the solver in the sample worlds (see `PlanningLoop`).
 
 `--tiles M --record` times the replan the way tiled collection runs it (M x K worlds,

@@ -59,6 +59,8 @@ def _settle(app: WorkbenchApp, seconds: float) -> None:
     compilation (tens of seconds on a cold cache)."""
     started = time.perf_counter()
     while app.live.plans < SETTLE_REPLANS and time.perf_counter() - started < SETTLE_TIMEOUT_S:
+        if app.live.error:
+            raise RuntimeError(f"the page's planner stopped: {app.live.error}")
         time.sleep(0.05)
     time.sleep(max(0.0, min(5.0, seconds) - (time.perf_counter() - started)))
 

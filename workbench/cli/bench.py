@@ -37,7 +37,11 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
     planning.add_argument("--tasks", type=lambda s: s.split(","), default=["spot_box_push"])
     add_field_flag(planning, Options, "backend")
     add_field_flag(planning, Options, "replans", default=10)
-    planning.add_argument("--eager", action="store_true", help="no CUDA graph of the control step (baseline)")
+    planning.add_argument(
+        "--eager",
+        action="store_true",
+        help="no CUDA graph (or, on the CPU, compilation) of the control step: the baseline",
+    )
     add_field_flag(planning, Options, "tiles", default=1, metavar="M", help="M: problems at once (collect: 64)")
     planning.add_argument("--record", action="store_true", help="keep the first N_e steps, as collect does")
     add_planner_flags(planning, from_preset=False)
@@ -160,6 +164,8 @@ def cmd_bench_sim(args: argparse.Namespace) -> int:
 def cmd_bench_plan(args: argparse.Namespace) -> int:
     from workbench.benches.plan import bench_plan
 
+    if args.eager and args.compile_step:
+        raise ValueError("--eager is the baseline --compile-step is measured against: give one of them")
     for task in args.tasks:
         config = planner_config(args, PlannerConfig())
         bench_plan(task, sim_spec(args), config, args.replans, args.out, not args.eager, args.tiles, args.record)

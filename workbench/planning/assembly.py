@@ -57,7 +57,7 @@ def sample_worlds(
         device=sim.device,
         model=sim.rollout.model(plant.model),
         physics_substeps=sim.rollout.substeps,
-        compile_captures=sim.compile_step,
+        compile_fused=sim.compile_step,
     )
 
 
@@ -86,7 +86,7 @@ def assemble(
         seed=seed,
         nthread=sim.nthread,
         device=sim.device,
-        compile_captures=sim.compile_step,
+        compile_fused=sim.compile_step,
     )
     rollouts = sample_worlds(task, plant, tiles, config.samples_per_tile, sim, seed)
     smpc = SMPC(config, rollouts, cost, tiles=tiles, seed=seed, capture=capture)

@@ -157,7 +157,7 @@ class LivePlanner:
             seed=seed + PREDICTOR_SEED_OFFSET,
             device=sim.device,
             model=self.plant.model,
-            compile_captures=sim.compile_step,
+            compile_fused=sim.compile_step,
         )
         share_objects(self.plant, self.predictor, torch.arange(1), 1)  # the episode's true object
         # Neither needs observations (the page draws states); their torch parts are compiled

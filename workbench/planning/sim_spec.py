@@ -98,9 +98,10 @@ class SimSpec:
     """The simulators of one assembly: the backend and its device (`None`: warp's default
     CUDA device, or the CPU for mujoco), MuJoCo's thread-pool size for the CPU backend
     (`None`: one thread per core), the sample worlds' `rollout` options, and
-    `compile_step`: on the CPU, the planner's control step compiled with `torch.compile`
-    (`MujocoSimulator.capture`), the same computation with its torch parts fused; it needs
-    a C++ compiler and makes the first replan wait for the compilation."""
+    `compile_step`: on the CPU, the torch parts of the planner's control step (and of the
+    page's plant and predictor steps) compiled with `torch.compile` (`MujocoSimulator.fused`),
+    the same computation to float32 rounding; it needs a C++ compiler and makes the first
+    replan wait for the compilation."""
 
     backend: Backend = "mujoco"
     device: str | None = None
@@ -123,9 +124,9 @@ class SimSpec:
             )
 
     def execution(self) -> dict[str, bool]:
-        """How the sample worlds' step ran, where not as by default: the bench rows and plan
-        summaries record it beside the physics, since it changes the speed (and the float32
-        rounding) but not what is computed."""
+        """How the sample worlds' step ran, where not as by default: plan summaries and bench
+        ui rows record it beside the physics (bench plan's row names it in `control_step`),
+        since it changes the speed (and the float32 rounding) but not what is computed."""
         return {"compile_step": True} if self.compile_step else {}
 
     @classmethod

@@ -134,7 +134,8 @@ class SMPC:
         self, config: PlannerConfig, env: Env, cost: CostModel, tiles: int = 1, seed: int = 0, capture: bool = True
     ) -> None:
         """`capture=False` runs the control step eagerly even where the backend could record
-        it: the baseline that shows what the capture buys."""
+        it (CUDA) or compile it (`SimSpec.compile_step`): the baseline that shows what
+        either buys."""
         if env.nworld != tiles * config.samples_per_tile:
             raise ValueError(
                 f"planner env has {env.nworld} worlds; tiles x samples_per_tile = "

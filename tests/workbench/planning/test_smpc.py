@@ -225,19 +225,34 @@ def test_compiled_control_step_plans_like_the_eager_one_at_any_world_count() -> 
     must compute what the eager step computes, to float32 rounding (fused arithmetic may
     round differently, so not bit for bit; a stale input or a step part left out plans from
     other states and is off by far more), and keep doing so at a second world count, the
-    page's adaptive K, which recompiles once with dynamic sizes."""
+    page's adaptive K, which recompiles once with the world count dynamic."""
     task = make_task("spot_box_push")
     for samples in (4, 6):
         config = PlannerConfig(samples_per_tile=samples, horizon_steps=10, control_points=4, execution_steps=5)
         plans = []
         for compiled in (True, False):
-            env = Env(task, "mujoco", nworld=samples, seed=3, compile_captures=compiled)
+            env = Env(task, "mujoco", nworld=samples, seed=3, compile_fused=compiled)
             smpc = SMPC(config, env, cost_model("spot_box_push"), seed=5)
             start = env.get_state(torch.tensor([0]))
             plans.append([smpc.plan(start) for _ in range(3)])  # eager, compiling, compiled
         for compiled, eager in zip(*plans, strict=True):
             torch.testing.assert_close(compiled.costs, eager.costs, rtol=1e-4, atol=1e-4)
             torch.testing.assert_close(compiled.actions, eager.actions, rtol=1e-4, atol=1e-4)
+
+
+@pytest.mark.slow
+def test_rebuilt_compiled_planners_reuse_one_compilation() -> None:
+    """The page rebuilds its planner at every K it tries and tune at every trial: more
+    rebuilds than dynamo's recompile limit (8), past which a fullgraph compilation raises
+    instead of planning, so a rebuild must reuse the compilation, not add one."""
+    task = make_task("spot_box_push")
+    config = PlannerConfig(samples_per_tile=4, horizon_steps=6, control_points=3, execution_steps=3)
+    for rebuild, samples in enumerate((4, 6, 5, 7, 4, 8, 3, 6, 9, 5, 4)):
+        env = Env(task, "mujoco", nworld=samples, seed=rebuild, compile_fused=True)
+        smpc = SMPC(config.model_copy(update={"samples_per_tile": samples}), env, cost_model("spot_box_push"))
+        start = env.get_state(torch.tensor([0]))
+        for _ in range(2):  # eager, then compiled
+            assert torch.isfinite(smpc.plan(start).costs).all()
 
 
 def test_a_compiled_step_is_for_the_cpu_backend_and_needs_a_compiler(monkeypatch: pytest.MonkeyPatch) -> None:
