@@ -90,19 +90,21 @@ class MujocoSimulator(Simulator):
         into a few C++ loops. Dynamic shapes, so one compilation serves any world count (the
         page's adaptive K, tune's trials), after one recompilation: the step reads the
         world count as a Python int (`Env.nworld`), which is specialised at first, so the
-        second count seen recompiles once with it dynamic. The first
-        call runs eagerly, so that what a step makes on its first call (`Env.sensor_sums`'s
-        index) exists before it is traced, as before a CUDA graph is recorded; the second
-        compiles (tens of seconds; seconds from inductor's on-disk cache on later runs)."""
+        second count seen recompiles once with it dynamic. The first call runs eagerly, so
+        that what a step makes on its first call (`Env.sensor_sums`'s index) exists before
+        it is traced, as before a CUDA graph is recorded; the second compiles (tens of
+        seconds; seconds from inductor's on-disk cache on later runs)."""
         if not self.compile_fused:
             return work
         compiled = torch.compile(work, dynamic=True, fullgraph=True)
-        calls = 0
+        ran_eagerly = False
 
         def run(*args: object, **kwargs: object) -> Result:
-            nonlocal calls
-            calls += 1
-            return work(*args, **kwargs) if calls == 1 else compiled(*args, **kwargs)
+            nonlocal ran_eagerly
+            if ran_eagerly:
+                return compiled(*args, **kwargs)
+            ran_eagerly = True
+            return work(*args, **kwargs)
 
         return run
 
