@@ -6,8 +6,9 @@ box at `box_distance_m` in direction `box_bearing_rad`, turned by `box_yaw_rad`.
 `goal_distance_m` beyond the box, in direction `goal_bearing_rad` (relative to +x).
 Randomised per episode: box mass, size and friction (config.randomization).
 Actor observation: proprioception, box pose from the base, goal from the base and from
-the box (heading frame), the arm's joints and the hand(s) against the box. Critic: the
-same exact, plus the box velocity and the randomisation scales. Contact mode: which of
+the box (heading frame), the arm's joints and the hand(s) against the box, and with
+`actor_sees_box_velocity` the box's velocity. Critic: the same exact, plus the box
+velocity and the randomisation scales. Contact mode: which of
 arm, legs, body touches the box.
 """
 
@@ -41,6 +42,12 @@ class BoxPushConfig(TaskConfig):
     goal_distance_m: Range = Range(low=1.0, high=2.0)
     goal_bearing_rad: Range = Range(low=-0.8, high=0.8)
     success_radius_m: float = Field(default=0.15, gt=0, le=1.0)
+    actor_sees_box_velocity: bool = Field(
+        default=False,
+        description="the actor also observes the box's velocity (heading frame), as the critic does; not "
+        "the paper's observation. Without it a struck box that is still sliding and one that has stopped "
+        "short look alike to the actor",
+    )
 
 
 class BoxPush(Task):
@@ -74,15 +81,10 @@ class BoxPush(Task):
     def observe(self, env: Env) -> tuple[torch.Tensor, torch.Tensor]:
         _, base_yaw = heading(env)
         box_to_goal = to_heading(env.goal[:, :2] - env.sensor("box_pos")[:, :2], base_yaw)
-        actor = torch.cat(
-            [
-                proprioception(env),
-                object_pose(env, "box"),
-                relative(env, env.goal),
-                box_to_goal,
-                arm_and_hands(env, "box"),
-            ],
-            dim=1,
-        )
-        critic = torch.cat([actor, object_velocity(env, "box"), env.scales], dim=1)
-        return actor, critic
+        pose = [proprioception(env), object_pose(env, "box"), relative(env, env.goal), box_to_goal]
+        velocity = object_velocity(env, "box")
+        if self.config.actor_sees_box_velocity:
+            actor = torch.cat([*pose, arm_and_hands(env, "box"), velocity], dim=1)
+            return actor, torch.cat([actor, env.scales], dim=1)
+        actor = torch.cat([*pose, arm_and_hands(env, "box")], dim=1)
+        return actor, torch.cat([actor, velocity, env.scales], dim=1)
