@@ -21,7 +21,6 @@ import torch
 from workbench.benches.ui import _browser_tab, _replans_per_s, _settle
 from workbench.planning.sim_spec import SimSpec
 from workbench.presets import load_preset
-from workbench.ui import app as app_module
 from workbench.ui.app import WorkbenchApp
 
 # part -> (plant poses, readouts, ghosts, traces)
@@ -41,17 +40,17 @@ def main() -> None:
     parser.add_argument("--rounds", type=int, default=4, help="windows per part, alternating")
     parser.add_argument("--compile-step", action="store_true", help="as serve --compile-step")
     parser.add_argument("--no-browser", action="store_true", help="the server's side alone")
-    parser.add_argument("--render-hz", type=int, default=app_module.RENDER_HZ, help="the page's drawing rate")
+    parser.add_argument("--render-hz", type=int, help="the page's redraws per second (default: serve's)")
     parser.add_argument("--port", type=int, default=8094)
     args = parser.parse_args()
     torch.set_num_threads(1)  # MuJoCo's pool owns the cores, as in the CLI
-    app_module.RENDER_HZ = args.render_hz  # read by the drawing loop on every pass
     app = WorkbenchApp(
         load_preset(Path(args.preset)),
         SimSpec(compile_step=args.compile_step),
         port=args.port,
         realtime=False,
         adaptive_samples=False,
+        render_hz=args.render_hz,
         idle_without_clients=False,
     )
     readouts = app._readouts

@@ -2,7 +2,8 @@
 
 The workbench runs unpaced (as fast as it can plan) with a headless Chromium tab
 connected, with scene rendering switched off and on in alternating windows; the replan
-rates of the two are the cost of rendering (ghosts, traces, plant poses, plots at 30 Hz). Both
+rates of the two are the cost of rendering (ghosts, traces, plant poses, plots at the
+page's redraw rate, `--render-hz`). Both
 phases share the machine with the browser, as a user's laptop would; headless Chromium
 renders WebGL in software on the CPU, so on a machine without a GPU the browser's own
 drawing is part of the cost. `--no-browser` measures the server's side alone. The gaps
@@ -86,6 +87,7 @@ def bench_ui(
     out: str | None,
     browser: bool = True,
     keep_real_time: bool = False,
+    render_hz: int | None = None,
 ) -> dict:
     app = WorkbenchApp(
         load_preset(preset_path),
@@ -93,6 +95,7 @@ def bench_ui(
         port=port,
         realtime=False,
         adaptive_samples=False,
+        render_hz=render_hz,
         idle_without_clients=False,
     )
     app.start()
@@ -116,6 +119,7 @@ def bench_ui(
         **sim.rollout.record(),
         **sim.execution(),
         "browser_connected": connected,
+        "render_hz": app.render_hz,
         "replans_per_s_without_rendering": round(bare, 3),
         "replans_per_s_with_rendering": round(drawn, 3),
         "rendering_cost": round(1 - drawn / bare, 3) if bare else None,
@@ -124,16 +128,29 @@ def bench_ui(
         "plant_update_gap_p95_ms": round(1000 * sorted(gaps)[int(0.95 * len(gaps))], 1) if gaps else None,
     }
     row["served_keep_real_time"] = keep_real_time
-    row.update(_as_served(preset_path, sim, seconds, port, browser, keep_real_time))
+    row.update(_as_served(preset_path, sim, seconds, port, browser, keep_real_time, render_hz))
     print(json.dumps(row))
     append_row(out, row)
     return row
 
 
-def _as_served(preset_path: Path, sim: SimSpec, seconds: float, port: int, browser: bool, keep_real_time: bool) -> dict:
+def _as_served(
+    preset_path: Path,
+    sim: SimSpec,
+    seconds: float,
+    port: int,
+    browser: bool,
+    keep_real_time: bool,
+    render_hz: int | None,
+) -> dict:
     """The status line's own numbers on the page `serve` starts (paced, adaptive K)."""
     app = WorkbenchApp(
-        load_preset(preset_path), sim, port=port, idle_without_clients=False, keep_real_time=keep_real_time
+        load_preset(preset_path),
+        sim,
+        port=port,
+        idle_without_clients=False,
+        keep_real_time=keep_real_time,
+        render_hz=render_hz,
     )
     app.start()
     readouts: list[tuple[float, float, int]] = []

@@ -88,6 +88,7 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
     page.add_argument("--port", type=int, default=8097)
     page.add_argument("--no-browser", action="store_true", help="no Chromium tab: the server's cost alone")
     page.add_argument("--keep-real-time", action="store_true", help="the page as served with serve's --keep-real-time")
+    add_field_flag(page, Options, "render_hz", default=None, shown_default="serve's")
     add_rollout_flags(page, iterations=False)
     page.add_argument("--out", help="append JSON lines here")
     page.set_defaults(run=cmd_bench_ui)
@@ -194,7 +195,16 @@ def cmd_bench_ui(args: argparse.Namespace) -> int:
     from workbench.benches.ui import bench_ui
 
     preset = args.preset or default_serve_preset(None, args.backend)
-    bench_ui(preset, sim_spec(args), args.seconds, args.port, args.out, not args.no_browser, args.keep_real_time)
+    bench_ui(
+        preset,
+        sim_spec(args),
+        args.seconds,
+        args.port,
+        args.out,
+        not args.no_browser,
+        args.keep_real_time,
+        args.render_hz,
+    )
     return 0
 
 

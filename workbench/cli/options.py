@@ -38,6 +38,12 @@ class Options(BaseModel):
         "euler is cheaper per step"
     )
     shard_samples: int = Field(ge=1, description="samples per dataset shard")
+    render_hz: int = Field(
+        ge=1,
+        le=60,
+        description="the page's scene redraws per second; where the browser draws in software on the planner's "
+        "cores, fewer leave it more replans",
+    )
     handover_max_s: float = Field(
         gt=0,
         le=600,

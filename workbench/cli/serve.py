@@ -35,6 +35,7 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
         help="the plant waits only for a replan longer than half a horizon: plans run for more of their "
         "steps (a worse teacher)",
     )
+    add_field_flag(serving, Options, "render_hz", default=None, shown_default="30 with warp, 15 with mujoco")
     add_rollout_flags(serving, iterations=False)
     serving.set_defaults(run=cmd_serve)
 
@@ -47,7 +48,16 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
 
 def cmd_serve(args: argparse.Namespace) -> int:
     preset = args.preset or default_serve_preset(args.task, args.backend)
-    serve(preset, sim_spec(args), args.host, args.port, args.seconds, args.adaptive_samples, args.keep_real_time)
+    serve(
+        preset,
+        sim_spec(args),
+        args.host,
+        args.port,
+        args.seconds,
+        args.adaptive_samples,
+        args.keep_real_time,
+        args.render_hz,
+    )
     return 0
 
 
@@ -59,6 +69,7 @@ def serve(
     seconds: float | None = None,
     adaptive_samples: bool | None = None,
     keep_real_time: bool = False,
+    render_hz: int | None = None,
 ) -> None:
     """Run the page until interrupted (or for `seconds`, for smoke runs). Its address goes
     to stdout: it carries the launch's access token, and scripts read it there."""
@@ -72,6 +83,7 @@ def serve(
         port,
         adaptive_samples=adaptive_samples,
         keep_real_time=keep_real_time,
+        render_hz=render_hz,
     )
     app.start()
     if app.port != port:

@@ -42,7 +42,11 @@ from workbench.ui.presets_panel import PresetsPanel
 from workbench.ui.scene import ModelDrawing
 from workbench.ui.tune_panel import TunePanel
 
-RENDER_HZ = 30
+# How often the page redraws the scene. A machine without a GPU draws the page in software
+# on the cores that plan, so there each frame is paid for in replans (docs/BENCHMARKS.md,
+# "Where the page's time goes with a tab open"): the CPU backend draws less often.
+RENDER_HZ = {"warp": 30, "mujoco": 15}
+MAX_RENDER_HZ = 60
 COST_HISTORY = 120  # replans shown in the rolling cost plot
 MODE_FILTERS = ("all", "arm", "legs", "body", "mixed", "none")
 # The page plans one episode in real time: on a laptop CPU, past this many rollouts per
@@ -65,6 +69,7 @@ class WorkbenchApp:
         adaptive_samples: bool | None = None,
         keep_real_time: bool = False,
         shadows: bool | None = None,
+        render_hz: int | None = None,
         idle_without_clients: bool = True,
         connection_budget: ConnectionBudget | None = None,
     ) -> None:
@@ -73,8 +78,13 @@ class WorkbenchApp:
         `keep_real_time`: the plant never waits for a slow replan (`LivePlanner`).
         `shadows`: cast shadows in the scene (default: only with the GPU backend, since a
         machine without a GPU draws the page in software, where shadows multiply the cost
-        of every frame). `idle_without_clients`: the planner rests while no tab is open.
+        of every frame). `render_hz`: scene redraws per second (default `RENDER_HZ` of the
+        backend; the page's slider changes it). `idle_without_clients`: the planner rests while no tab is open.
         `connection_budget`: what connections may cost (default: `workbench.ui.budget`'s)."""
+        render_hz = RENDER_HZ[sim.backend] if render_hz is None else render_hz
+        if not 1 <= render_hz <= MAX_RENDER_HZ:
+            raise ValueError(f"render_hz={render_hz} must be within [1, {MAX_RENDER_HZ}] redraws per second")
+        self.render_hz = render_hz
         with contextlib.redirect_stdout(io.StringIO()):  # viser's banner shows an address without the token
             self.server = viser.ViserServer(host=host, port=port, verbose=False)
         # Before anything is drawn: a foreign page never sees state.
@@ -225,6 +235,15 @@ class WorkbenchApp:
             self.mode_filter = gui.add_dropdown("Only mode", options=MODE_FILTERS, initial_value="all")
             self.render_box = gui.add_checkbox("Render scene", initial_value=True, hint="off: measure planning alone")
             self.render_box.on_update(lambda _: setattr(self, "render_enabled", self.render_box.value))
+            self.render_hz_slider = gui.add_slider(
+                "Redraws/s",
+                min=1,
+                max=MAX_RENDER_HZ,
+                step=1,
+                initial_value=self.render_hz,
+                hint="lower: choppier motion, more replans where the browser draws on the planner's cores",
+            )
+            self.render_hz_slider.on_update(lambda _: setattr(self, "render_hz", int(self.render_hz_slider.value)))
             self.shadows_box = gui.add_checkbox(
                 "Shadows", initial_value=self.shadows, hint="off: much cheaper frames where the browser has no GPU"
             )
@@ -302,7 +321,7 @@ class WorkbenchApp:
                     self._last_snapshot = snapshot
             self.jobs.refresh()
             self.heap.after_handshakes(self.access.budget.admitted, self.access.budget.last_handshake)
-            time.sleep(max(0.0, 1 / RENDER_HZ - (time.perf_counter() - started)))
+            time.sleep(max(0.0, 1 / self.render_hz - (time.perf_counter() - started)))
 
     def _draw(self, snapshot: Snapshot) -> None:
         with self.server.atomic():

@@ -131,6 +131,11 @@ def test_a_bound_from_a_model_field_stops_the_flag_naming_it_and_its_range(
     with pytest.raises(SystemExit):
         main(["plan", "--task", "toy_push", "--cem-elite-fraction", "nan"])
     assert "argument --cem-elite-fraction: nan: must be a finite number" in capsys.readouterr().err
+    for command in (["serve"], ["bench", "ui"]):
+        with pytest.raises(SystemExit):
+            main([*command, "--render-hz", "61"])
+        assert "argument --render-hz: 61: must lie in [1, 60]" in capsys.readouterr().err
+        assert build_parser().parse_args([*command, "--render-hz", "10"]).render_hz == 10
 
 
 def test_bounds_and_defaults_without_a_settings_model_are_declared_once(capsys: pytest.CaptureFixture[str]) -> None:

@@ -9,12 +9,14 @@ from __future__ import annotations
 import time
 from pathlib import Path
 
+import pytest
+
 from tests.workbench.polling import PAGE_TIMEOUT_S, until
 from tests.workbench.tabs import free_port, open_tab, websocket_url
 from workbench.planning.optimizers import OPTIMIZERS
 from workbench.planning.smpc import PlannerConfig
 from workbench.presets import Preset, load_preset
-from workbench.ui.app import PAGE_MAX_SAMPLES_PER_TILE, WorkbenchApp
+from workbench.ui.app import MAX_RENDER_HZ, PAGE_MAX_SAMPLES_PER_TILE, RENDER_HZ, WorkbenchApp
 from workbench.ui.controls import field_bounds
 
 PRESET = Path(__file__).resolve().parents[3] / "presets" / "toy_push_cpu.json"
@@ -62,3 +64,36 @@ def test_planner_widgets_follow_the_model_and_the_optimizer_sends_its_nested_set
     finally:
         app.tune.stop()
         app.server.stop()
+
+
+def test_the_page_redraws_at_its_rate_and_its_slider_changes_it(tmp_path: Path) -> None:
+    app = WorkbenchApp(
+        load_preset(PRESET), port=free_port(), presets_dir=tmp_path, runs_dir=tmp_path / "runs", render_hz=2
+    )
+    assert app.render_hz_slider.value == 2 and app.render_hz_slider.max == MAX_RENDER_HZ
+    draws: list[float] = []
+    draw = app._draw
+    app._draw = lambda snapshot: (draws.append(time.monotonic()), draw(snapshot))
+    app.start()
+    try:
+        with open_tab(websocket_url(app.url)):
+            until(lambda: len(draws) >= 2, PAGE_TIMEOUT_S, "the scene to be drawn")
+            window_s, before = 3.0, len(draws)
+            time.sleep(window_s)
+            assert len(draws) - before <= window_s * 2 + 1  # never faster than asked, however fast it plans
+            app.render_hz_slider.value = 20
+            assert app.render_hz == 20
+    finally:
+        app.stop()
+
+
+def test_the_redraw_rate_defaults_by_backend_and_is_bounded(tmp_path: Path) -> None:
+    app = WorkbenchApp(load_preset(PRESET), port=free_port(), presets_dir=tmp_path, runs_dir=tmp_path / "runs")
+    try:
+        assert app.render_hz == RENDER_HZ["mujoco"] < RENDER_HZ["warp"]
+    finally:
+        app.tune.stop()
+        app.server.stop()
+    for wrong in (0, MAX_RENDER_HZ + 1):
+        with pytest.raises(ValueError, match=rf"render_hz={wrong} must be within \[1, {MAX_RENDER_HZ}\]"):
+            WorkbenchApp(load_preset(PRESET), port=free_port(), presets_dir=tmp_path, render_hz=wrong)
