@@ -31,6 +31,7 @@ from tqdm import tqdm
 from rl.agent import TD3Agent
 from rl.buffer import ExpertBuffer, MixedReplay, ReplayBuffer, transition_sizes
 from rl.config import TD3Config
+from rl.dataset import DatasetError
 from rl.distributed import SINGLE, Group
 from rl.evaluation import Evaluation, evaluate
 from rl.footprint import require_training_memory
@@ -124,6 +125,13 @@ class Trainer:
         self.actor_obs, self.critic_obs = self.env.observe()
         actor_size, critic_size = self.actor_obs.shape[1], self.critic_obs.shape[1]
         action_size = self.env.action_size
+        for name, data in (("expert", expert), ("recovery", recovery)):
+            # a task config may change what the actor observes (box push's actor_sees_box_velocity)
+            if data is not None and data["actor_obs"].shape[1] != actor_size:
+                raise DatasetError(
+                    f"the {name} dataset's actor observations have {data['actor_obs'].shape[1]} values where this "
+                    f"task config's have {actor_size}: collect it with the preset that trains on it"
+                )
         sizes = transition_sizes(actor_size, critic_size, action_size)
         self.window = NStepWindow(config.n_step, config.gamma)
         self.buffer = ReplayBuffer(config.buffer_size, sizes, self.device)

@@ -7,8 +7,8 @@ box at `box_distance_m` in direction `box_bearing_rad`, turned by `box_yaw_rad`.
 Randomised per episode: box mass, size and friction (config.randomization).
 Actor observation: proprioception, box pose from the base, goal from the base and from
 the box (heading frame), the arm's joints and the hand(s) against the box, and with
-`actor_sees_box_velocity` the box's velocity. Critic: the same exact, plus the box
-velocity and the randomisation scales. Contact mode: which of
+`actor_sees_box_velocity` the box's velocity. Critic, whatever the switch: the default
+actor observation, exact, then the box velocity and the randomisation scales. Contact mode: which of
 arm, legs, body touches the box.
 """
 
@@ -44,9 +44,9 @@ class BoxPushConfig(TaskConfig):
     success_radius_m: float = Field(default=0.15, gt=0, le=1.0)
     actor_sees_box_velocity: bool = Field(
         default=False,
-        description="the actor also observes the box's velocity (heading frame), as the critic does; not "
-        "the paper's observation. Without it a struck box that is still sliding and one that has stopped "
-        "short look alike to the actor",
+        description="the actor also observes the box's velocity (heading frame), as the critic does; off: "
+        "the task's default actor observation. Without it a box still sliding towards the goal and one "
+        "stopped short of it look alike to the actor",
     )
 
 
@@ -81,10 +81,16 @@ class BoxPush(Task):
     def observe(self, env: Env) -> tuple[torch.Tensor, torch.Tensor]:
         _, base_yaw = heading(env)
         box_to_goal = to_heading(env.goal[:, :2] - env.sensor("box_pos")[:, :2], base_yaw)
-        pose = [proprioception(env), object_pose(env, "box"), relative(env, env.goal), box_to_goal]
+        seen = torch.cat(
+            [
+                proprioception(env),
+                object_pose(env, "box"),
+                relative(env, env.goal),
+                box_to_goal,
+                arm_and_hands(env, "box"),
+            ],
+            dim=1,
+        )
         velocity = object_velocity(env, "box")
-        if self.config.actor_sees_box_velocity:
-            actor = torch.cat([*pose, arm_and_hands(env, "box"), velocity], dim=1)
-            return actor, torch.cat([actor, env.scales], dim=1)
-        actor = torch.cat([*pose, arm_and_hands(env, "box")], dim=1)
-        return actor, torch.cat([actor, velocity, env.scales], dim=1)
+        actor = torch.cat([seen, velocity], dim=1) if self.config.actor_sees_box_velocity else seen
+        return actor, torch.cat([seen, velocity, env.scales], dim=1)

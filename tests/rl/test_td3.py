@@ -18,7 +18,7 @@ from rl import agent as agent_module
 from rl import precision as precision_module
 from rl.agent import TD3Agent
 from rl.config import TD3Config, for_task
-from rl.dataset import load_replay
+from rl.dataset import DatasetError, load_replay
 from rl.episodes import EpisodeLog, slow_tail
 from rl.evaluation import Evaluation, evaluate
 from rl.networks import Critic
@@ -200,6 +200,14 @@ def test_a_run_still_mixing_expert_data_will_not_resume_without_its_dataset(tmp_
     assert trainer.mixing
     with pytest.raises(ValueError, match="resume it with its --dataset"):
         _trainer(tmp_path, None).load(tmp_path / "run" / "checkpoint.pt")
+
+
+def test_expert_data_of_another_observation_width_is_refused_naming_both_widths(tmp_path: Path, expert: Path) -> None:
+    data = load_replay(expert)
+    narrower = {**data, "actor_obs": data["actor_obs"][:, :-1]}  # as a dataset of another task config
+    width = data["actor_obs"].shape[1]
+    with pytest.raises(DatasetError, match=rf"expert dataset's actor observations have {width - 1} values where "):
+        Trainer(make_task("toy_push"), TD3Config(**SMALL), tmp_path / "run", expert=narrower, device="cpu")
 
 
 def test_best_pt_keeps_the_highest_success_then_the_fastest_policy_across_a_resume(tmp_path: Path) -> None:

@@ -96,6 +96,23 @@ def test_spot_box_success_predicate_uses_the_box_and_the_radius() -> None:
     assert env.task.success(env).tolist() == [True, False]
 
 
+def test_box_push_actor_sees_the_box_velocity_only_when_asked_and_the_critic_is_unchanged() -> None:
+    worlds = []
+    for seen in (False, True):
+        task = make_task("spot_box_push", {"actor_sees_box_velocity": seen, "observation_noise": 0.0})
+        env = Env(task, "mujoco", nworld=2, seed=5)
+        env.reset()
+        for _ in range(30):  # the same steps in both: the same state, observed two ways
+            env.step(torch.full((2, env.action_size), 0.5))
+        worlds.append(env.observe())
+    (plain_actor, plain_critic), (wide_actor, wide_critic) = worlds
+    torch.testing.assert_close(wide_critic, plain_critic)
+    assert wide_actor.shape[1] == plain_actor.shape[1] + 3
+    torch.testing.assert_close(wide_actor[:, : plain_actor.shape[1]], plain_actor)
+    velocity = plain_critic[:, plain_actor.shape[1] : plain_actor.shape[1] + 3]  # the critic's box velocity
+    torch.testing.assert_close(wide_actor[:, -3:], velocity)
+
+
 def test_tire_upright_predicate_distinguishes_flat_from_upright() -> None:
     upright = Env(make_task("spot_tire_roll"), "mujoco", nworld=1)
     flat = Env(make_task("spot_tire_upright"), "mujoco", nworld=1)

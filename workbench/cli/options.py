@@ -15,6 +15,7 @@ from pydantic import BaseModel, Field
 from tasks.ranges import MAX_WIDEN_FACTOR
 from tasks.sim import Backend
 from workbench.planning.sim_spec import Integrator
+from workbench.ui.redraw import MAX_RENDER_HZ
 
 SECONDS = {"unit": "seconds"}
 
@@ -40,7 +41,7 @@ class Options(BaseModel):
     shard_samples: int = Field(ge=1, description="samples per dataset shard")
     render_hz: int = Field(
         ge=1,
-        le=60,
+        le=MAX_RENDER_HZ,
         description="the page's scene redraws per second; where the browser draws in software on the planner's "
         "cores, fewer leave it more replans",
     )

@@ -13,6 +13,7 @@ from workbench.cli.fields import add_field_flag
 from workbench.cli.options import Options
 from workbench.cli.planner_flags import add_rollout_flags, sim_spec
 from workbench.planning.sim_spec import SimSpec
+from workbench.ui.redraw import DEFAULT_RENDER_HZ
 
 
 def add_parser(subparsers: argparse._SubParsersAction) -> None:
@@ -35,7 +36,8 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
         help="the plant waits only for a replan longer than half a horizon: plans run for more of their "
         "steps (a worse teacher)",
     )
-    add_field_flag(serving, Options, "render_hz", default=None, shown_default="30 with warp, 15 with mujoco")
+    every_default = ", ".join(f"{hz} with {backend}" for backend, hz in DEFAULT_RENDER_HZ.items())
+    add_field_flag(serving, Options, "render_hz", default=None, shown_default=every_default)
     add_rollout_flags(serving, iterations=False)
     serving.set_defaults(run=cmd_serve)
 

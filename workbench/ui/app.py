@@ -39,14 +39,10 @@ from workbench.ui.heap import HeapTrim, freeze_startup, unfreeze
 from workbench.ui.jobs_panel import JobsPanel
 from workbench.ui.optimizer_controls import OptimizerControls
 from workbench.ui.presets_panel import PresetsPanel
+from workbench.ui.redraw import DEFAULT_RENDER_HZ, MAX_RENDER_HZ, clamped_render_hz
 from workbench.ui.scene import ModelDrawing
 from workbench.ui.tune_panel import TunePanel
 
-# How often the page redraws the scene. A machine without a GPU draws the page in software
-# on the cores that plan, so there each frame is paid for in replans (docs/BENCHMARKS.md,
-# "Where the page's time goes with a tab open"): the CPU backend draws less often.
-RENDER_HZ = {"warp": 30, "mujoco": 15}
-MAX_RENDER_HZ = 60
 COST_HISTORY = 120  # replans shown in the rolling cost plot
 MODE_FILTERS = ("all", "arm", "legs", "body", "mixed", "none")
 # The page plans one episode in real time: on a laptop CPU, past this many rollouts per
@@ -78,10 +74,12 @@ class WorkbenchApp:
         `keep_real_time`: the plant never waits for a slow replan (`LivePlanner`).
         `shadows`: cast shadows in the scene (default: only with the GPU backend, since a
         machine without a GPU draws the page in software, where shadows multiply the cost
-        of every frame). `render_hz`: scene redraws per second (default `RENDER_HZ` of the
-        backend; the page's slider changes it). `idle_without_clients`: the planner rests while no tab is open.
+        of every frame). `render_hz`: scene redraws per second (default: the backend's
+        `DEFAULT_RENDER_HZ`; the page's slider changes it). `idle_without_clients`: the
+        planner rests while no tab is open (the drawing loop looks once per redraw, so a
+        new tab wakes it within one).
         `connection_budget`: what connections may cost (default: `workbench.ui.budget`'s)."""
-        render_hz = RENDER_HZ[sim.backend] if render_hz is None else render_hz
+        render_hz = DEFAULT_RENDER_HZ[sim.backend] if render_hz is None else render_hz
         if not 1 <= render_hz <= MAX_RENDER_HZ:
             raise ValueError(f"render_hz={render_hz} must be within [1, {MAX_RENDER_HZ}] redraws per second")
         self.render_hz = render_hz
@@ -243,7 +241,9 @@ class WorkbenchApp:
                 initial_value=self.render_hz,
                 hint="lower: choppier motion, more replans where the browser draws on the planner's cores",
             )
-            self.render_hz_slider.on_update(lambda _: setattr(self, "render_hz", int(self.render_hz_slider.value)))
+            self.render_hz_slider.on_update(
+                lambda _: setattr(self, "render_hz", clamped_render_hz(self.render_hz_slider.value))
+            )
             self.shadows_box = gui.add_checkbox(
                 "Shadows", initial_value=self.shadows, hint="off: much cheaper frames where the browser has no GPU"
             )
@@ -321,7 +321,7 @@ class WorkbenchApp:
                     self._last_snapshot = snapshot
             self.jobs.refresh()
             self.heap.after_handshakes(self.access.budget.admitted, self.access.budget.last_handshake)
-            time.sleep(max(0.0, 1 / self.render_hz - (time.perf_counter() - started)))
+            self._stop.wait(max(0.0, 1 / self.render_hz - (time.perf_counter() - started)))
 
     def _draw(self, snapshot: Snapshot) -> None:
         with self.server.atomic():

@@ -1,5 +1,5 @@
 """The workbench server without a browser: it rests while no tab is open and wakes for one,
-and its planner widgets follow the planner's settings models.
+its planner widgets follow the planner's settings models, and it redraws at its rate.
 
 A plain websocket client stands in for a tab (tests/workbench/tabs.py).
 """
@@ -16,8 +16,9 @@ from tests.workbench.tabs import free_port, open_tab, websocket_url
 from workbench.planning.optimizers import OPTIMIZERS
 from workbench.planning.smpc import PlannerConfig
 from workbench.presets import Preset, load_preset
-from workbench.ui.app import MAX_RENDER_HZ, PAGE_MAX_SAMPLES_PER_TILE, RENDER_HZ, WorkbenchApp
+from workbench.ui.app import PAGE_MAX_SAMPLES_PER_TILE, WorkbenchApp
 from workbench.ui.controls import field_bounds
+from workbench.ui.redraw import DEFAULT_RENDER_HZ, MAX_RENDER_HZ
 
 PRESET = Path(__file__).resolve().parents[3] / "presets" / "toy_push_cpu.json"
 
@@ -74,15 +75,24 @@ def test_the_page_redraws_at_its_rate_and_its_slider_changes_it(tmp_path: Path) 
     draws: list[float] = []
     draw = app._draw
     app._draw = lambda snapshot: (draws.append(time.monotonic()), draw(snapshot))
+    window_s = 3.0
+
+    def drawn_in_a_window() -> int:
+        before = len(draws)
+        time.sleep(window_s)
+        return len(draws) - before
+
     app.start()
     try:
         with open_tab(websocket_url(app.url)):
             until(lambda: len(draws) >= 2, PAGE_TIMEOUT_S, "the scene to be drawn")
-            window_s, before = 3.0, len(draws)
-            time.sleep(window_s)
-            assert len(draws) - before <= window_s * 2 + 1  # never faster than asked, however fast it plans
-            app.render_hz_slider.value = 20
-            assert app.render_hz == 20
+            # never faster than asked, though the toy plant moves 50 times a second
+            assert drawn_in_a_window() <= window_s * 2 + 1
+            app.render_hz_slider.value = 30
+            assert app.render_hz == 30
+            assert drawn_in_a_window() > window_s * 2 + 1  # the loop reads the rate on every pass
+            app.render_hz_slider.value = 0  # a browser need not keep to the slider's bounds
+            assert app.render_hz == 1
     finally:
         app.stop()
 
@@ -90,10 +100,12 @@ def test_the_page_redraws_at_its_rate_and_its_slider_changes_it(tmp_path: Path) 
 def test_the_redraw_rate_defaults_by_backend_and_is_bounded(tmp_path: Path) -> None:
     app = WorkbenchApp(load_preset(PRESET), port=free_port(), presets_dir=tmp_path, runs_dir=tmp_path / "runs")
     try:
-        assert app.render_hz == RENDER_HZ["mujoco"] < RENDER_HZ["warp"]
+        assert app.render_hz == DEFAULT_RENDER_HZ["mujoco"] < DEFAULT_RENDER_HZ["warp"]
     finally:
         app.tune.stop()
         app.server.stop()
     for wrong in (0, MAX_RENDER_HZ + 1):
         with pytest.raises(ValueError, match=rf"render_hz={wrong} must be within \[1, {MAX_RENDER_HZ}\]"):
-            WorkbenchApp(load_preset(PRESET), port=free_port(), presets_dir=tmp_path, render_hz=wrong)
+            WorkbenchApp(
+                load_preset(PRESET), port=free_port(), presets_dir=tmp_path, runs_dir=tmp_path / "runs", render_hz=wrong
+            )
