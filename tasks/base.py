@@ -126,6 +126,10 @@ class TaskConfig(StrictModel):
     crash: CrashLimits
     randomization: Randomization = Randomization()
     deployment: DeploymentRandomization = DeploymentRandomization()
+    actor_view_fields: ClassVar[frozenset[str]] = frozenset()
+    """Fields that change only what the actor observes: the episodes, and an SMPC run on
+    them, are the same whatever their values, so a teacher's stored result stands for
+    policies that differ in them (`workbench.planning.same_episodes`)."""
 
     @property
     def max_steps(self) -> int:

@@ -14,6 +14,8 @@ arm, legs, body touches the box.
 
 from __future__ import annotations
 
+from typing import ClassVar
+
 import mujoco
 import torch
 from pydantic import Field
@@ -42,6 +44,7 @@ class BoxPushConfig(TaskConfig):
     goal_distance_m: Range = Range(low=1.0, high=2.0)
     goal_bearing_rad: Range = Range(low=-0.8, high=0.8)
     success_radius_m: float = Field(default=0.15, gt=0, le=1.0)
+    actor_view_fields: ClassVar[frozenset[str]] = frozenset({"actor_sees_box_velocity"})
     actor_sees_box_velocity: bool = Field(
         default=False,
         description="the actor also observes the box's velocity (heading frame), as the critic does; off: "

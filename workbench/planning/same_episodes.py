@@ -110,14 +110,16 @@ def stored_teacher(path: Path, stored: dict, task: str, task_config: dict, seed:
 
 
 def _effective(task: str, task_config: object) -> object:
-    """`task_config` as `task` reads it (every default filled in), or as it is where the
-    task refuses it (then the comparison names the first field that differs)."""
+    """`task_config` as `task` reads it (every default filled in, the fields that change
+    only the actor's view left out), or as it is where the task refuses it (then the
+    comparison names the first field that differs)."""
     if not isinstance(task_config, dict):
         return task_config
     try:
-        return make_task(task, task_config).config.model_dump(mode="json")
+        config = make_task(task, task_config).config
     except ValueError:
         return task_config
+    return config.model_dump(mode="json", exclude=set(config.actor_view_fields))
 
 
 def _difference(field: str, found: object, wanted: object) -> str:

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import pytest
 import torch
 
@@ -9,7 +11,7 @@ from costs.registry import cost_model
 from tasks import episode_starts
 from tasks.registry import make_task
 from workbench.planning.loop import PlanningLoop
-from workbench.planning.same_episodes import paired
+from workbench.planning.same_episodes import StoredTeacherRefused, paired, stored_teacher
 from workbench.planning.smpc import PlannerConfig
 
 
@@ -43,3 +45,17 @@ def test_paired_compares_only_the_episodes_both_solved() -> None:
     assert paired([None], [1.0]) == {"episodes_both_solved": 0}
     with pytest.raises(ValueError, match="2 policy episodes against 1"):
         paired([1.0, 1.0], [1.0])
+
+
+def test_a_stored_teacher_stands_for_a_policy_that_differs_only_in_what_its_actor_sees() -> None:
+    stored = {
+        "task": "spot_box_push",
+        "task_config": {},
+        "teacher_on_same_episodes": {"episode_times_s": [2.5, None, 3.0]},
+        "teacher_preset": "spot_box_push_cpu_floor",
+    }
+    wider_view = {"actor_sees_box_velocity": True}
+    teacher = stored_teacher(Path("t.json"), stored, "spot_box_push", wider_view, seed=100, episodes=2)
+    assert teacher["episode_times_s"] == [2.5, None] and teacher["success_rate"] == 0.5
+    with pytest.raises(StoredTeacherRefused, match=r"task_config\.success_radius_m"):
+        stored_teacher(Path("t.json"), stored, "spot_box_push", {"success_radius_m": 0.1}, seed=100, episodes=2)
