@@ -22,7 +22,7 @@ import logging
 import sys
 import time
 from collections.abc import Iterator
-from contextlib import contextmanager
+from contextlib import closing, contextmanager
 from pathlib import Path
 
 import torch
@@ -31,6 +31,7 @@ from tqdm import tqdm
 from rl.agent import TD3Agent
 from rl.buffer import ExpertBuffer, MixedReplay, ReplayBuffer, transition_sizes
 from rl.config import TD3Config
+from rl.curves import TrainingCurves
 from rl.dataset import DatasetError
 from rl.distributed import SINGLE, Group
 from rl.evaluation import Evaluation, evaluate
@@ -201,7 +202,8 @@ class Trainer:
             total=total_env_steps, initial=self.env_steps, unit="step",
             disable=not (progress and self.group.leader), file=sys.stderr, dynamic_ncols=True,
         )  # fmt: skip
-        with bar:
+        curves = TrainingCurves(self.out, self.env_steps, enabled=self.group.leader)
+        with bar, closing(curves):
             if self.env_steps < total_env_steps and self._out_of_time(clock_started, max_wall_s):
                 self.stopped_early = True  # set-up took the whole limit: not one step
                 if self.group.leader:
@@ -235,7 +237,9 @@ class Trainer:
                     record["evaluation_s"] = time.perf_counter() - evaluation_started
                     if self.group.leader:
                         append_record(metrics_path, record)
+                        curves.add(record)
                         self._keep_if_best(record)
+                        log.info(_evaluation_line(record))
                     bar.set_postfix(success=f"{record['success_rate']:.0%}", expert=f"{record['expert_fraction']:.2f}")
                 bar.update(1)
                 out_of_time = self._out_of_time(clock_started, max_wall_s)
@@ -378,6 +382,16 @@ class Trainer:
         self.best = tuple(state["best"]) if state.get("best") is not None else None
         if state["buffer"] is not None:
             self.buffer.load_state_dict(state["buffer"])
+
+
+def _evaluation_line(record: dict) -> str:
+    """One evaluation, as `train` tells it (the bar's postfix keeps only the latest)."""
+    time_s = record["completion_time_mean_s"]
+    return (
+        f"step {record['env_steps']}: success {record['success_rate']:.0%}"
+        f"{f', {time_s:.2f} s' if time_s is not None else ''}, crashes {record['crash_rate']:.0%}, "
+        f"expert share {record['expert_fraction']:.2f}, Q {record.get('q_mean', float('nan')):.3f}"
+    )
 
 
 @contextmanager

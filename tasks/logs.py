@@ -11,12 +11,16 @@ from __future__ import annotations
 import logging
 import sys
 
+from tqdm import tqdm
+
 # The project's packages log what a user of the command should see (INFO); other
 # libraries only their warnings.
 PACKAGES = ("tasks", "costs", "rl", "deploy", "workbench")
 
 
-def configure_logging() -> None:
+def configure_logging(level: int = logging.INFO) -> None:
+    """One handler for the project's packages at `level` (the CLI's `--verbose` / `--quiet`
+    pick DEBUG / WARNING); a second call only sets the level."""
     logging.basicConfig(level=logging.WARNING, stream=sys.stderr, format="%(levelname)s %(name)s: %(message)s")
     handler = _CurrentStderr()
     handler.setFormatter(logging.Formatter("smpc2rl: %(message)s"))
@@ -24,16 +28,17 @@ def configure_logging() -> None:
         package = logging.getLogger(name)
         if not package.handlers:
             package.addHandler(handler)
-        package.setLevel(logging.INFO)
+        package.setLevel(level)
         package.propagate = False
 
 
 class _CurrentStderr(logging.Handler):
     """Writes to whatever `sys.stderr` is at the time (a caller or test may swap it), not the
-    stream of the first call."""
+    stream of the first call, through tqdm, so a line logged while a progress bar is drawn
+    goes above the bar instead of tearing it."""
 
     def emit(self, record: logging.LogRecord) -> None:
         try:
-            sys.stderr.write(self.format(record) + "\n")
+            tqdm.write(self.format(record), file=sys.stderr)
         except Exception:  # logging must not raise into the caller
             self.handleError(record)

@@ -266,6 +266,13 @@ def test_train_and_eval_commands_run_on_the_toy_task(
     result = subprocess.run(train, capture_output=True, text=True, timeout=300, check=False)
     assert result.returncode == 0, result.stderr
     assert (run / "checkpoint.pt").exists() and (run / "metrics.jsonl").exists()
+    assert list(run.glob("events.out.tfevents.*"))  # TensorBoard's curves beside the record
+    assert "smpc2rl: step 10: success " in result.stderr and "smpc2rl: step 20: success " in result.stderr
+    quiet = [sys.executable, "-m", "workbench.cli", "--quiet", *train[3:-4], "--steps", "30", "--out", str(run)]
+    result = subprocess.run(quiet, capture_output=True, text=True, timeout=300, check=False)
+    assert result.returncode == 0, result.stderr
+    assert "step 30: success" not in result.stderr  # --quiet: warnings only; the record still has it
+    assert json.loads((run / "metrics.jsonl").read_text().splitlines()[-1])["env_steps"] == 30
     evaluation = subprocess.run(
         [sys.executable, "-m", "workbench.cli", "eval", "--checkpoint", str(run / "checkpoint.pt"), "--episodes", "4",
          "--episodes-out", str(tmp_path / "episodes.jsonl")],

@@ -7,6 +7,7 @@ the web UI will launch in the background are these same subcommands.
 from __future__ import annotations
 
 import argparse
+import logging
 import sys
 import time
 
@@ -25,6 +26,15 @@ GROUPS = (assets, serve, bench, plan, collect, train, pipeline, deploy, tune, ab
 
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="smpc2rl", description=__doc__)
+    verbosity = parser.add_mutually_exclusive_group()
+    verbosity.add_argument(
+        "-v", "--verbose", action="store_const", dest="log_level", const=logging.DEBUG, default=logging.INFO,
+        help="also debug lines (before the subcommand: smpc2rl -v train ...)",
+    )  # fmt: skip
+    verbosity.add_argument(
+        "-q", "--quiet", action="store_const", dest="log_level", const=logging.WARNING,
+        help="warnings and errors only: no per-evaluation or progress lines of the log (bars stay)",
+    )  # fmt: skip
     subparsers = parser.add_subparsers(dest="command", required=True)
     for group in GROUPS:
         group.add_parser(subparsers)
@@ -34,7 +44,7 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
-    configure_logging()
+    configure_logging(args.log_level)
     # MuJoCo's thread pool steps the worlds on every core; torch's own pool would spin on
     # the same cores between its (small, batched) ops and halve physics throughput.
     torch.set_num_threads(1)

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import socket
 import sys
 import time
 from pathlib import Path
@@ -76,6 +77,7 @@ def serve(
     """Run the page until interrupted (or for `seconds`, for smoke runs). Its address goes
     to stdout: it carries the launch's access token, and scripts read it there."""
     from workbench.presets import load_preset
+    from workbench.ui.access import ANY_INTERFACE
     from workbench.ui.app import WorkbenchApp
 
     app = WorkbenchApp(
@@ -95,6 +97,13 @@ def serve(
         "  open this address: it carries this launch's access token, without which the page is refused",
         flush=True,
     )
+    if host in ANY_INTERFACE:
+        print(
+            f"  from another machine: {app.address_for(socket.gethostname())}\n"
+            "  (listening on every interface, the token is the only lock: an SSH port forward to a loopback "
+            "page is safer)",
+            flush=True,
+        )
     try:
         deadline = time.monotonic() + seconds if seconds else None
         while deadline is None or time.monotonic() < deadline:

@@ -6,9 +6,12 @@ browser would send); the server is the real viser server with the real access ch
 
 from __future__ import annotations
 
+import contextlib
 import os
 import re
 import socket
+import subprocess
+import sys
 import urllib.error
 import urllib.request
 from collections.abc import Iterator
@@ -166,3 +169,33 @@ def test_serve_on_a_taken_port_says_which_port_it_bound(capsys: pytest.CaptureFi
     bound = re.search(r"http://127\.0\.0\.1:(\d+)/[A-Za-z0-9_-]+/", out)
     assert bound and int(bound.group(1)) != port
     assert f"port {port} is not available; serving on port {bound.group(1)} instead" in out
+
+
+def test_serve_on_every_interface_prints_a_loopback_and_a_remote_address_both_locked_by_the_token() -> None:
+    """`serve --host 0.0.0.0`: this machine's browser opens the loopback address (browsers
+    refuse 0.0.0.0), another machine the host-name one; without the token both are refused."""
+    port = free_port()
+    command = [sys.executable, "-m", "workbench.cli", "serve", "--preset", str(PRESET), "--host", "0.0.0.0",
+               "--port", str(port), "--seconds", "60"]  # fmt: skip
+    server = subprocess.Popen(command, stdout=subprocess.PIPE, text=True)
+    try:
+        lines = [server.stdout.readline() for _ in range(4)]
+        local = re.search(rf"http://127\.0\.0\.1:{port}/([A-Za-z0-9_-]+)/", lines[0])
+        remote = re.search(
+            rf"from another machine: (http://{re.escape(socket.gethostname())}:{port}/[^/\s]+/)", lines[2]
+        )
+        assert local and remote, lines
+        assert remote.group(1).endswith(f"/{local.group(1)}/") and "SSH port forward" in lines[3]
+        addresses = [local.group(0)]
+        with contextlib.suppress(OSError):  # a host whose own name does not resolve: loopback only
+            socket.gethostbyname(socket.gethostname())
+            addresses.append(remote.group(1))
+        for address in addresses:
+            with urllib.request.urlopen(address, timeout=PAGE_TIMEOUT_S) as page:
+                assert page.status == 200
+            with pytest.raises(urllib.error.HTTPError) as refusal:
+                urllib.request.urlopen(address.rsplit("/", 2)[0] + "/", timeout=PAGE_TIMEOUT_S)
+            assert refusal.value.code == 403
+    finally:
+        server.terminate()
+        server.wait(timeout=30)
