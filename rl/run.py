@@ -1,11 +1,11 @@
 """Training and evaluation runs: a task, its TD3 settings and an expert dataset -> a run folder.
 
 A run folder holds `checkpoint.pt` (everything needed to resume), `best.pt` (the best
-evaluated policy so far, without buffer), `metrics.jsonl` (one line per evaluation) and
-`run.json` (the settings, the dataset, the teacher's numbers and the caller's provenance,
-such as the preset they came from). Calling `train` again on the same
-folder resumes from its checkpoint and trains up to the new step count, so a long run
-can be split into several shorter ones.
+evaluated policy so far, without buffer), `metrics.jsonl` (one line per evaluation), the
+same curves as TensorBoard event files (`rl.curves`) and `run.json` (the settings, the
+dataset, the teacher's numbers and the caller's provenance, such as the preset they came
+from). Calling `train` again on the same folder resumes from its checkpoint and trains up
+to the new step count, so a long run can be split into several shorter ones.
 """
 
 from __future__ import annotations

@@ -202,7 +202,7 @@ class Trainer:
             total=total_env_steps, initial=self.env_steps, unit="step",
             disable=not (progress and self.group.leader), file=sys.stderr, dynamic_ncols=True,
         )  # fmt: skip
-        curves = TrainingCurves(self.out, self.env_steps, enabled=self.group.leader)
+        curves = TrainingCurves(self.out, enabled=self.group.leader)
         with bar, closing(curves):
             if self.env_steps < total_env_steps and self._out_of_time(clock_started, max_wall_s):
                 self.stopped_early = True  # set-up took the whole limit: not one step
@@ -240,6 +240,7 @@ class Trainer:
                         curves.add(record)
                         self._keep_if_best(record)
                         log.info(_evaluation_line(record))
+                        log.debug(_timing_line(record))
                     bar.set_postfix(success=f"{record['success_rate']:.0%}", expert=f"{record['expert_fraction']:.2f}")
                 bar.update(1)
                 out_of_time = self._out_of_time(clock_started, max_wall_s)
@@ -386,11 +387,21 @@ class Trainer:
 
 def _evaluation_line(record: dict) -> str:
     """One evaluation, as `train` tells it (the bar's postfix keeps only the latest)."""
-    time_s = record["completion_time_mean_s"]
+    time_s, q_mean = record["completion_time_mean_s"], record.get("q_mean")
     return (
         f"step {record['env_steps']}: success {record['success_rate']:.0%}"
         f"{f', {time_s:.2f} s' if time_s is not None else ''}, crashes {record['crash_rate']:.0%}, "
-        f"expert share {record['expert_fraction']:.2f}, Q {record.get('q_mean', float('nan')):.3f}"
+        f"expert share {record['expert_fraction']:.2f}{f', Q {q_mean:.3f}' if q_mean is not None else ''}"
+    )
+
+
+def _timing_line(record: dict) -> str:
+    """Where the evaluated step's time went, and the losses: what `-v` adds."""
+    losses = ", ".join(f"{key} {record[key]:.4g}" for key in ("critic_loss", "actor_loss") if key in record)
+    return (
+        f"step {record['env_steps']}: explore {record.get('explore_ms', 0.0):.1f} ms, updates "
+        f"{record.get('updates_ms', 0.0):.1f} ms, evaluation {record['evaluation_s']:.2f} s, "
+        f"{record['gradient_steps_per_s']:.0f} gradient steps/s{', ' + losses if losses else ''}"
     )
 
 

@@ -42,3 +42,8 @@ class _CurrentStderr(logging.Handler):
             tqdm.write(self.format(record), file=sys.stderr)
         except Exception:  # logging must not raise into the caller
             self.handleError(record)
+
+
+def project_level() -> int:
+    """The level `configure_logging` last set, for worker processes to set up alike."""
+    return logging.getLogger(PACKAGES[0]).getEffectiveLevel()

@@ -10,23 +10,41 @@ once collection shows that a selected test needs them; the tests that read them 
 last, so the rest of the suite runs beside them.
 The CLI's tests check the preset run and its resumes; the learning test compares the two
 training curves.
+
+A test that runs the CLI in process configures the project's loggers as a command does
+(their own handler, no propagation); each test starts with them as pytest left them, so
+`caplog` sees their records whatever ran before.
 """
 
 from __future__ import annotations
 
+import logging
 import shutil
 import tempfile
+from collections.abc import Iterator
 from pathlib import Path
 
 import pytest
 import torch
 
+from tasks.logs import PACKAGES
 from tests.toy_run import Background, Finished, start_no_expert_training, start_preset_run
 
 torch.set_num_threads(1)
 
 _STARTERS = {"toy_preset_run": start_preset_run, "toy_no_expert_run": start_no_expert_training}
 _RUNS: dict[str, Background] = {}
+
+
+@pytest.fixture(autouse=True)
+def _project_loggers_as_pytest_left_them() -> Iterator[None]:
+    loggers = [logging.getLogger(name) for name in PACKAGES]
+    saved = [(logger.handlers[:], logger.level, logger.propagate) for logger in loggers]
+    for logger in loggers:
+        logger.handlers, logger.level, logger.propagate = [], logging.NOTSET, True
+    yield
+    for logger, (handlers, level, propagate) in zip(loggers, saved, strict=True):
+        logger.handlers, logger.level, logger.propagate = handlers, level, propagate
 
 
 def _needs_a_toy_run(item: pytest.Item) -> bool:

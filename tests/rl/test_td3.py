@@ -4,6 +4,7 @@ checkpoints that resume, and the train/eval commands on the toy task."""
 
 from __future__ import annotations
 
+import importlib.util
 import json
 import logging
 import subprocess
@@ -266,7 +267,8 @@ def test_train_and_eval_commands_run_on_the_toy_task(
     result = subprocess.run(train, capture_output=True, text=True, timeout=300, check=False)
     assert result.returncode == 0, result.stderr
     assert (run / "checkpoint.pt").exists() and (run / "metrics.jsonl").exists()
-    assert list(run.glob("events.out.tfevents.*"))  # TensorBoard's curves beside the record
+    if importlib.util.find_spec("tensorboard") is not None:  # the optional extra
+        assert list(run.glob("events.out.tfevents.*"))  # TensorBoard's curves beside the record
     assert "smpc2rl: step 10: success " in result.stderr and "smpc2rl: step 20: success " in result.stderr
     quiet = [sys.executable, "-m", "workbench.cli", "--quiet", *train[3:-4], "--steps", "30", "--out", str(run)]
     result = subprocess.run(quiet, capture_output=True, text=True, timeout=300, check=False)

@@ -46,6 +46,8 @@ from workbench.ui.budget import REFUSAL_DELAY_S, ConnectionBudget, TokenBucket
 
 ANY_INTERFACE = ("", "0.0.0.0", "::")
 LOOPBACK_NAMES = ("localhost", "127.0.0.1", "::1")
+# A listener on every interface is reached from its own machine through loopback.
+LOCAL_NAME_OF = {host: "::1" if ":" in host else "127.0.0.1" for host in ANY_INTERFACE}
 DEFAULT_PORTS = {"http": 80, "https": 443}
 NO_TOKEN = "The workbench opens only at the address `smpc2rl serve` printed: it carries this launch's access token.\n"
 FOREIGN_ORIGIN = "Refused: a page from another site cannot use the workbench.\n"

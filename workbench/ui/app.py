@@ -31,7 +31,7 @@ from workbench.planning.live import LivePlanner, Snapshot
 from workbench.planning.sim_spec import CPU_SIM, SimSpec
 from workbench.planning.smpc import PlannerConfig
 from workbench.presets import Preset, describe_errors, shipped_presets_folder
-from workbench.ui.access import ANY_INTERFACE, guard
+from workbench.ui.access import LOCAL_NAME_OF, guard
 from workbench.ui.budget import ConnectionBudget
 from workbench.ui.compare_panel import ComparePanel
 from workbench.ui.controls import add_field_widgets
@@ -50,9 +50,6 @@ MODE_FILTERS = ("all", "arm", "legs", "body", "mixed", "none")
 # (presets and the CLI may go higher).
 PAGE_MAX_SAMPLES_PER_TILE = 4096
 TERM_COLORS = ("#e6194b", "#3cb44b", "#4363d8", "#f58231", "#911eb4", "#46f0f0", "#f032e6", "#bcf60c", "#008080")
-
-# A listener on every interface is reached from this machine through loopback.
-LOCAL_NAME_OF = {host: "::1" if ":" in host else "127.0.0.1" for host in ANY_INTERFACE}
 
 
 class WorkbenchApp:

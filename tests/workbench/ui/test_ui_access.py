@@ -6,12 +6,14 @@ browser would send); the server is the real viser server with the real access ch
 
 from __future__ import annotations
 
-import contextlib
 import os
+import queue
 import re
 import socket
 import subprocess
 import sys
+import threading
+import time
 import urllib.error
 import urllib.request
 from collections.abc import Iterator
@@ -173,29 +175,36 @@ def test_serve_on_a_taken_port_says_which_port_it_bound(capsys: pytest.CaptureFi
 
 def test_serve_on_every_interface_prints_a_loopback_and_a_remote_address_both_locked_by_the_token() -> None:
     """`serve --host 0.0.0.0`: this machine's browser opens the loopback address (browsers
-    refuse 0.0.0.0), another machine the host-name one; without the token both are refused."""
+    refuse 0.0.0.0), another machine the host-name one, with the same token; without the
+    token the page is refused. (Fetched through loopback: whether this host's name
+    reaches it is the network's business, not the page's.)"""
     port = free_port()
     command = [sys.executable, "-m", "workbench.cli", "serve", "--preset", str(PRESET), "--host", "0.0.0.0",
                "--port", str(port), "--seconds", "60"]  # fmt: skip
-    server = subprocess.Popen(command, stdout=subprocess.PIPE, text=True)
-    try:
-        lines = [server.stdout.readline() for _ in range(4)]
-        local = re.search(rf"http://127\.0\.0\.1:{port}/([A-Za-z0-9_-]+)/", lines[0])
-        remote = re.search(
-            rf"from another machine: (http://{re.escape(socket.gethostname())}:{port}/[^/\s]+/)", lines[2]
-        )
-        assert local and remote, lines
-        assert remote.group(1).endswith(f"/{local.group(1)}/") and "SSH port forward" in lines[3]
-        addresses = [local.group(0)]
-        with contextlib.suppress(OSError):  # a host whose own name does not resolve: loopback only
-            socket.gethostbyname(socket.gethostname())
-            addresses.append(remote.group(1))
-        for address in addresses:
-            with urllib.request.urlopen(address, timeout=PAGE_TIMEOUT_S) as page:
+    with subprocess.Popen(command, stdout=subprocess.PIPE, text=True) as server:
+        try:
+            printed = _lines_until(server, "SSH port forward", PAGE_TIMEOUT_S)
+            local = re.search(r"smpc2rl workbench: (http://127\.0\.0\.1:(\d+)/([A-Za-z0-9_-]+)/)", printed)
+            assert local, printed
+            bound, token = local.group(2), local.group(3)
+            assert f"from another machine: http://{socket.gethostname()}:{bound}/{token}/" in printed
+            with urllib.request.urlopen(local.group(1), timeout=PAGE_TIMEOUT_S) as page:
                 assert page.status == 200
             with pytest.raises(urllib.error.HTTPError) as refusal:
-                urllib.request.urlopen(address.rsplit("/", 2)[0] + "/", timeout=PAGE_TIMEOUT_S)
+                urllib.request.urlopen(f"http://127.0.0.1:{bound}/", timeout=PAGE_TIMEOUT_S)
             assert refusal.value.code == 403
-    finally:
-        server.terminate()
-        server.wait(timeout=30)
+        finally:
+            server.terminate()
+
+
+def _lines_until(process: subprocess.Popen, marker: str, timeout_s: float) -> str:
+    """What the process printed up to the line holding `marker`, or a failure after `timeout_s`."""
+    lines: queue.Queue[str] = queue.Queue()
+    threading.Thread(target=lambda: [lines.put(line) for line in process.stdout], daemon=True).start()
+    printed, deadline = "", time.monotonic() + timeout_s
+    while marker not in printed:
+        try:
+            printed += lines.get(timeout=max(0.0, deadline - time.monotonic()))
+        except queue.Empty:
+            pytest.fail(f"no {marker!r} line within {timeout_s} s; printed: {printed!r}")
+    return printed

@@ -41,7 +41,7 @@ from rl.run import TrainingRun, evaluate_checkpoint
 from tasks import episode_starts
 from tasks.files import read_document, write_atomic
 from tasks.locks import folder_lock
-from tasks.logs import configure_logging
+from tasks.logs import configure_logging, project_level
 from tasks.progress import Progress, write_progress
 from tasks.records import read_records
 from workbench.collection.collect import CollectSettings, TeacherStalled, collect
@@ -192,7 +192,11 @@ def _run_side_by_side(
         overall.stage(f"{len(batch)} cells of {len(grids)} figures, {size} at a time")
     # spawn, not fork: torch and MuJoCo hold threads a forked child would inherit dead
     context = multiprocessing.get_context("spawn")
-    with ProcessPoolExecutor(size, mp_context=context, initializer=configure_logging) as pool:
+    # Cells log warnings only (their evaluations are in their records, and lines from
+    # parallel cells would not say whose they are), all of it under the command's -v.
+    level = logging.DEBUG if project_level() <= logging.DEBUG else logging.WARNING
+    logging_setup = {"initializer": configure_logging, "initargs": (level,)}
+    with ProcessPoolExecutor(size, mp_context=context, **logging_setup) as pool:
         futures = {
             pool.submit(_cell_job, grid.figure.name, cell.name, seed, preset, budget, sim, grid.out, store): (
                 grid,
