@@ -241,7 +241,12 @@ class Trainer:
                         self._keep_if_best(record)
                         log.info(_evaluation_line(record))
                         log.debug(_timing_line(record))
-                    bar.set_postfix(success=f"{record['success_rate']:.0%}", expert=f"{record['expert_fraction']:.2f}")
+                    time_s = record["completion_time_mean_s"]
+                    bar.set_postfix(
+                        success=f"{record['success_rate']:.0%}",
+                        time=f"{time_s:.2f}s" if time_s is not None else "-",
+                        expert=f"{record['expert_fraction']:.2f}",
+                    )
                 bar.update(1)
                 out_of_time = self._out_of_time(clock_started, max_wall_s)
                 checkpoint_due = self.env_steps % config.checkpoint_interval == 0 or self.env_steps == total_env_steps
