@@ -240,7 +240,8 @@ class Trainer:
                         curves.add(record)
                         self._keep_if_best(record)
                         log.info(_evaluation_line(record))
-                        log.debug(_timing_line(record))
+                        if log.isEnabledFor(logging.DEBUG):  # `-v`: built only when shown
+                            log.debug(_timing_line(record))
                     time_s = record["completion_time_mean_s"]
                     bar.set_postfix(
                         success=f"{record['success_rate']:.0%}",

@@ -7,13 +7,11 @@ browser would send); the server is the real viser server with the real access ch
 from __future__ import annotations
 
 import os
-import queue
 import re
 import socket
 import subprocess
 import sys
 import threading
-import time
 import urllib.error
 import urllib.request
 from collections.abc import Iterator
@@ -23,7 +21,7 @@ import pytest
 import viser
 from websockets.exceptions import ConnectionClosed, InvalidStatus
 
-from tests.workbench.polling import PAGE_TIMEOUT_S
+from tests.workbench.polling import PAGE_TIMEOUT_S, until
 from tests.workbench.tabs import free_port, open_tab, websocket_url
 from workbench.cli.serve import serve
 from workbench.planning.sim_spec import SimSpec
@@ -199,12 +197,7 @@ def test_serve_on_every_interface_prints_a_loopback_and_a_remote_address_both_lo
 
 def _lines_until(process: subprocess.Popen, marker: str, timeout_s: float) -> str:
     """What the process printed up to the line holding `marker`, or a failure after `timeout_s`."""
-    lines: queue.Queue[str] = queue.Queue()
-    threading.Thread(target=lambda: [lines.put(line) for line in process.stdout], daemon=True).start()
-    printed, deadline = "", time.monotonic() + timeout_s
-    while marker not in printed:
-        try:
-            printed += lines.get(timeout=max(0.0, deadline - time.monotonic()))
-        except queue.Empty:
-            pytest.fail(f"no {marker!r} line within {timeout_s} s; printed: {printed!r}")
-    return printed
+    printed: list[str] = []
+    threading.Thread(target=lambda: printed.extend(process.stdout), daemon=True).start()
+    until(lambda: marker in "".join(printed), timeout_s, f"a {marker!r} line from serve")
+    return "".join(printed)
