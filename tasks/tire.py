@@ -6,11 +6,16 @@ The tire's ring axis is its local z. "Upright" means that axis lies within
 above the floor. Randomised per episode: mass and friction. Size is not randomised by
 default: scaling the segments' geom sizes would open gaps in the ring (it would need
 per-world segment positions, which the simulator seam does not expose yet).
+Actor observation: proprioception, the tire's pose and the goal from the base, the arm's
+joints and the hand against the tire, and with `actor_sees_tire_velocity` the tire's
+velocity. Critic, whatever the switch: the default actor observation, then the tire's
+velocity and the randomisation scales.
 """
 
 from __future__ import annotations
 
 import math
+from typing import ClassVar
 
 import torch
 from pydantic import Field
@@ -29,6 +34,13 @@ class TireConfig(TaskConfig):
     randomization: Randomization = TIRE_RANDOMIZATION
     upright_tolerance_rad: float = Field(default=math.radians(20), gt=0, lt=math.pi / 2)
     min_upright_height_m: float = Field(default=0.25, gt=0, le=0.33)
+    actor_view_fields: ClassVar[frozenset[str]] = frozenset({"actor_sees_tire_velocity"})
+    actor_sees_tire_velocity: bool = Field(
+        default=False,
+        description="the actor also observes the tire's velocity (heading frame), as the critic does; off: "
+        "the task's default actor observation. Without it a tire rolling towards the goal and one standing "
+        "still look alike to the actor, which then cannot judge when to stop pushing",
+    )
 
 
 class TireTask(Task):
@@ -42,12 +54,13 @@ class TireTask(Task):
         return level & (env.sensor("tire_pos")[:, 2] > self.config.min_upright_height_m)
 
     def observe(self, env: Env) -> tuple[torch.Tensor, torch.Tensor]:
-        actor = torch.cat(
+        seen = torch.cat(
             [proprioception(env), object_pose(env, "tire"), relative(env, env.goal), arm_and_hands(env, "tire")],
             dim=1,
         )
-        critic = torch.cat([actor, object_velocity(env, "tire"), env.scales], dim=1)
-        return actor, critic
+        velocity = object_velocity(env, "tire")
+        actor = torch.cat([seen, velocity], dim=1) if self.config.actor_sees_tire_velocity else seen
+        return actor, torch.cat([seen, velocity, env.scales], dim=1)
 
 
 def polar(distance: torch.Tensor, bearing: torch.Tensor, height: torch.Tensor | float) -> torch.Tensor:

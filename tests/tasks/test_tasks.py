@@ -96,10 +96,16 @@ def test_spot_box_success_predicate_uses_the_box_and_the_radius() -> None:
     assert env.task.success(env).tolist() == [True, False]
 
 
-def test_box_push_actor_sees_the_box_velocity_only_when_asked_and_the_critic_is_unchanged() -> None:
+@pytest.mark.parametrize(
+    ("task_name", "switch"),
+    [("spot_box_push", "actor_sees_box_velocity"), ("spot_tire_roll", "actor_sees_tire_velocity")],
+)
+def test_actor_sees_the_object_velocity_only_when_asked_and_the_critic_is_unchanged(
+    task_name: str, switch: str
+) -> None:
     worlds = []
     for seen in (False, True):
-        task = make_task("spot_box_push", {"actor_sees_box_velocity": seen, "observation_noise": 0.0})
+        task = make_task(task_name, {switch: seen, "observation_noise": 0.0})
         env = Env(task, "mujoco", nworld=2, seed=5)
         env.reset()
         for _ in range(30):  # the same steps in both: the same state, observed two ways
@@ -109,8 +115,9 @@ def test_box_push_actor_sees_the_box_velocity_only_when_asked_and_the_critic_is_
     torch.testing.assert_close(wide_critic, plain_critic)
     assert wide_actor.shape[1] == plain_actor.shape[1] + 3
     torch.testing.assert_close(wide_actor[:, : plain_actor.shape[1]], plain_actor)
-    velocity = plain_critic[:, plain_actor.shape[1] : plain_actor.shape[1] + 3]  # the critic's box velocity
+    velocity = plain_critic[:, plain_actor.shape[1] : plain_actor.shape[1] + 3]  # the critic's object velocity
     torch.testing.assert_close(wide_actor[:, -3:], velocity)
+    assert float(velocity.abs().max()) > 0  # the object moved, so the check compares something
 
 
 def test_tire_upright_predicate_distinguishes_flat_from_upright() -> None:
