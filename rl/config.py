@@ -106,6 +106,14 @@ class TD3Config(StrictModel):
         default=True,
         description="keep the online buffer in checkpoints; off for GPU-size buffers (a resume refills it)",
     )
+    refill_paced_updates: bool = Field(
+        default=True,
+        description="after a resume from a checkpoint without the online buffer, the gradient steps per "
+        "environment step grow with the refilled buffer: at least 1, all gradient_steps once it holds as many "
+        "transitions as at the checkpoint. At the full rate from the start, the first updates fit a few "
+        "thousand fresh transitions many times over, and a learnt policy falls apart (box push: 95% -> 41% "
+        "in 250 steps); off: the full rate once learning_starts is reached",
+    )
 
     @model_validator(mode="after")
     def _consistent(self) -> TD3Config:

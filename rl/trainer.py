@@ -172,6 +172,9 @@ class Trainer:
         self.explore_outcomes = torch.zeros(3, dtype=torch.long, device=self.env.device)
         self.stopped_early = False  # the last train() call ended at its wall-clock limit
         self.phased_out_at: int | None = None  # the step at which this process phased the data out
+        # A resume without the buffer: (the step it resumed at, the transitions its buffer then held)
+        self.refill: tuple[int, int] | None = None
+        self.update_credit = 0.0  # fractional gradient steps carried over while the refill paces them
 
     # --- the loop -----------------------------------------------------------------------------
     def train(
@@ -223,7 +226,7 @@ class Trainer:
                 clock += [synced_clock(self.device)] if timed else []
                 if self.buffer.size >= max(1, config.learning_starts * config.num_envs):  # a resume may refill it
                     with update_threads(self.device, config.cpu_update_threads):
-                        for _ in range(config.gradient_steps):
+                        for _ in range(self.gradient_steps_now()):
                             self.last_metrics = self.agent.update(self.mixing)
                 if timed:
                     clock.append(synced_clock(self.device))
@@ -262,6 +265,24 @@ class Trainer:
         if self.stopped_early and self.group.leader:
             log.info("stopped at step %d/%d: wall-clock limit %.0f s", self.env_steps, total_env_steps, max_wall_s)
         return self.metrics()
+
+    def gradient_steps_now(self) -> int:
+        """`gradient_steps`, or while a resume without the buffer refills it
+        (`refill_paced_updates`), that many times the share refilled, at least one: the
+        updates per stored transition stay near the run's before the checkpoint. Counted
+        from environment steps, so every data-parallel rank takes the same number."""
+        full = self.config.gradient_steps
+        if self.refill is None:
+            return full
+        resumed_at, rows_then = self.refill
+        share = min(self.buffer.capacity, (self.env_steps - resumed_at) * self.config.num_envs) / rows_then
+        if share >= 1.0:
+            self.refill = None
+            return full
+        self.update_credit += max(1.0, full * share)
+        steps = int(self.update_credit)
+        self.update_credit -= steps
+        return steps
 
     def _out_of_time(self, clock_started: float, max_wall_s: float | None) -> bool:
         """Whether `max_wall_s` has passed since `clock_started`; rank 0's clock decides for every rank."""
@@ -389,6 +410,17 @@ class Trainer:
         self.best = tuple(state["best"]) if state.get("best") is not None else None
         if state["buffer"] is not None:
             self.buffer.load_state_dict(state["buffer"])
+        elif self.config.refill_paced_updates and self.env_steps > 0:
+            rows_then = min(self.buffer.capacity, self.env_steps * self.config.num_envs)
+            self.refill, self.update_credit = (self.env_steps, rows_then), 0.0
+            if self.group.leader:
+                log.info(
+                    "resumed at step %d without the replay buffer: updates grow from 1 to %d per step as it "
+                    "refills to %d transitions (refill_paced_updates)",
+                    self.env_steps,
+                    self.config.gradient_steps,
+                    rows_then,
+                )
 
 
 def _evaluation_line(record: dict) -> str:

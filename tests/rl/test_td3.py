@@ -256,6 +256,36 @@ def test_a_wall_clock_limit_stops_training_checkpointed_and_a_resume_refills_the
     assert resumed.buffer.size == 5 * SMALL["num_envs"]
 
 
+def test_a_resume_without_the_buffer_paces_its_updates_with_the_refill(tmp_path: Path, expert: Path) -> None:
+    # Saved at step 20: the buffer then held 160 transitions, so 20 steps refill it.
+    paced = {"checkpoint_buffer": False, "checkpoint_interval": 1000, "gradient_steps": 4, "learning_starts": 0}
+    trainer = _trainer(tmp_path, expert, **paced)
+    trainer.train(20, progress=False)
+    saved = tmp_path / "step20.pt"  # apart from the run folder, where every resume saves its own
+    trainer.save(saved)
+    counts = {}
+    for refill_paced_updates in (True, False):
+        resumed = _trainer(tmp_path, expert, **paced, refill_paced_updates=refill_paced_updates)
+        resumed.load(saved)
+        per_step = []
+        for step in range(21, 31):
+            before = resumed.agent.updates
+            resumed.train(step, progress=False)
+            per_step.append(resumed.agent.updates - before)
+        counts[refill_paced_updates] = per_step
+    # Share refilled after step k: k/20, so 4k/20 updates a step, at least one, the
+    # fractions carried over: 1 a step up to a quarter refilled, then 1.2, 1.4, ... 2.0.
+    assert counts[True][:5] == [1] * 5 and max(counts[True]) == 2
+    assert sum(counts[True]) in (12, 13)  # 13 gradient steps due, give or take float rounding
+    assert counts[False] == [4] * 10
+    resumed = _trainer(tmp_path, expert, **paced)
+    resumed.load(saved)
+    resumed.train(40, progress=False)
+    before = resumed.agent.updates
+    resumed.train(41, progress=False)  # refilled: the full rate again
+    assert resumed.agent.updates - before == 4 and resumed.refill is None
+
+
 def test_train_and_eval_commands_run_on_the_toy_task(
     tmp_path: Path, expert: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
