@@ -20,6 +20,7 @@ import torch
 
 from rl.networks import NORMALIZER_EPSILON, Actor
 from rl.run import load_actor
+from tasks.base import Task
 from tasks.files import read_document, replace_atomic, write_atomic
 from tasks.registry import make_task
 from tasks.robots.base import CONTROL_RATE_HZ
@@ -51,7 +52,7 @@ def policy_metadata(checkpoint: Path, state: dict, fmt: str, out: Path, clip: fl
         "observation": {
             "name": "actor_obs",
             "size": int(actor_state["normalizer.mean"].shape[0]),
-            "layout": f"tasks/{task.name}.py, {type(task).__name__}.observe (actor part)",
+            "layout": _observation_layout(task),
             "normalizer_mean": actor_state["normalizer.mean"].tolist(),
             "normalizer_var": actor_state["normalizer.var"].tolist(),
             "normalizer": "clamp((obs - mean) / sqrt(var + epsilon), -clip, clip)",
@@ -98,3 +99,10 @@ def export_policy(checkpoint: Path, to: str, out: Path | None = None) -> Path:
     metadata = policy_metadata(checkpoint, state, to, out, actor.normalizer.clip)
     write_atomic(out.with_name(out.name + ".json"), json.dumps(metadata, indent=1) + "\n")
     return out
+
+
+def _observation_layout(task: Task) -> str:
+    """Where the actor's observation is assembled: the module and class that define the
+    task's `observe`, which a shared base (the tire tasks', box pushing's) may hold."""
+    observe = type(task).observe
+    return f"{observe.__module__.replace('.', '/')}.py, {observe.__qualname__} (actor part)"

@@ -109,10 +109,11 @@ class TD3Config(StrictModel):
     refill_paced_updates: bool = Field(
         default=True,
         description="after a resume from a checkpoint without the online buffer, the gradient steps per "
-        "environment step grow with the refilled buffer: at least 1, all gradient_steps once it holds as many "
-        "transitions as at the checkpoint. At the full rate from the start, the first updates fit a few "
-        "thousand fresh transitions many times over, and a learnt policy falls apart (box push: 95% -> 41% "
-        "in 250 steps); off: the full rate once learning_starts is reached",
+        "environment step grow with the refilled buffer: gradient_steps times the share of the saved buffer's "
+        "transitions held again, at least 1. At the full rate from the start, the first updates fit a few "
+        "thousand fresh transitions many times over, and a learnt policy can fall apart. The cost: the refill's "
+        "updates (a resumed run takes about half its gradient steps until the buffer is full again); off: the "
+        "full rate once learning_starts is reached",
     )
 
     @model_validator(mode="after")

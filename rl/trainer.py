@@ -4,7 +4,8 @@ The trainer owns what the agent (`rl.agent`) does not: the training and evaluati
 environments, the online and expert buffers, the expert mixing and its phase-out, the
 evaluation schedule, `metrics.jsonl`, checkpoints, resume and the wall-clock stop.
 Many environments step together; every environment step adds one transition per world
-to the online buffer and runs `gradient_steps` updates. While expert mixing is on, a
+to the online buffer and runs `gradient_steps` updates (fewer while a resume without
+the buffer refills it: `refill_paced_updates`). While expert mixing is on, a
 share `expert_fraction` of every batch comes from the SMPC dataset; it is switched off
 for good the first time the evaluated success rate reaches `phase_out_threshold` (never
 where that is null). Recovery data kept apart (`recovery_fraction`) keeps its share of
@@ -127,7 +128,7 @@ class Trainer:
         actor_size, critic_size = self.actor_obs.shape[1], self.critic_obs.shape[1]
         action_size = self.env.action_size
         for name, data in (("expert", expert), ("recovery", recovery)):
-            # a task config may change what the actor observes (box push's actor_sees_box_velocity)
+            # a task config may change what the actor observes (the tasks' actor_sees_*_velocity)
             if data is not None and data["actor_obs"].shape[1] != actor_size:
                 raise DatasetError(
                     f"the {name} dataset's actor observations have {data['actor_obs'].shape[1]} values where this "
@@ -172,8 +173,8 @@ class Trainer:
         self.explore_outcomes = torch.zeros(3, dtype=torch.long, device=self.env.device)
         self.stopped_early = False  # the last train() call ended at its wall-clock limit
         self.phased_out_at: int | None = None  # the step at which this process phased the data out
-        # A resume without the buffer: (the step it resumed at, the transitions its buffer then held)
-        self.refill: tuple[int, int] | None = None
+        # While a resume without the buffer refills it: the transitions the buffer held when saved
+        self.refill_rows: int | None = None
         self.update_credit = 0.0  # fractional gradient steps carried over while the refill paces them
 
     # --- the loop -----------------------------------------------------------------------------
@@ -226,7 +227,7 @@ class Trainer:
                 clock += [synced_clock(self.device)] if timed else []
                 if self.buffer.size >= max(1, config.learning_starts * config.num_envs):  # a resume may refill it
                     with update_threads(self.device, config.cpu_update_threads):
-                        for _ in range(self.gradient_steps_now()):
+                        for _ in range(self.take_gradient_steps()):
                             self.last_metrics = self.agent.update(self.mixing)
                 if timed:
                     clock.append(synced_clock(self.device))
@@ -266,18 +267,19 @@ class Trainer:
             log.info("stopped at step %d/%d: wall-clock limit %.0f s", self.env_steps, total_env_steps, max_wall_s)
         return self.metrics()
 
-    def gradient_steps_now(self) -> int:
-        """`gradient_steps`, or while a resume without the buffer refills it
-        (`refill_paced_updates`), that many times the share refilled, at least one: the
-        updates per stored transition stay near the run's before the checkpoint. Counted
-        from environment steps, so every data-parallel rank takes the same number."""
+    def take_gradient_steps(self) -> int:
+        """How many updates this environment step runs; called once per step, since it spends
+        the fractions it carries. `gradient_steps`, or while a resume without the buffer
+        refills it (`refill_paced_updates`), that many times the share refilled, at least
+        one: at the full rate from the start, the first thousand updates would fit a few
+        thousand fresh transitions over and over. Every data-parallel rank adds the same
+        rows a step, so all take the same number."""
         full = self.config.gradient_steps
-        if self.refill is None:
+        if self.refill_rows is None:
             return full
-        resumed_at, rows_then = self.refill
-        share = min(self.buffer.capacity, (self.env_steps - resumed_at) * self.config.num_envs) / rows_then
+        share = self.buffer.size / self.refill_rows
         if share >= 1.0:
-            self.refill = None
+            self.refill_rows = None
             return full
         self.update_credit += max(1.0, full * share)
         steps = int(self.update_credit)
@@ -386,6 +388,7 @@ class Trainer:
             "env_steps": self.env_steps,
             "mixing": self.mixing,
             "buffer": self.buffer.state_dict() if keep_buffer else None,
+            "buffer_rows": self.buffer.size,  # what a resume without the buffer refills to
             "best": self.best,
             "provenance": self.provenance,
         }
@@ -410,17 +413,29 @@ class Trainer:
         self.best = tuple(state["best"]) if state.get("best") is not None else None
         if state["buffer"] is not None:
             self.buffer.load_state_dict(state["buffer"])
-        elif self.config.refill_paced_updates and self.env_steps > 0:
-            rows_then = min(self.buffer.capacity, self.env_steps * self.config.num_envs)
-            self.refill, self.update_credit = (self.env_steps, rows_then), 0.0
-            if self.group.leader:
-                log.info(
-                    "resumed at step %d without the replay buffer: updates grow from 1 to %d per step as it "
-                    "refills to %d transitions (refill_paced_updates)",
-                    self.env_steps,
-                    self.config.gradient_steps,
-                    rows_then,
-                )
+        elif self.config.refill_paced_updates:
+            self._pace_the_refill(state)
+
+    def _pace_the_refill(self, state: dict) -> None:
+        """Refill to what the saved buffer held (a checkpoint written before that was
+        recorded: its buffer size or every transition it had stepped, the fewer), at most
+        this buffer's capacity."""
+        saved = state["config"]
+        held = state.get("buffer_rows")
+        if held is None:
+            held = min(saved["buffer_size"], self.env_steps * saved["num_envs"])
+        rows = min(self.buffer.capacity, held)
+        if rows == 0:
+            return
+        self.refill_rows, self.update_credit = rows, 0.0
+        if self.group.leader:
+            log.info(
+                "resumed at step %d without the replay buffer: updates grow from 1 to %d per step as it refills "
+                "to the %d transitions it held (refill_paced_updates)",
+                self.env_steps,
+                self.config.gradient_steps,
+                rows,
+            )
 
 
 def _evaluation_line(record: dict) -> str:

@@ -51,6 +51,13 @@ def _learner(rank: int, world_size: int, port: int, expert: Path, out: Path) -> 
         "observation": first_observation.flatten(),
         "buffer": trainer.buffer.data["actor_obs"][: trainer.buffer.size].flatten(),
     }
+    dist.barrier()  # rank 0's checkpoint at step 10 is written
+    resumed = Trainer(
+        make_task("toy_push"), TD3Config(**SMALL), out, expert=load_replay(expert), device="cpu", group=group
+    )
+    resumed.load(out / "checkpoint.pt")  # no buffer: each rank refills its shard, updates paced
+    resumed.train(16, progress=False)
+    state["resumed_updates"] = torch.tensor(resumed.agent.updates - agent.updates)
     torch.save(state, out.parent / f"rank{rank}.pt")
     dist.destroy_process_group()
 
@@ -62,9 +69,13 @@ def test_data_parallel_ranks_keep_identical_networks_on_different_environments(t
         torch.testing.assert_close(zero[key], one[key], rtol=0, atol=0)
     assert not torch.equal(zero["observation"], one["observation"])  # their own environments
     assert not torch.equal(zero["buffer"], one["buffer"])  # and their own buffer shards
+    # The paced refill's update count agrees across ranks (else the gradient all-reduce
+    # would hang), and is below the full rate: 2 a step over the 5 steps past learning_starts.
+    assert int(zero["resumed_updates"]) == int(one["resumed_updates"])
+    assert 0 < int(zero["resumed_updates"]) < 2 * 5
     lines = (tmp_path / "run" / "metrics.jsonl").read_text().splitlines()
-    assert [json.loads(line)["env_steps"] for line in lines] == [5, 10]  # rank 0 alone logs
-    assert json.loads(lines[-1])["transitions"] == 10 * SMALL["num_envs"] * 2
+    assert [json.loads(line)["env_steps"] for line in lines] == [5, 10, 15, 16]  # rank 0 alone logs
+    assert json.loads(lines[1])["transitions"] == 10 * SMALL["num_envs"] * 2
 
 
 def test_torchrun_starts_the_train_command_as_data_parallel_learners(tmp_path: Path, expert: Path) -> None:

@@ -278,12 +278,20 @@ def test_a_resume_without_the_buffer_paces_its_updates_with_the_refill(tmp_path:
     assert counts[True][:5] == [1] * 5 and max(counts[True]) == 2
     assert sum(counts[True]) in (12, 13)  # 13 gradient steps due, give or take float rounding
     assert counts[False] == [4] * 10
+    with_buffer = _trainer(tmp_path, expert, **{**paced, "checkpoint_buffer": True})
+    with_buffer.train(20, progress=False)
+    with_buffer.save(saved)
+    resumed = _trainer(tmp_path, expert, **paced)
+    resumed.load(saved)  # its buffer came back: nothing to pace
+    resumed.train(21, progress=False)
+    assert resumed.agent.updates - with_buffer.agent.updates == 4
+    trainer.save(saved)
     resumed = _trainer(tmp_path, expert, **paced)
     resumed.load(saved)
     resumed.train(40, progress=False)
     before = resumed.agent.updates
     resumed.train(41, progress=False)  # refilled: the full rate again
-    assert resumed.agent.updates - before == 4 and resumed.refill is None
+    assert resumed.agent.updates - before == 4 and resumed.refill_rows is None
 
 
 def test_train_and_eval_commands_run_on_the_toy_task(
