@@ -27,10 +27,10 @@ from tasks.observations import (
     arm_and_hands,
     heading,
     object_pose,
-    object_velocity,
     proprioception,
     relative,
     to_heading,
+    views_with_velocity,
 )
 from tasks.placement import place_free_body, stand_at_origin, yaw_quat
 
@@ -94,6 +94,4 @@ class BoxPush(Task):
             ],
             dim=1,
         )
-        velocity = object_velocity(env, "box")
-        actor = torch.cat([seen, velocity], dim=1) if self.config.actor_sees_box_velocity else seen
-        return actor, torch.cat([seen, velocity, env.scales], dim=1)
+        return views_with_velocity(env, seen, "box", self.config.actor_sees_box_velocity)

@@ -82,6 +82,17 @@ def object_velocity(env: Env, name: str) -> torch.Tensor:
     return torch.cat([to_heading(velocity[:, :2], base_yaw), velocity[:, 2:3]], dim=1)
 
 
+def views_with_velocity(
+    env: Env, seen: torch.Tensor, name: str, actor_sees_velocity: bool
+) -> tuple[torch.Tensor, torch.Tensor]:
+    """The actor's and the critic's observation of an object task: the critic always sees
+    the object's velocity (then the randomisation scales), the actor only with its task's
+    `actor_sees_*_velocity` switch, so the switch changes the actor's view alone."""
+    velocity = object_velocity(env, name)
+    actor = torch.cat([seen, velocity], dim=1) if actor_sees_velocity else seen
+    return actor, torch.cat([seen, velocity, env.scales], dim=1)
+
+
 def _rotate(quat: torch.Tensor, vector: torch.Tensor) -> torch.Tensor:
     conjugate = torch.cat([quat[:, :1], -quat[:, 1:]], dim=1)
     return rotate_inverse(conjugate, vector)

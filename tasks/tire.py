@@ -23,7 +23,7 @@ from pydantic import Field
 from tasks.base import ContactMode, CrashLimits, Randomization, Range, Task, TaskConfig
 from tasks.env import Env
 from tasks.geometry import z_axis_up
-from tasks.observations import arm_and_hands, object_pose, object_velocity, proprioception, relative
+from tasks.observations import arm_and_hands, object_pose, proprioception, relative, views_with_velocity
 from tasks.spot_reach import SPOT_CRASH
 
 TIRE_RANDOMIZATION = Randomization(size_scale=Range(low=1.0, high=1.0))
@@ -58,9 +58,7 @@ class TireTask(Task):
             [proprioception(env), object_pose(env, "tire"), relative(env, env.goal), arm_and_hands(env, "tire")],
             dim=1,
         )
-        velocity = object_velocity(env, "tire")
-        actor = torch.cat([seen, velocity], dim=1) if self.config.actor_sees_tire_velocity else seen
-        return actor, torch.cat([seen, velocity, env.scales], dim=1)
+        return views_with_velocity(env, seen, "tire", self.config.actor_sees_tire_velocity)
 
 
 def polar(distance: torch.Tensor, bearing: torch.Tensor, height: torch.Tensor | float) -> torch.Tensor:
