@@ -51,6 +51,16 @@ def test_the_shipped_wide_ranges_are_the_defaults_one_and_a_half_times_as_wide()
     assert preset["task_config"] == shipped
 
 
+def test_the_shipped_ranges_laid_over_the_wide_preset_give_the_default_episodes() -> None:
+    """A policy trained on the wide ranges is evaluated on the preset's ranges with this
+    file; it must restore every range the wide preset changed, so that the episodes are
+    the default preset's and a stored default-range teacher result compares with them."""
+    shipped = json.loads((PRESETS / "ranges" / "spot_box_push_shipped.json").read_text())
+    wide_preset = json.loads((PRESETS / "spot_box_push_cpu_floor_wide.json").read_text())
+    restored = make_task("spot_box_push", merged(wide_preset["task_config"], shipped)).config
+    assert restored.model_dump(mode="json") == make_task("spot_box_push").config.model_dump(mode="json")
+
+
 def test_overrides_merge_key_by_key_and_widening_past_a_bound_names_the_field() -> None:
     assert merged({"a": {"low": 0, "high": 1}, "b": 2}, {"a": {"high": 3}}) == {"a": {"low": 0, "high": 3}, "b": 2}
     with pytest.raises(ValidationError, match=r"mass_scale\.low must be > 0"):
