@@ -117,8 +117,19 @@ def new_token() -> str:
     return secrets.token_urlsafe(24)
 
 
-def guard(server: viser.ViserServer, token: str | None = None, budget: ConnectionBudget | None = None) -> AccessPolicy:
-    """Screen every request to `server` from now on, and cut any connection already open."""
+PageAnswer = Callable[[str, Response | None], Response | None]
+
+
+def guard(
+    server: viser.ViserServer,
+    token: str | None = None,
+    budget: ConnectionBudget | None = None,
+    page_answer: PageAnswer | None = None,
+) -> AccessPolicy:
+    """Screen every request to `server` from now on, and cut any connection already open.
+    `page_answer(path, response)`: what to send for an admitted page request instead of
+    viser's `response` (`path` is the one below the token), for files the page serves
+    beside viser's own (`workbench.ui.frame_cap`)."""
     loop = server._websock_server._background_event_loop
     listener = _listener(loop)
     policy = AccessPolicy(
@@ -142,7 +153,10 @@ def guard(server: viser.ViserServer, token: str | None = None, budget: Connectio
                         await asyncio.sleep(REFUSAL_DELAY_S)
                 if refusal is not None:
                     return refusal
-                return original(connection, request) if original is not None else None
+                answer = original(connection, request) if original is not None else None
+                if page_answer is not None and "websocket" not in request.headers.get("Upgrade", "").lower():
+                    answer = page_answer(request.path, answer)
+                return answer
 
             listener.process_request = process_request
             for connection in list(listener.handlers):  # opened unscreened

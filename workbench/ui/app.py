@@ -35,6 +35,7 @@ from workbench.ui.access import LOCAL_NAME_OF, guard
 from workbench.ui.budget import ConnectionBudget
 from workbench.ui.compare_panel import ComparePanel
 from workbench.ui.controls import add_field_widgets
+from workbench.ui.frame_cap import rate_marker, with_frame_cap
 from workbench.ui.heap import HeapTrim, freeze_startup, unfreeze
 from workbench.ui.jobs_panel import JobsPanel
 from workbench.ui.optimizer_controls import OptimizerControls
@@ -86,7 +87,7 @@ class WorkbenchApp:
         with contextlib.redirect_stdout(io.StringIO()):  # viser's banner shows an address without the token
             self.server = viser.ViserServer(host=host, port=port, verbose=False)
         # Before anything is drawn: a foreign page never sees state.
-        self.access = guard(self.server, budget=connection_budget)
+        self.access = guard(self.server, budget=connection_budget, page_answer=with_frame_cap)
         self.requested_port = port
         self.preset = preset  # what the page started from: its task, training and thresholds
         self.live = LivePlanner(
@@ -246,9 +247,9 @@ class WorkbenchApp:
                 initial_value=self.render_hz,
                 hint="lower: choppier motion, more replans where the browser draws on the planner's cores",
             )
-            self.render_hz_slider.on_update(
-                lambda _: setattr(self, "render_hz", clamped_render_hz(self.render_hz_slider.value))
-            )
+            self.render_hz_slider.on_update(lambda _: self._set_render_hz(self.render_hz_slider.value))
+            # The browser's own frame rate where it draws in software (workbench.ui.frame_cap).
+            self.frame_cap = gui.add_html(rate_marker(self.render_hz))
             self.shadows_box = gui.add_checkbox(
                 "Shadows", initial_value=self.shadows, hint="off: much cheaper frames where the browser has no GPU"
             )
@@ -257,6 +258,11 @@ class WorkbenchApp:
             )
         with gui.add_folder("Contact modes"):
             self.modes = gui.add_markdown("")
+
+    def _set_render_hz(self, value: float) -> None:
+        """The scene's redraw rate, and with it the browser's own frame cap."""
+        self.render_hz = clamped_render_hz(value)
+        self.frame_cap.content = rate_marker(self.render_hz)
 
     def _term_names(self) -> list[str]:
         return type(self.live.cost).term_names()

@@ -140,6 +140,43 @@ def test_two_tabs_show_the_same_settings(app: WorkbenchApp, open_page: Callable[
     until(lambda: abs(_weight(app, index) - 0.4) < 1e-6, PAGE_TIMEOUT_S, "the planner to follow")
 
 
+# Animation frames the page's own callbacks get over 3 s, per second.
+FRAMES_PER_S = """new Promise((done) => {
+  let frames = 0;
+  const started = performance.now();
+  const count = () => {
+    frames++;
+    if (performance.now() - started < 3000) requestAnimationFrame(count);
+    else done(frames / 3);
+  };
+  requestAnimationFrame(count);
+})"""
+RENDERER = """(() => {
+  const gl = document.createElement("canvas").getContext("webgl");
+  return gl.getParameter(gl.getExtension("WEBGL_debug_renderer_info").UNMASKED_RENDERER_WEBGL);
+})()"""
+
+
+def _frames_per_s_at(app: WorkbenchApp, page: object, redraws_per_s: int) -> float:
+    _set_number(page, "Redraws/s", redraws_per_s)
+    until(lambda: app.render_hz == redraws_per_s, PAGE_TIMEOUT_S, "the new redraw rate")
+    page.wait_for_timeout(1500)  # the page reads its rate every half second
+    return page.evaluate(FRAMES_PER_S)
+
+
+def test_drawn_in_software_the_page_draws_no_more_frames_than_its_redraw_rate(
+    app: WorkbenchApp, open_page: Callable[[], object]
+) -> None:
+    page = open_page()
+    assert "SwiftShader" in page.evaluate(RENDERER)  # these tests' browser draws in software
+    before = app.render_hz
+    try:
+        capped, free = _frames_per_s_at(app, page, 1), _frames_per_s_at(app, page, 60)
+    finally:
+        _set_number(page, "Redraws/s", before)
+    assert capped <= 1.5 < free, (capped, free)
+
+
 def test_freeze_writes_a_content_hashed_preset(app: WorkbenchApp, open_page: Callable[[], object]) -> None:
     page = open_page()
     _set_number(page, "pusher_behind_puck", 3.0)
