@@ -1,0 +1,157 @@
+"""How many frames a software-drawn tab of the page draws, and what they cost its GPU process.
+
+A headless Chromium tab (SwiftShader WebGL, as on a machine without a GPU) on the page as
+`serve` runs it (paced to real time, at the preset's K, adaptive K off), the plant moving.
+For each setting: the animation frames per second a page callback gets (the browser's
+frame rate; it is also the count the frame cap lets through), the CPU cores Chromium's GPU
+process (where SwiftShader draws) and renderer process (the page's JavaScript) used, read
+from /proc, and the planner's "could run at" factor. The settings:
+
+- the drawn parts one by one (nothing moving, the plant's poses, the readouts, the elite
+  ghosts, the top-k traces), with the frame cap off: where a frame's cost comes from;
+- the frame cap (`workbench.ui.frame_cap`) off and on, with the ghosts and traces hidden, at
+  `--render-hz` redraws per second.
+
+    python docs/probes/tab_frames.py [--preset P] [--window-s S] [--rounds N] [--render-hz HZ]
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import shutil
+import statistics
+import time
+from pathlib import Path
+
+import torch
+from playwright.sync_api import sync_playwright
+
+import workbench.ui.app as page_module
+from workbench.planning.sim_spec import SimSpec
+from workbench.presets import load_preset
+from workbench.ui.frame_cap import with_frame_cap
+
+FRAMES = """(seconds) => new Promise((done) => {
+  let frames = 0;
+  const started = performance.now();
+  const count = () => {
+    frames++;
+    if (performance.now() - started < 1000 * seconds) requestAnimationFrame(count);
+    else done(frames / seconds);
+  };
+  requestAnimationFrame(count);
+})"""
+# part -> (plant poses, readouts, ghosts, traces)
+PARTS = {
+    "nothing moving": (False, False, False, False),
+    "poses": (True, False, False, False),
+    "poses, readouts": (True, True, False, False),
+    "poses, readouts, ghosts": (True, True, True, False),
+    "poses, readouts, ghosts, traces (the page as served)": (True, True, True, True),
+}
+CAP = {"cap off": lambda path, response: response, "cap on": with_frame_cap}
+
+
+def chromium_cores() -> dict[str, float]:
+    """CPU seconds so far of the live Chromium processes, by process type (--type=...)."""
+    ticks, seconds = os.sysconf("SC_CLK_TCK"), {}
+    for pid in filter(str.isdigit, os.listdir("/proc")):
+        try:
+            with open(f"/proc/{pid}/cmdline", "rb") as cmdline:
+                words = cmdline.read().replace(b"\0", b" ").split()
+            if not words or b"chrom" not in words[0]:
+                continue
+            kind = next((w.split(b"=", 1)[1].decode() for w in words if w.startswith(b"--type=")), "browser")
+            with open(f"/proc/{pid}/stat") as stat:
+                fields = stat.read().rsplit(")", 1)[1].split()
+            seconds[kind] = seconds.get(kind, 0.0) + (int(fields[11]) + int(fields[12])) / ticks
+        except (OSError, IndexError):
+            continue  # a process that ended while being read
+    return seconds
+
+
+def measure(app: page_module.WorkbenchApp, page: object, seconds: float) -> dict[str, float]:
+    before, started = chromium_cores(), time.perf_counter()
+    factors = [app.live.snapshot.real_time_factor] if app.live.snapshot else []
+    frames = page.evaluate(FRAMES, seconds)
+    factors += [app.live.snapshot.real_time_factor] if app.live.snapshot else []
+    elapsed, after = time.perf_counter() - started, chromium_cores()
+    used = {kind: (after.get(kind, 0.0) - before.get(kind, 0.0)) / elapsed for kind in ("gpu-process", "renderer")}
+    return {"frames/s": frames, **used, "could run at": statistics.fmean(factors) if factors else float("nan")}
+
+
+def served(preset: Path, port: int, render_hz: int | None) -> page_module.WorkbenchApp:
+    app = page_module.WorkbenchApp(
+        load_preset(preset),
+        SimSpec(),
+        port=port,
+        idle_without_clients=False,
+        adaptive_samples=False,
+        render_hz=render_hz,
+    )
+    app.start()
+    return app
+
+
+def report(title: str, rows: dict[str, list[dict[str, float]]]) -> None:
+    print(title)
+    for name, runs in rows.items():
+        mean = {key: statistics.fmean(run[key] for run in runs) for key in runs[0]}
+        print(
+            f"  {name}: {mean['frames/s']:.1f} frames/s, GPU process {mean['gpu-process']:.2f} cores, "
+            f"renderer {mean['renderer']:.2f}, could run at {mean['could run at']:.2f}x"
+        )
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--preset", default="presets/spot_box_push_cpu.json")
+    parser.add_argument("--window-s", type=float, default=6.0, help="seconds per measurement")
+    parser.add_argument("--rounds", type=int, default=2, help="measurements per setting, alternating")
+    parser.add_argument("--render-hz", type=int, default=5, help="redraws per second of the cap's comparison")
+    parser.add_argument("--port", type=int, default=8091)
+    args = parser.parse_args()
+    torch.set_num_threads(1)  # MuJoCo's pool owns the cores, as in the CLI
+    with sync_playwright() as driver:
+        chromium = shutil.which("chromium") or "/usr/bin/chromium"
+        browser = driver.chromium.launch(executable_path=chromium, args=["--no-sandbox", "--use-gl=swiftshader"])
+        page_module.with_frame_cap = CAP["cap off"]
+        app = served(Path(args.preset), args.port, None)
+        page = browser.new_page(viewport={"width": 1400, "height": 900})
+        page.goto(app.url)
+        page.wait_for_timeout(8000)  # the page's load and the first plans
+        parts: dict[str, list[dict[str, float]]] = {name: [] for name in PARTS}
+        readouts = app._readouts
+        for _ in range(args.rounds):
+            for name, (poses, shown, ghosts, traces) in PARTS.items():
+                app.render_enabled = poses
+                app._readouts = readouts if shown else _no_readouts
+                app.show_ghosts.value, app.show_rollouts.value = ghosts, traces
+                page.wait_for_timeout(1500)
+                parts[name].append(measure(app, page, args.window_s))
+        page.close()
+        app.stop()
+        report(f"drawn parts, frame cap off, {app.render_hz} redraws/s:", parts)
+        capped: dict[str, list[dict[str, float]]] = {name: [] for name in CAP}
+        for _ in range(args.rounds):
+            for name, answer in CAP.items():
+                page_module.with_frame_cap = answer  # what the page's server answers page requests with
+                app = served(Path(args.preset), args.port, args.render_hz)
+                app.show_ghosts.value = app.show_rollouts.value = False
+                page = browser.new_page(viewport={"width": 1400, "height": 900})
+                page.goto(app.url)
+                page.wait_for_timeout(8000)
+                capped[name].append(measure(app, page, args.window_s))
+                page.close()
+                app.stop()
+        report(f"frame cap, ghosts and traces hidden, {args.render_hz} redraws/s:", capped)
+        browser.close()
+
+
+def _no_readouts(snapshot: object) -> None:
+    """The status line, the cost plot and the mode readout left as they are."""
+
+
+if __name__ == "__main__":
+    main()
