@@ -117,7 +117,7 @@ def new_token() -> str:
     return secrets.token_urlsafe(24)
 
 
-PageAnswer = Callable[[str, Response | None], Response | None]
+PageAnswer = Callable[[Response | None], Response | None]
 
 
 def guard(
@@ -127,9 +127,9 @@ def guard(
     page_answer: PageAnswer | None = None,
 ) -> AccessPolicy:
     """Screen every request to `server` from now on, and cut any connection already open.
-    `page_answer(path, response)`: what to send for an admitted page request instead of
-    viser's `response` (`path` is the one below the token), for files the page serves
-    beside viser's own (`workbench.ui.frame_cap`)."""
+    `page_answer(response)`: what to send instead of viser's `response` to a page request
+    (not a websocket's), for what the page adds to viser's files (`workbench.ui.frame_cap`).
+    It only ever sees requests the screen admitted: a refusal is sent before it runs."""
     loop = server._websock_server._background_event_loop
     listener = _listener(loop)
     policy = AccessPolicy(
@@ -155,7 +155,7 @@ def guard(
                     return refusal
                 answer = original(connection, request) if original is not None else None
                 if page_answer is not None and "websocket" not in request.headers.get("Upgrade", "").lower():
-                    answer = page_answer(request.path, answer)
+                    answer = page_answer(answer)
                 return answer
 
             listener.process_request = process_request

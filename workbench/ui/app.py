@@ -87,7 +87,9 @@ class WorkbenchApp:
         with contextlib.redirect_stdout(io.StringIO()):  # viser's banner shows an address without the token
             self.server = viser.ViserServer(host=host, port=port, verbose=False)
         # Before anything is drawn: a foreign page never sees state.
-        self.access = guard(self.server, budget=connection_budget, page_answer=with_frame_cap)
+        self.access = guard(
+            self.server, budget=connection_budget, page_answer=lambda page: with_frame_cap(page, self.render_hz)
+        )
         self.requested_port = port
         self.preset = preset  # what the page started from: its task, training and thresholds
         self.live = LivePlanner(
@@ -248,8 +250,6 @@ class WorkbenchApp:
                 hint="lower: choppier motion, more replans where the browser draws on the planner's cores",
             )
             self.render_hz_slider.on_update(lambda _: self._set_render_hz(self.render_hz_slider.value))
-            # The browser's own frame rate where it draws in software (workbench.ui.frame_cap).
-            self.frame_cap = gui.add_html(rate_marker(self.render_hz))
             self.shadows_box = gui.add_checkbox(
                 "Shadows", initial_value=self.shadows, hint="off: much cheaper frames where the browser has no GPU"
             )
@@ -258,6 +258,9 @@ class WorkbenchApp:
             )
         with gui.add_folder("Contact modes"):
             self.modes = gui.add_markdown("")
+        # Outside every folder, which a collapse would take out of the page: the browser's
+        # own frame rate where it draws in software (workbench.ui.frame_cap).
+        self.frame_cap = gui.add_html(rate_marker(self.render_hz))
 
     def _set_render_hz(self, value: float) -> None:
         """The scene's redraw rate, and with it the browser's own frame cap."""

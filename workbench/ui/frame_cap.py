@@ -2,17 +2,17 @@
 
 viser's canvas draws on demand, but each change keeps it drawing at the display's rate
 for a settle window (250 ms) after it. With plant poses every 1/15 s that window never
-closes, so a tab draws as many frames as it can while anything moves. With a GPU that is
-cheap; with software WebGL (SwiftShader, llvmpipe: a machine without a GPU) every frame
-is work on the cores that plan, and the tab takes whatever share of them it gets, which
-is why no cheaper frame (fewer pixels, no environment light) bought the planner anything
-(docs/BENCHMARKS.md, "Workbench page").
+closes, so a tab draws frames back to back while anything moves. With a GPU that is
+cheap; with software WebGL (SwiftShader, llvmpipe, WARP: a machine without a GPU) every
+frame is work on the cores that plan, and the tab takes about a core of two whatever a
+frame costs (docs/BENCHMARKS.md, "Workbench page").
 
-`SCRIPT`, served with the page, lets the page's animation-frame callbacks run at most
-at its redraw rate there: about one frame per scene change instead of several identical
-ones. The rate is the page's Redraws/s, read from a hidden marker element
-(`rate_marker`) that the server updates with the slider. With a hardware renderer the
-script does nothing.
+`script(hz)`, put first in the page's head, holds the page's animation-frame callbacks
+to its redraw rate there: every user of `requestAnimationFrame` (the scene, panel drags
+and transitions alike) runs at most `hz` times a second. The rate follows the page's
+Redraws/s slider through a hidden marker element (`rate_marker`), read twice a second;
+while the marker is not in the page the last rate read holds. With a hardware renderer
+the script does nothing.
 """
 
 from __future__ import annotations
@@ -23,38 +23,66 @@ import http
 from websockets.datastructures import Headers
 from websockets.http11 import Response
 
-SCRIPT_NAME = "frame-cap.js"
 RATE_ATTRIBUTE = "data-redraws-per-s"
-_TAG = f'<script src="{SCRIPT_NAME}"></script>'.encode()
+_RATE_READ_MS = 500  # how stale the slider's rate may be in the browser
+# A frame due within this of its time is let through now rather than one display frame
+# late: the browser's frame times jitter by a millisecond or two.
+_EARLY_MS = 2
+_SOFTWARE_RENDERERS = "swiftshader|llvmpipe|softpipe|software|basic render driver"
 
-# Runs before viser's own scripts. Every callback of one browser frame shares that
-# frame's timestamp, so a frame is let through or put off whole.
-SCRIPT = f"""(() => {{
+# One native frame request serves every callback queued since the last frame, so the
+# callbacks of one browser frame pass or wait together, each keeps the handle it was
+# given, and cancelAnimationFrame keeps working.
+_SCRIPT = """(() => {
   const probe = document.createElement("canvas").getContext("webgl");
   if (!probe) return;
   const info = probe.getExtension("WEBGL_debug_renderer_info");
   const renderer = String(probe.getParameter(info ? info.UNMASKED_RENDERER_WEBGL : probe.RENDERER));
   const lose = probe.getExtension("WEBGL_lose_context");
   if (lose) lose.loseContext();
-  if (!/swiftshader|llvmpipe|softpipe|software/i.test(renderer)) return;
+  if (!/__SOFTWARE__/i.test(renderer)) return;
   const request = window.requestAnimationFrame.bind(window);
-  let rate = 0, readAt = -1e9, shownAt = -1e9;
-  const redrawsPerSecond = (now) => {{
-    if (now - readAt > 500) {{
-      const marker = document.querySelector("[{RATE_ATTRIBUTE}]");
-      rate = marker ? Number(marker.getAttribute("{RATE_ATTRIBUTE}")) || 0 : 0;
+  let rate = __RATE__, readAt = -1e9, shownAt = -1e9, next = 1, pending = false;
+  const queued = new Map();
+  const redrawsPerSecond = (now) => {
+    if (now - readAt > __READ_MS__) {
+      const marker = document.querySelector("[__ATTRIBUTE__]");
+      if (marker) rate = Number(marker.getAttribute("__ATTRIBUTE__")) || rate;
       readAt = now;
-    }}
+    }
     return rate;
-  }};
-  window.requestAnimationFrame = (callback) => request(function frame(now) {{
-    const hz = redrawsPerSecond(now);
-    if (now !== shownAt && hz > 0 && now - shownAt < 1000 / hz - 2) return request(frame);
+  };
+  const frame = (now) => {
+    if (now - shownAt < 1000 / redrawsPerSecond(now) - __EARLY_MS__) return request(frame);
     shownAt = now;
-    callback(now);
-  }});
-}})();
+    pending = false;
+    const due = [...queued.values()];
+    queued.clear();
+    for (const callback of due) callback(now);
+  };
+  window.requestAnimationFrame = (callback) => {
+    const handle = next++;
+    queued.set(handle, callback);
+    if (!pending) {
+      pending = true;
+      request(frame);
+    }
+    return handle;
+  };
+  window.cancelAnimationFrame = (handle) => queued.delete(handle);
+})();
 """
+
+
+def script(redraws_per_s: int) -> str:
+    """The page's frame cap, starting at `redraws_per_s`."""
+    return (
+        _SCRIPT.replace("__SOFTWARE__", _SOFTWARE_RENDERERS)
+        .replace("__ATTRIBUTE__", RATE_ATTRIBUTE)
+        .replace("__READ_MS__", str(_RATE_READ_MS))
+        .replace("__EARLY_MS__", str(_EARLY_MS))
+        .replace("__RATE__", str(int(redraws_per_s)))
+    )
 
 
 def rate_marker(redraws_per_s: int) -> str:
@@ -62,13 +90,9 @@ def rate_marker(redraws_per_s: int) -> str:
     return f'<span hidden {RATE_ATTRIBUTE}="{int(redraws_per_s)}"></span>'
 
 
-def with_frame_cap(path: str, response: Response | None) -> Response | None:
-    """viser's answer to a page request, with the script: served at its own name, and
-    loaded by the page's HTML (first in its head, before viser's modules)."""
-    if path.rstrip("/").endswith("/" + SCRIPT_NAME):
-        body = SCRIPT.encode()
-        headers = Headers({"Content-Type": "application/javascript", "Content-Length": str(len(body))})
-        return Response(http.HTTPStatus.OK, "OK", headers, body)
+def with_frame_cap(response: Response | None, redraws_per_s: int) -> Response | None:
+    """viser's answer to a page request, its HTML with the script first in its head (before
+    viser's own, which request the first frames); every other answer unchanged."""
     if response is None or response.status_code != http.HTTPStatus.OK:
         return response
     if not response.headers.get("Content-Type", "").startswith("text/html"):
@@ -76,9 +100,13 @@ def with_frame_cap(path: str, response: Response | None) -> Response | None:
     body = response.body
     if response.headers.get("Content-Encoding") == "gzip":
         body = gzip.decompress(body)
-    head = body.find(b"<head>")
-    if head < 0:
+    head = body.find(b"<head>") + len(b"<head>")
+    if head < len(b"<head>"):
         return response
-    body = body[: head + len(b"<head>")] + _TAG + body[head + len(b"<head>") :]
-    headers = Headers({"Content-Type": response.headers["Content-Type"], "Content-Length": str(len(body))})
+    body = body[:head] + f"<script>{script(redraws_per_s)}</script>".encode() + body[head:]
+    headers = Headers(response.headers)
+    for rewritten in ("Content-Encoding", "Content-Length"):  # Headers adds where it is set
+        if rewritten in headers:
+            del headers[rewritten]
+    headers["Content-Length"] = str(len(body))  # sent uncompressed
     return Response(response.status_code, response.reason_phrase, headers, body)

@@ -28,7 +28,7 @@ from workbench.planning.sim_spec import SimSpec
 from workbench.presets import load_preset, shipped_presets_folder
 from workbench.ui.access import AccessPolicy, guard
 from workbench.ui.app import WorkbenchApp
-from workbench.ui.frame_cap import SCRIPT, SCRIPT_NAME
+from workbench.ui.frame_cap import script
 
 ROOT = Path(__file__).resolve().parents[3]
 PRESET = ROOT / "presets" / "toy_push_cpu.json"
@@ -64,21 +64,16 @@ def test_the_printed_url_opens_the_page_and_its_websocket(app: WorkbenchApp) -> 
         assert tab.recv(timeout=PAGE_TIMEOUT_S)
 
 
-def test_the_page_loads_the_frame_cap_first_and_only_with_the_token(app: WorkbenchApp) -> None:
-    """The cap must run before viser's modules request their first frame, and its file is
-    behind the token like every other file of the page."""
+def test_the_page_carries_the_frame_cap_first_at_its_redraw_rate(app: WorkbenchApp) -> None:
+    """The cap must run before viser's scripts request their first frame; the page is
+    sent whole whether or not the browser accepts gzip."""
     for encoding in ("gzip", "identity"):
         request = urllib.request.Request(app.url, headers={"Accept-Encoding": encoding})
         with urllib.request.urlopen(request, timeout=PAGE_TIMEOUT_S) as page:
             html = page.read().decode()
-        assert page.headers.get("Content-Encoding") in (None, "identity")
-        assert html.index("<script") == html.index(f'<script src="{SCRIPT_NAME}"></script>')  # the first
-    with urllib.request.urlopen(app.url + SCRIPT_NAME, timeout=PAGE_TIMEOUT_S) as script:
-        assert script.headers["Content-Type"] == "application/javascript"
-        assert script.read().decode() == SCRIPT
-    with pytest.raises(urllib.error.HTTPError) as refusal:
-        urllib.request.urlopen(f"http://127.0.0.1:{app.port}/{SCRIPT_NAME}", timeout=PAGE_TIMEOUT_S)
-    assert refusal.value.code == 403
+            assert page.headers.get("Content-Encoding") is None
+            assert page.headers.get_all("Content-Length") == [str(len(html.encode()))]
+        assert html.index("<script") == html.index(f"<script>{script(app.render_hz)}</script>")
 
 
 def test_a_websocket_from_a_foreign_origin_is_refused(app: WorkbenchApp) -> None:

@@ -27,6 +27,7 @@ playwright = pytest.importorskip("playwright.sync_api")
 from workbench.planning.smpc import PlannerConfig  # noqa: E402
 from workbench.presets import Preset, load_preset, save_preset  # noqa: E402
 from workbench.ui.app import WorkbenchApp  # noqa: E402
+from workbench.ui.frame_cap import RATE_ATTRIBUTE  # noqa: E402
 
 CHROMIUM = shutil.which("chromium") or "/usr/bin/chromium"
 ROOT = Path(__file__).resolve().parents[3]
@@ -155,12 +156,24 @@ RENDERER = """(() => {
   const gl = document.createElement("canvas").getContext("webgl");
   return gl.getParameter(gl.getExtension("WEBGL_debug_renderer_info").UNMASKED_RENDERER_WEBGL);
 })()"""
+# Two callbacks asked for together, a third asked for and cancelled: the times each ran at.
+ONE_FRAME = """new Promise((done) => {
+  const ran = {};
+  requestAnimationFrame((now) => { ran.first = now; });
+  requestAnimationFrame((now) => { ran.second = now; });
+  cancelAnimationFrame(requestAnimationFrame((now) => { ran.cancelled = now; }));
+  setTimeout(() => done(ran), 3000);
+})"""
 
 
 def _frames_per_s_at(app: WorkbenchApp, page: object, redraws_per_s: int) -> float:
     _set_number(page, "Redraws/s", redraws_per_s)
     until(lambda: app.render_hz == redraws_per_s, PAGE_TIMEOUT_S, "the new redraw rate")
-    page.wait_for_timeout(1500)  # the page reads its rate every half second
+    page.wait_for_function(
+        f"document.querySelector('[{RATE_ATTRIBUTE}=\"{redraws_per_s}\"]') !== null",
+        timeout=1000 * PAGE_TIMEOUT_S,
+    )
+    page.wait_for_timeout(1000)  # the page reads its rate twice a second
     return page.evaluate(FRAMES_PER_S)
 
 
@@ -172,9 +185,12 @@ def test_drawn_in_software_the_page_draws_no_more_frames_than_its_redraw_rate(
     before = app.render_hz
     try:
         capped, free = _frames_per_s_at(app, page, 1), _frames_per_s_at(app, page, 60)
+        ran = page.evaluate(ONE_FRAME)
     finally:
         _set_number(page, "Redraws/s", before)
+        until(lambda: app.render_hz == before, PAGE_TIMEOUT_S, "the redraw rate back")
     assert capped <= 1.5 < free, (capped, free)
+    assert ran.keys() == {"first", "second"} and ran["first"] == ran["second"], ran
 
 
 def test_freeze_writes_a_content_hashed_preset(app: WorkbenchApp, open_page: Callable[[], object]) -> None:
