@@ -2,17 +2,18 @@
 
 A headless Chromium tab (SwiftShader WebGL, as on a machine without a GPU) on the page as
 `serve` runs it (paced to real time, at the preset's K, adaptive K off), the plant moving.
-For each setting: the animation frames per second a page callback gets (the browser's
-frame rate; it is also the count the frame cap lets through), the CPU cores Chromium's GPU
-process (where SwiftShader draws) and renderer process (the page's JavaScript) used, read
-from /proc, and the planner's "could run at" factor. The settings:
+For each setting: the animation frames per second a counting page callback gets (the
+rate at which the browser runs frames, which the frame cap holds back; the counter keeps
+frames coming by itself, so "nothing moving" is its own rate, not an idle tab's), the CPU
+cores Chromium's GPU process (where SwiftShader draws) and renderer process (the page's
+JavaScript) used, read from /proc, and the planner's "could run at" factor. The settings:
 
 - the drawn parts one by one (nothing moving, the plant's poses, the readouts, the elite
   ghosts, the top-k traces), with the frame cap off: where a frame's cost comes from;
 - the frame cap (`workbench.ui.frame_cap`) off and on, with the ghosts and traces hidden, at
   `--render-hz` redraws per second.
 
-    python docs/probes/tab_frames.py [--preset P] [--window-s S] [--rounds N] [--render-hz HZ]
+    python docs/probes/tab_frames.py [--preset P] [--window-s S] [--rounds N] [--render-hz HZ] [--port PORT]
 """
 
 from __future__ import annotations
@@ -50,7 +51,7 @@ PARTS = {
     "poses, readouts, ghosts": (True, True, True, False),
     "poses, readouts, ghosts, traces (the page as served)": (True, True, True, True),
 }
-CAP = {"cap off": lambda path, response: response, "cap on": with_frame_cap}
+CAP = {"cap off": lambda response, redraws_per_s: response, "cap on": with_frame_cap}
 
 
 def chromium_cores() -> dict[str, float]:
@@ -98,9 +99,10 @@ def report(title: str, rows: dict[str, list[dict[str, float]]]) -> None:
     print(title)
     for name, runs in rows.items():
         mean = {key: statistics.fmean(run[key] for run in runs) for key in runs[0]}
+        each = "; ".join(f"{run['frames/s']:.1f}, {run['gpu-process']:.2f}, {run['could run at']:.2f}x" for run in runs)
         print(
             f"  {name}: {mean['frames/s']:.1f} frames/s, GPU process {mean['gpu-process']:.2f} cores, "
-            f"renderer {mean['renderer']:.2f}, could run at {mean['could run at']:.2f}x"
+            f"renderer {mean['renderer']:.2f}, could run at {mean['could run at']:.2f}x (each run: {each})"
         )
 
 
