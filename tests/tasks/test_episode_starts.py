@@ -51,12 +51,13 @@ def test_the_shipped_wide_ranges_are_the_defaults_one_and_a_half_times_as_wide()
     assert preset["task_config"] == shipped
 
 
-def test_the_shipped_ranges_laid_over_the_wide_preset_give_the_default_episodes() -> None:
+@pytest.mark.parametrize("wide", ["spot_box_push_cpu_floor_wide", "spot_box_push_cpu_floor_wide_phase_out_40"])
+def test_the_shipped_ranges_laid_over_a_wide_preset_give_the_default_episodes(wide: str) -> None:
     """A policy trained on the wide ranges is evaluated on the preset's ranges with this
     file; it must restore every range the wide preset changed, so that the episodes are
     the default preset's and a stored default-range teacher result compares with them."""
     shipped = json.loads((PRESETS / "ranges" / "spot_box_push_shipped.json").read_text())
-    wide_preset = json.loads((PRESETS / "spot_box_push_cpu_floor_wide.json").read_text())
+    wide_preset = json.loads((PRESETS / f"{wide}.json").read_text())
     restored = make_task("spot_box_push", merged(wide_preset["task_config"], shipped)).config
     assert restored.model_dump(mode="json") == make_task("spot_box_push").config.model_dump(mode="json")
 
