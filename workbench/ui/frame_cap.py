@@ -32,7 +32,9 @@ _SOFTWARE_RENDERERS = "swiftshader|llvmpipe|softpipe|software|basic render drive
 
 # One native frame request serves every callback queued since the last frame, so the
 # callbacks of one browser frame pass or wait together, each keeps the handle it was
-# given, and cancelAnimationFrame keeps working.
+# given, and cancelAnimationFrame keeps working, also from an earlier callback of the same
+# frame. As with the browser's own, a callback that throws is reported and the others
+# still run; a frame whose callbacks were all cancelled is not counted as drawn.
 _SCRIPT = """(() => {
   const probe = document.createElement("canvas").getContext("webgl");
   if (!probe) return;
@@ -43,7 +45,7 @@ _SCRIPT = """(() => {
   if (!/__SOFTWARE__/i.test(renderer)) return;
   const request = window.requestAnimationFrame.bind(window);
   let rate = __RATE__, readAt = -1e9, shownAt = -1e9, next = 1, pending = false;
-  const queued = new Map();
+  let queued = new Map(), running = null;
   const redrawsPerSecond = (now) => {
     if (now - readAt > __READ_MS__) {
       const marker = document.querySelector("[__ATTRIBUTE__]");
@@ -53,12 +55,25 @@ _SCRIPT = """(() => {
     return rate;
   };
   const frame = (now) => {
+    if (queued.size === 0) {
+      pending = false;
+      return;
+    }
     if (now - shownAt < 1000 / redrawsPerSecond(now) - __EARLY_MS__) return request(frame);
     shownAt = now;
     pending = false;
-    const due = [...queued.values()];
-    queued.clear();
-    for (const callback of due) callback(now);
+    running = queued;
+    queued = new Map();
+    for (const callback of running.values()) {
+      try {
+        callback(now);
+      } catch (error) {
+        setTimeout(() => {
+          throw error;
+        });
+      }
+    }
+    running = null;
   };
   window.requestAnimationFrame = (callback) => {
     const handle = next++;
@@ -69,7 +84,10 @@ _SCRIPT = """(() => {
     }
     return handle;
   };
-  window.cancelAnimationFrame = (handle) => queued.delete(handle);
+  window.cancelAnimationFrame = (handle) => {
+    queued.delete(handle);
+    if (running) running.delete(handle);
+  };
 })();
 """
 

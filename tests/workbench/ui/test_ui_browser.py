@@ -156,12 +156,18 @@ RENDERER = """(() => {
   const gl = document.createElement("canvas").getContext("webgl");
   return gl.getParameter(gl.getExtension("WEBGL_debug_renderer_info").UNMASKED_RENDERER_WEBGL);
 })()"""
-# Two callbacks asked for together, a third asked for and cancelled: the times each ran at.
+# Callbacks asked for together: one throws, one is cancelled before the frame, one is
+# cancelled by an earlier callback of the same frame; the times the others ran at.
 ONE_FRAME = """new Promise((done) => {
   const ran = {};
+  window.addEventListener("error", (event) => { event.preventDefault(); ran.reported = true; });
   requestAnimationFrame((now) => { ran.first = now; });
-  requestAnimationFrame((now) => { ran.second = now; });
+  requestAnimationFrame(() => { throw new Error("a callback that fails"); });
   cancelAnimationFrame(requestAnimationFrame((now) => { ran.cancelled = now; }));
+  let later = null;
+  requestAnimationFrame(() => cancelAnimationFrame(later));
+  later = requestAnimationFrame((now) => { ran.cancelled_in_the_frame = now; });
+  requestAnimationFrame((now) => { ran.second = now; });
   setTimeout(() => done(ran), 3000);
 })"""
 
@@ -190,7 +196,7 @@ def test_drawn_in_software_the_page_draws_no_more_frames_than_its_redraw_rate(
         _set_number(page, "Redraws/s", before)
         until(lambda: app.render_hz == before, PAGE_TIMEOUT_S, "the redraw rate back")
     assert capped <= 1.5 < free, (capped, free)
-    assert ran.keys() == {"first", "second"} and ran["first"] == ran["second"], ran
+    assert ran.keys() == {"first", "second", "reported"} and ran["first"] == ran["second"], ran
 
 
 def test_freeze_writes_a_content_hashed_preset(app: WorkbenchApp, open_page: Callable[[], object]) -> None:
