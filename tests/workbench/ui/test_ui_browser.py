@@ -141,14 +141,15 @@ def test_two_tabs_show_the_same_settings(app: WorkbenchApp, open_page: Callable[
     until(lambda: abs(_weight(app, index) - 0.4) < 1e-6, PAGE_TIMEOUT_S, "the planner to follow")
 
 
-# Animation frames the page's own callbacks get over 3 s, per second.
+# Animation frames the page's own callbacks get within 3 s, per second (a frame past the
+# window is not counted: at 1 redraw/s at most 4 fall within it).
 FRAMES_PER_S = """new Promise((done) => {
   let frames = 0;
   const started = performance.now();
-  const count = () => {
+  const count = (now) => {
+    if (now - started >= 3000) return done(frames / 3);
     frames++;
-    if (performance.now() - started < 3000) requestAnimationFrame(count);
-    else done(frames / 3);
+    requestAnimationFrame(count);
   };
   requestAnimationFrame(count);
 })"""
