@@ -60,16 +60,21 @@ def main() -> None:
         with _browser_tab(app.url, not args.no_browser) as connected:
             _settle(app, 5.0)
             for _ in range(args.rounds):
-                for part, (poses, shown, ghosts, traces) in PARTS.items():
-                    app.render_enabled = poses
-                    app._readouts = readouts if shown else _no_readouts
-                    app.show_ghosts.value, app.show_rollouts.value = ghosts, traces
+                for part, drawn in PARTS.items():
+                    draw_only(app, readouts, *drawn)
                     rates[part].append(_replans_per_s(app, args.window_s, []))
     finally:
         app.stop()
     print(f"browser tab: {connected}; replans/s at K={app.live.config.samples_per_tile}, unpaced, drawing:")
     for part, values in rates.items():
         print(f"  {part}: {statistics.fmean(values):.2f}")
+
+
+def draw_only(app: WorkbenchApp, readouts: object, poses: bool, shown: bool, ghosts: bool, traces: bool) -> None:
+    """Switch the page's drawn parts on and off; `readouts` is the app's own readout callback."""
+    app.render_enabled = poses
+    app._readouts = readouts if shown else _no_readouts
+    app.show_ghosts.value, app.show_rollouts.value = ghosts, traces
 
 
 def _no_readouts(snapshot: object) -> None:

@@ -26,6 +26,7 @@ import time
 from pathlib import Path
 
 import torch
+from page_drawing_parts import PARTS, draw_only
 from playwright.sync_api import sync_playwright
 
 import workbench.ui.app as page_module
@@ -43,14 +44,6 @@ FRAMES = """(seconds) => new Promise((done) => {
   };
   requestAnimationFrame(count);
 })"""
-# part -> (plant poses, readouts, ghosts, traces)
-PARTS = {
-    "nothing moving": (False, False, False, False),
-    "poses": (True, False, False, False),
-    "poses, readouts": (True, True, False, False),
-    "poses, readouts, ghosts": (True, True, True, False),
-    "poses, readouts, ghosts, traces (the page as served)": (True, True, True, True),
-}
 CAP = {"cap off": lambda response, redraws_per_s: response, "cap on": with_frame_cap}
 
 
@@ -126,10 +119,8 @@ def main() -> None:
         parts: dict[str, list[dict[str, float]]] = {name: [] for name in PARTS}
         readouts = app._readouts
         for _ in range(args.rounds):
-            for name, (poses, shown, ghosts, traces) in PARTS.items():
-                app.render_enabled = poses
-                app._readouts = readouts if shown else _no_readouts
-                app.show_ghosts.value, app.show_rollouts.value = ghosts, traces
+            for name, drawn in PARTS.items():
+                draw_only(app, readouts, *drawn)
                 page.wait_for_timeout(1500)
                 parts[name].append(measure(app, page, args.window_s))
         page.close()
@@ -149,10 +140,6 @@ def main() -> None:
                 app.stop()
         report(f"frame cap, ghosts and traces hidden, {args.render_hz} redraws/s:", capped)
         browser.close()
-
-
-def _no_readouts(snapshot: object) -> None:
-    """The status line, the cost plot and the mode readout left as they are."""
 
 
 if __name__ == "__main__":
