@@ -11,9 +11,13 @@ JavaScript) used, read from /proc, and the planner's "could run at" factor. The 
 - the drawn parts one by one (nothing moving, the plant's poses, the readouts, the elite
   ghosts, the top-k traces), with the frame cap off: where a frame's cost comes from;
 - the frame cap (`workbench.ui.frame_cap`) off and on, with the ghosts and traces hidden, at
-  `--render-hz` redraws per second.
+  `--render-hz` redraws per second;
+- the page as served at its own redraw rate, everything drawn, as before the software
+  tab's economies (no script, the traces at every step) and with them (the script's frame
+  cap and half pixel ratio, the traces at the backend's `TRACE_STEP_STRIDE`).
 
-    python docs/probes/tab_frames.py [--preset P] [--window-s S] [--rounds N] [--render-hz HZ] [--port PORT]
+    python docs/probes/tab_frames.py [--settings parts,cap,served] [--preset P] [--window-s S]
+        [--rounds N] [--render-hz HZ] [--port PORT]
 """
 
 from __future__ import annotations
@@ -45,6 +49,21 @@ FRAMES = """(seconds) => new Promise((done) => {
   requestAnimationFrame(count);
 })"""
 CAP = {"cap off": lambda response, redraws_per_s: response, "cap on": with_frame_cap}
+
+
+def hide_plan(app: page_module.WorkbenchApp) -> None:
+    app.show_ghosts.value = app.show_rollouts.value = False
+
+
+def traces_at_every_step(app: page_module.WorkbenchApp) -> None:
+    app.trace_stride = 1
+
+
+# name -> (the page requests' answer, an adjustment of the app)
+ECONOMY = {
+    "before: no script, traces at every step": (CAP["cap off"], traces_at_every_step),
+    "now: frame cap, half pixel ratio, traces at the stride": (with_frame_cap, lambda app: None),
+}
 
 
 def chromium_cores() -> dict[str, float]:
@@ -106,40 +125,59 @@ def main() -> None:
     parser.add_argument("--rounds", type=int, default=2, help="measurements per setting, alternating")
     parser.add_argument("--render-hz", type=int, default=5, help="redraws per second of the cap's comparison")
     parser.add_argument("--port", type=int, default=8091)
+    parser.add_argument("--settings", default="parts,cap,served", help="which comparisons to run, comma-separated")
     args = parser.parse_args()
     torch.set_num_threads(1)  # MuJoCo's pool owns the cores, as in the CLI
     with sync_playwright() as driver:
         chromium = shutil.which("chromium") or "/usr/bin/chromium"
         browser = driver.chromium.launch(executable_path=chromium, args=["--no-sandbox", "--use-gl=swiftshader"])
-        page_module.with_frame_cap = CAP["cap off"]
-        app = served(Path(args.preset), args.port, None)
-        page = browser.new_page(viewport={"width": 1400, "height": 900})
-        page.goto(app.url)
-        page.wait_for_timeout(8000)  # the page's load and the first plans
-        parts: dict[str, list[dict[str, float]]] = {name: [] for name in PARTS}
-        readouts = app._readouts
-        for _ in range(args.rounds):
-            for name, drawn in PARTS.items():
-                draw_only(app, readouts, *drawn)
-                page.wait_for_timeout(1500)
-                parts[name].append(measure(app, page, args.window_s))
+        settings = args.settings.split(",")
+        if "parts" in settings:
+            page_module.with_frame_cap = CAP["cap off"]
+            app = served(Path(args.preset), args.port, None)
+            page = browser.new_page(viewport={"width": 1400, "height": 900})
+            page.goto(app.url)
+            page.wait_for_timeout(8000)  # the page's load and the first plans
+            parts: dict[str, list[dict[str, float]]] = {name: [] for name in PARTS}
+            readouts = app._readouts
+            for _ in range(args.rounds):
+                for name, drawn in PARTS.items():
+                    draw_only(app, readouts, *drawn)
+                    page.wait_for_timeout(1500)
+                    parts[name].append(measure(app, page, args.window_s))
+            page.close()
+            app.stop()
+            report(f"drawn parts, frame cap off, {app.render_hz} redraws/s:", parts)
+        if "cap" in settings:
+            capped: dict[str, list[dict[str, float]]] = {name: [] for name in CAP}
+            for _ in range(args.rounds):
+                for name, answer in CAP.items():
+                    capped[name].append(measured_page(browser, args, answer, hide_plan))
+            report(f"frame cap, ghosts and traces hidden, {args.render_hz} redraws/s:", capped)
+        if "served" in settings:
+            economy: dict[str, list[dict[str, float]]] = {name: [] for name in ECONOMY}
+            for _ in range(args.rounds):
+                for name, (answer, every_step) in ECONOMY.items():
+                    economy[name].append(measured_page(browser, args, answer, every_step, render_hz=None))
+            report("the page as served, everything drawn, its own redraw rate:", economy)
+        browser.close()
+
+
+def measured_page(
+    browser: object, args: argparse.Namespace, answer: object, adjust: object, render_hz: int | None = -1
+) -> dict[str, float]:
+    """One page served with `answer` for page requests, `adjust`ed, then measured."""
+    page_module.with_frame_cap = answer  # what the page's server answers page requests with
+    app = served(Path(args.preset), args.port, args.render_hz if render_hz == -1 else render_hz)
+    adjust(app)
+    page = browser.new_page(viewport={"width": 1400, "height": 900})
+    page.goto(app.url)
+    page.wait_for_timeout(8000)
+    try:
+        return measure(app, page, args.window_s)
+    finally:
         page.close()
         app.stop()
-        report(f"drawn parts, frame cap off, {app.render_hz} redraws/s:", parts)
-        capped: dict[str, list[dict[str, float]]] = {name: [] for name in CAP}
-        for _ in range(args.rounds):
-            for name, answer in CAP.items():
-                page_module.with_frame_cap = answer  # what the page's server answers page requests with
-                app = served(Path(args.preset), args.port, args.render_hz)
-                app.show_ghosts.value = app.show_rollouts.value = False
-                page = browser.new_page(viewport={"width": 1400, "height": 900})
-                page.goto(app.url)
-                page.wait_for_timeout(8000)
-                capped[name].append(measure(app, page, args.window_s))
-                page.close()
-                app.stop()
-        report(f"frame cap, ghosts and traces hidden, {args.render_hz} redraws/s:", capped)
-        browser.close()
 
 
 if __name__ == "__main__":

@@ -40,7 +40,7 @@ from workbench.ui.heap import HeapTrim, freeze_startup, unfreeze
 from workbench.ui.jobs_panel import JobsPanel
 from workbench.ui.optimizer_controls import OptimizerControls
 from workbench.ui.presets_panel import PresetsPanel
-from workbench.ui.redraw import DEFAULT_RENDER_HZ, MAX_RENDER_HZ, clamped_render_hz
+from workbench.ui.redraw import DEFAULT_RENDER_HZ, MAX_RENDER_HZ, TRACE_STEP_STRIDE, clamped_render_hz
 from workbench.ui.scene import ModelDrawing
 from workbench.ui.tune_panel import TunePanel
 
@@ -84,6 +84,7 @@ class WorkbenchApp:
         if not 1 <= render_hz <= MAX_RENDER_HZ:
             raise ValueError(f"render_hz={render_hz} must be within [1, {MAX_RENDER_HZ}] redraws per second")
         self.render_hz = render_hz
+        self.trace_stride = TRACE_STEP_STRIDE[sim.backend]
         with contextlib.redirect_stdout(io.StringIO()):  # viser's banner shows an address without the token
             self.server = viser.ViserServer(host=host, port=port, verbose=False)
         # Before anything is drawn: a foreign page never sees state.
@@ -374,7 +375,9 @@ class WorkbenchApp:
             self.traces = None
         if not self.show_rollouts.value or not chosen:
             return
-        points = trace.points[0].numpy()[chosen]  # (k, T, P, 3)
+        steps = trace.points.shape[2]
+        drawn = np.unique(np.r_[0 : steps : self.trace_stride, steps - 1])
+        points = trace.points[0].numpy()[chosen][:, drawn]  # (k, T', P, 3)
         k, horizon, count, _ = points.shape
         segments = np.stack([points[:, :-1], points[:, 1:]], axis=3)  # (k, T-1, P, 2, 3)
         rank = np.linspace(0.0, 1.0, k)[:, None, None, None]  # 0: cheapest (green) .. 1: red

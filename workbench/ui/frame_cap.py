@@ -1,4 +1,4 @@
-"""Where the browser draws the page in software, no more frames than the scene changes.
+"""Where the browser draws the page in software, no more frames or pixels than it needs.
 
 viser's canvas draws on demand, but each change keeps it drawing at the display's rate
 for a settle window (250 ms) after it. With plant poses every 1/15 s that window never
@@ -13,6 +13,14 @@ and transitions alike) runs at most `hz` times a second. The rate follows the pa
 Redraws/s slider through a hidden marker element (`rate_marker`), read twice a second;
 while the marker is not in the page the last rate read holds. With a hardware renderer
 the script does nothing.
+
+There it also draws the scene at half the display's pixel ratio (`SOFTWARE_PIXEL_RATIO`):
+software WebGL pays for every pixel of a frame, and the scene at a quarter of the pixels
+costs about half as much a frame (docs/BENCHMARKS.md, "Workbench page"). It asks through
+viser's own `fixedDpr` address setting, added to the page's address before viser's
+client reads it. That also holds viser's canvas at that ratio where it would otherwise
+move it between 0.75 and 1 with the frame rate. An address that already sets `fixedDpr`
+keeps its own.
 """
 
 from __future__ import annotations
@@ -29,6 +37,7 @@ _RATE_READ_MS = 500  # how stale the slider's rate may be in the browser
 # late: the browser's frame times jitter by a millisecond or two.
 _EARLY_MS = 2
 _SOFTWARE_RENDERERS = "swiftshader|llvmpipe|softpipe|software|basic render driver"
+SOFTWARE_PIXEL_RATIO = 0.5  # of the display's, for the canvas of a software-drawing browser
 
 # One native frame request serves every callback queued since the last frame, so the
 # callbacks of one browser frame pass or wait together, each keeps the handle it was
@@ -43,6 +52,11 @@ _SCRIPT = """(() => {
   const lose = probe.getExtension("WEBGL_lose_context");
   if (lose) lose.loseContext();
   if (!/__SOFTWARE__/i.test(renderer)) return;
+  const address = new URL(window.location.href);
+  if (!address.searchParams.has("fixedDpr")) {
+    address.searchParams.set("fixedDpr", String(__PIXEL_RATIO__ * (window.devicePixelRatio || 1)));
+    window.history.replaceState(window.history.state, "", address);
+  }
   const request = window.requestAnimationFrame.bind(window);
   let rate = __RATE__, readAt = -1e9, shownAt = -1e9, next = 1, pending = false;
   let queued = new Map(), running = null;
@@ -99,6 +113,7 @@ def script(redraws_per_s: int) -> str:
         .replace("__ATTRIBUTE__", RATE_ATTRIBUTE)
         .replace("__READ_MS__", str(_RATE_READ_MS))
         .replace("__EARLY_MS__", str(_EARLY_MS))
+        .replace("__PIXEL_RATIO__", str(SOFTWARE_PIXEL_RATIO))
         .replace("__RATE__", str(int(redraws_per_s)))
     )
 

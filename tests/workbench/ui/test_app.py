@@ -9,6 +9,7 @@ from __future__ import annotations
 import time
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from tests.workbench.polling import PAGE_TIMEOUT_S, until
@@ -18,7 +19,7 @@ from workbench.planning.smpc import PlannerConfig
 from workbench.presets import Preset, load_preset
 from workbench.ui.app import PAGE_MAX_SAMPLES_PER_TILE, WorkbenchApp
 from workbench.ui.controls import field_bounds
-from workbench.ui.redraw import DEFAULT_RENDER_HZ, MAX_RENDER_HZ
+from workbench.ui.redraw import DEFAULT_RENDER_HZ, MAX_RENDER_HZ, TRACE_STEP_STRIDE
 
 PRESET = Path(__file__).resolve().parents[3] / "presets" / "toy_push_cpu.json"
 
@@ -109,3 +110,28 @@ def test_the_redraw_rate_defaults_by_backend_and_is_bounded(tmp_path: Path) -> N
             WorkbenchApp(
                 load_preset(PRESET), port=free_port(), presets_dir=tmp_path, runs_dir=tmp_path / "runs", render_hz=wrong
             )
+
+
+def test_on_the_cpu_the_traces_join_every_strided_planned_step_and_the_last(tmp_path: Path) -> None:
+    app = WorkbenchApp(load_preset(PRESET), port=free_port(), presets_dir=tmp_path, runs_dir=tmp_path / "runs")
+    assert app.trace_stride == TRACE_STEP_STRIDE["mujoco"] > TRACE_STEP_STRIDE["warp"] == 1
+    app.start()
+    try:
+        with open_tab(websocket_url(app.url)):
+            until(lambda: app.traces is not None, PAGE_TIMEOUT_S, "the traces to be drawn")
+            with app._scene_lock:  # the drawing loop waits: these traces are the snapshot's
+                snapshot = app.live.snapshot
+                app._draw_traces(snapshot)
+                segments = np.asarray(app.traces.points)
+        points = snapshot.trace.points[0].numpy()  # (K, T, P, 3)
+        steps, count = points.shape[1], points.shape[2]
+        drawn = sorted({*range(0, steps, app.trace_stride), steps - 1})
+        assert drawn[-1] == steps - 1 and drawn[1] == app.trace_stride
+        per_trace = (len(drawn) - 1) * count
+        assert len(segments) % per_trace == 0 and 0 < len(segments) // per_trace <= int(app.top_k.value)
+        first = segments[:per_trace].reshape(len(drawn) - 1, count, 2, 3)
+        cheapest = points[np.argmin(np.where(np.isfinite(snapshot.costs), snapshot.costs, np.inf))]
+        np.testing.assert_allclose(first[:, :, 0], cheapest[drawn[:-1]], atol=1e-6)
+        np.testing.assert_allclose(first[:, :, 1], cheapest[drawn[1:]], atol=1e-6)
+    finally:
+        app.stop()

@@ -27,7 +27,7 @@ playwright = pytest.importorskip("playwright.sync_api")
 from workbench.planning.smpc import PlannerConfig  # noqa: E402
 from workbench.presets import Preset, load_preset, save_preset  # noqa: E402
 from workbench.ui.app import WorkbenchApp  # noqa: E402
-from workbench.ui.frame_cap import RATE_ATTRIBUTE  # noqa: E402
+from workbench.ui.frame_cap import RATE_ATTRIBUTE, SOFTWARE_PIXEL_RATIO  # noqa: E402
 
 CHROMIUM = shutil.which("chromium") or "/usr/bin/chromium"
 ROOT = Path(__file__).resolve().parents[3]
@@ -198,6 +198,26 @@ def test_drawn_in_software_the_page_draws_no_more_frames_than_its_redraw_rate(
         until(lambda: app.render_hz == before, PAGE_TIMEOUT_S, "the redraw rate back")
     assert capped <= 1.5 < free, (capped, free)
     assert ran.keys() == {"first", "second", "reported"} and ran["first"] == ran["second"], ran
+
+
+# The scene's canvas (the widest that draws; viser also keeps an empty one over it): its
+# backing store's width against its width on screen.
+CANVAS_SCALE = """() => {
+  const drawing = [...document.querySelectorAll("canvas")].filter((canvas) => canvas.width > 0);
+  const canvas = drawing.sort((a, b) => b.clientWidth - a.clientWidth)[0];
+  return canvas && canvas.clientWidth ? canvas.width / canvas.clientWidth : 0;
+}"""
+
+
+def test_drawn_in_software_the_scene_has_half_the_pixel_ratio(
+    app: WorkbenchApp, open_page: Callable[[], object]
+) -> None:
+    page = open_page()
+    assert "SwiftShader" in page.evaluate(RENDERER)
+    assert f"fixedDpr={SOFTWARE_PIXEL_RATIO}" in page.url  # the tests' display has ratio 1
+    page.wait_for_function(CANVAS_SCALE, timeout=1000 * PAGE_TIMEOUT_S)
+    # without it viser keeps its canvas between 0.75 and 1 of the display's ratio
+    assert page.evaluate(CANVAS_SCALE) == pytest.approx(SOFTWARE_PIXEL_RATIO, abs=0.01)
 
 
 def test_freeze_writes_a_content_hashed_preset(app: WorkbenchApp, open_page: Callable[[], object]) -> None:
