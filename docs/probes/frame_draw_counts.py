@@ -7,10 +7,10 @@ drawn part (as in page_drawing_parts.py), over a few seconds: the frames that dr
 anything, their mean draw calls and vertices, and the scene canvas's backing store. It
 counts what a frame asks for, not what it costs: see tab_frames.py for that.
 
-`--as-before`: without the software tab's economies (no frame-cap script, so no half
-pixel ratio; the traces joined at every planned step).
+`--no-software-economies`: the page as it was drawn before the software tab's economies
+(no frame-cap script, so no half pixel ratio; the traces joined at every planned step).
 
-    python docs/probes/frame_draw_counts.py [--as-before] [--preset P] [--window-s S] [--port PORT]
+    python docs/probes/frame_draw_counts.py [--no-software-economies] [--preset P] [--window-s S] [--port PORT]
 """
 
 from __future__ import annotations
@@ -69,16 +69,16 @@ def main() -> None:
     parser.add_argument("--preset", default="presets/spot_box_push_cpu.json")
     parser.add_argument("--window-s", type=float, default=4.0, help="seconds per part")
     parser.add_argument("--port", type=int, default=8093)
-    parser.add_argument("--as-before", action="store_true", help="no script, traces at every planned step")
+    parser.add_argument("--no-software-economies", action="store_true", help="no script, traces at every planned step")
     args = parser.parse_args()
-    if args.as_before:
+    if args.no_software_economies:
         page_module.with_frame_cap = CAP["cap off"]
     torch.set_num_threads(1)  # MuJoCo's pool owns the cores, as in the CLI
     with sync_playwright() as driver:
         chromium = shutil.which("chromium") or "/usr/bin/chromium"
         browser = driver.chromium.launch(executable_path=chromium, args=["--no-sandbox", "--use-gl=swiftshader"])
         app = served(Path(args.preset), args.port, None)
-        if args.as_before:
+        if args.no_software_economies:
             app.trace_stride = 1
         page = browser.new_page(viewport={"width": 1400, "height": 900})
         page.add_init_script(COUNTER)

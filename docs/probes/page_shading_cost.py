@@ -5,7 +5,10 @@ With a headless Chromium tab on the same cores (software WebGL), a moving plant 
 planner about a third of its replans. If that were per-pixel work, switching the
 environment map off (`configure_environment_map(None)`) or opening the page at half the
 canvas's pixel ratio (`--pixel-ratio 0.5`, viser's `fixedDpr` URL parameter) would win
-much of it back. Unpaced at the preset's K, adaptive K off.
+much of it back. Unpaced at the preset's K, adaptive K off. The page is served as it was
+when this was measured: without the software tab's script (`workbench.ui.frame_cap`, which
+since holds a software-drawing canvas at half the pixel ratio) and with the traces joined at
+every planned step.
 
     python docs/probes/page_shading_cost.py [--preset P] [--pixel-ratio R] [--rounds N] [--window-s S]
 """
@@ -18,6 +21,7 @@ from pathlib import Path
 
 import torch
 
+import workbench.ui.app as page_module
 from workbench.benches.ui import _browser_tab, _replans_per_s, _settle
 from workbench.planning.sim_spec import SimSpec
 from workbench.presets import load_preset
@@ -35,6 +39,7 @@ def main() -> None:
     parser.add_argument("--port", type=int, default=8095)
     args = parser.parse_args()
     torch.set_num_threads(1)  # MuJoCo's pool owns the cores, as in the CLI
+    page_module.with_frame_cap = lambda response, redraws_per_s: response  # viser's page as it is
     app = WorkbenchApp(
         load_preset(Path(args.preset)),
         SimSpec(),
@@ -43,6 +48,7 @@ def main() -> None:
         adaptive_samples=False,
         idle_without_clients=False,
     )
+    app.trace_stride = 1
     rates: dict[str, list[float]] = {name: [] for name in LIGHTING}
     app.start()
     url = app.url if args.pixel_ratio is None else f"{app.url}?fixedDpr={args.pixel_ratio}"

@@ -9,7 +9,8 @@ cores Chromium's GPU process (where SwiftShader draws) and renderer process (the
 JavaScript) used, read from /proc, and the planner's "could run at" factor. The settings:
 
 - the drawn parts one by one (nothing moving, the plant's poses, the readouts, the elite
-  ghosts, the top-k traces), with the frame cap off: where a frame's cost comes from;
+  ghosts, the top-k traces), with the frame cap off and the traces joined at every planned
+  step, as first measured: where a frame's cost comes from;
 - the frame cap (`workbench.ui.frame_cap`) off and on, with the ghosts and traces hidden, at
   `--render-hz` redraws per second;
 - the page as served at its own redraw rate, everything drawn, as before the software
@@ -27,6 +28,7 @@ import os
 import shutil
 import statistics
 import time
+from collections.abc import Callable
 from pathlib import Path
 
 import torch
@@ -52,10 +54,12 @@ CAP = {"cap off": lambda response, redraws_per_s: response, "cap on": with_frame
 
 
 def hide_plan(app: page_module.WorkbenchApp) -> None:
+    """The frame cap's comparison: the poses and readouts only."""
     app.show_ghosts.value = app.show_rollouts.value = False
 
 
 def traces_at_every_step(app: page_module.WorkbenchApp) -> None:
+    """The traces as the page drew them before the CPU backend's stride."""
     app.trace_stride = 1
 
 
@@ -135,6 +139,7 @@ def main() -> None:
         if "parts" in settings:
             page_module.with_frame_cap = CAP["cap off"]
             app = served(Path(args.preset), args.port, None)
+            traces_at_every_step(app)  # the parts as they were measured
             page = browser.new_page(viewport={"width": 1400, "height": 900})
             page.goto(app.url)
             page.wait_for_timeout(8000)  # the page's load and the first plans
@@ -152,23 +157,28 @@ def main() -> None:
             capped: dict[str, list[dict[str, float]]] = {name: [] for name in CAP}
             for _ in range(args.rounds):
                 for name, answer in CAP.items():
-                    capped[name].append(measured_page(browser, args, answer, hide_plan))
+                    capped[name].append(measured_page(browser, args, answer, hide_plan, args.render_hz))
             report(f"frame cap, ghosts and traces hidden, {args.render_hz} redraws/s:", capped)
         if "served" in settings:
             economy: dict[str, list[dict[str, float]]] = {name: [] for name in ECONOMY}
             for _ in range(args.rounds):
-                for name, (answer, every_step) in ECONOMY.items():
-                    economy[name].append(measured_page(browser, args, answer, every_step, render_hz=None))
+                for name, (answer, adjust) in ECONOMY.items():
+                    economy[name].append(measured_page(browser, args, answer, adjust, render_hz=None))
             report("the page as served, everything drawn, its own redraw rate:", economy)
         browser.close()
 
 
 def measured_page(
-    browser: object, args: argparse.Namespace, answer: object, adjust: object, render_hz: int | None = -1
+    browser: object,
+    args: argparse.Namespace,
+    answer: Callable[..., object],
+    adjust: Callable[[page_module.WorkbenchApp], None],
+    render_hz: int | None,
 ) -> dict[str, float]:
-    """One page served with `answer` for page requests, `adjust`ed, then measured."""
+    """One page served with `answer` for page requests, `adjust`ed, then measured; at
+    `render_hz` redraws/s (None: the backend's default)."""
     page_module.with_frame_cap = answer  # what the page's server answers page requests with
-    app = served(Path(args.preset), args.port, args.render_hz if render_hz == -1 else render_hz)
+    app = served(Path(args.preset), args.port, render_hz)
     adjust(app)
     page = browser.new_page(viewport={"width": 1400, "height": 900})
     page.goto(app.url)

@@ -376,13 +376,13 @@ class WorkbenchApp:
         if not self.show_rollouts.value or not chosen:
             return
         steps = trace.points.shape[2]
-        drawn = np.unique(np.r_[0 : steps : self.trace_stride, steps - 1])
-        points = trace.points[0].numpy()[chosen][:, drawn]  # (k, T', P, 3)
-        k, horizon, count, _ = points.shape
-        segments = np.stack([points[:, :-1], points[:, 1:]], axis=3)  # (k, T-1, P, 2, 3)
+        drawn = np.unique(np.r_[0 : steps : self.trace_stride, steps - 1])  # the planned steps joined
+        points = trace.points[0].numpy()[chosen][:, drawn]  # (k, D, P, 3)
+        k, joined, count, _ = points.shape
+        segments = np.stack([points[:, :-1], points[:, 1:]], axis=3)  # (k, D-1, P, 2, 3)
         rank = np.linspace(0.0, 1.0, k)[:, None, None, None]  # 0: cheapest (green) .. 1: red
         color = np.concatenate([rank * 230, (1 - rank) * 200 + 30, np.full_like(rank, 40)], axis=-1)
-        colors = np.broadcast_to(color[:, :, :, None, :], (k, horizon - 1, count, 2, 3))
+        colors = np.broadcast_to(color[:, :, :, None, :], (k, joined - 1, count, 2, 3))
         self.traces = self.server.scene.add_line_segments(
             "/traces",
             points=segments.reshape(-1, 2, 3).astype(np.float32),

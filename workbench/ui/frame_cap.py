@@ -15,12 +15,13 @@ while the marker is not in the page the last rate read holds. With a hardware re
 the script does nothing.
 
 There it also draws the scene at half the display's pixel ratio (`SOFTWARE_PIXEL_RATIO`):
-software WebGL pays for every pixel of a frame, and the scene at a quarter of the pixels
-costs about half as much a frame (docs/BENCHMARKS.md, "Workbench page"). It asks through
-viser's own `fixedDpr` address setting, added to the page's address before viser's
-client reads it. That also holds viser's canvas at that ratio where it would otherwise
-move it between 0.75 and 1 with the frame rate. An address that already sets `fixedDpr`
-keeps its own.
+software WebGL pays for every pixel of a frame (with the CPU backend's sparser traces,
+1.4 -> 6.4 frames/s for the page as served: docs/BENCHMARKS.md, "Workbench page"). It
+asks through viser's own `fixedDpr` address setting, added to the page's address before
+viser's client reads it, which also holds viser's canvas at that ratio where it would
+otherwise move it between 0.75 and 1 with the frame rate. An address that already sets
+`fixedDpr` keeps its own: `?fixedDpr=1` draws at full resolution. The setting stays in
+the address, so a link copied from such a tab carries it to any browser.
 """
 
 from __future__ import annotations
@@ -52,11 +53,13 @@ _SCRIPT = """(() => {
   const lose = probe.getExtension("WEBGL_lose_context");
   if (lose) lose.loseContext();
   if (!/__SOFTWARE__/i.test(renderer)) return;
-  const address = new URL(window.location.href);
-  if (!address.searchParams.has("fixedDpr")) {
-    address.searchParams.set("fixedDpr", String(__PIXEL_RATIO__ * (window.devicePixelRatio || 1)));
-    window.history.replaceState(window.history.state, "", address);
-  }
+  try {
+    const address = new URL(window.location.href);
+    if (!address.searchParams.has("fixedDpr")) {
+      address.searchParams.set("fixedDpr", String(__PIXEL_RATIO__ * (window.devicePixelRatio || 1)));
+      window.history.replaceState(window.history.state, "", address);
+    }
+  } catch (error) {}  // an address that cannot be rewritten: viser's own ratio, the frame cap still
   const request = window.requestAnimationFrame.bind(window);
   let rate = __RATE__, readAt = -1e9, shownAt = -1e9, next = 1, pending = false;
   let queued = new Map(), running = null;

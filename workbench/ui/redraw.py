@@ -14,8 +14,8 @@ DEFAULT_RENDER_HZ: dict[Backend, int] = {"warp": 30, "mujoco": 15}
 MAX_RENDER_HZ = 60
 # The elite traces join every this many planned steps (and the last). Each trace is a
 # fat line of screen-space quads that software WebGL draws vertex by vertex: joined at
-# every step, Spot's 16 traces were 134,000 of a frame's 176,000 vertices; at every fifth
-# they are 16,000, and points 0.1 s apart still follow the planned path.
+# every step, Spot's 16 traces were about 99,000 of a frame's 176,000 vertices; at every
+# fifth about 16,000, and points 0.1 s apart still follow the planned path.
 TRACE_STEP_STRIDE: dict[Backend, int] = {"warp": 1, "mujoco": 5}
 
 

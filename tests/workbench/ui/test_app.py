@@ -121,6 +121,7 @@ def test_on_the_cpu_the_traces_join_every_strided_planned_step_and_the_last(tmp_
             until(lambda: app.traces is not None, PAGE_TIMEOUT_S, "the traces to be drawn")
             with app._scene_lock:  # the drawing loop waits: these traces are the snapshot's
                 snapshot = app.live.snapshot
+                assert np.isfinite(snapshot.costs).any()  # a plan with traces to draw
                 app._draw_traces(snapshot)
                 segments = np.asarray(app.traces.points)
         points = snapshot.trace.points[0].numpy()  # (K, T, P, 3)
