@@ -20,11 +20,9 @@ import shutil
 from pathlib import Path
 
 import torch
-from page_drawing_parts import PARTS, draw_only
+from page_drawing_parts import PARTS, draw_only, first_measured
 from playwright.sync_api import sync_playwright
-from tab_frames import CAP, served
-
-import workbench.ui.app as page_module
+from tab_frames import served
 
 COUNTER = """(() => {
   const counts = { draws: 0, vertices: 0 };
@@ -71,15 +69,13 @@ def main() -> None:
     parser.add_argument("--port", type=int, default=8093)
     parser.add_argument("--no-software-economies", action="store_true", help="no script, traces at every planned step")
     args = parser.parse_args()
-    if args.no_software_economies:
-        page_module.with_frame_cap = CAP["cap off"]
     torch.set_num_threads(1)  # MuJoCo's pool owns the cores, as in the CLI
     with sync_playwright() as driver:
         chromium = shutil.which("chromium") or "/usr/bin/chromium"
         browser = driver.chromium.launch(executable_path=chromium, args=["--no-sandbox", "--use-gl=swiftshader"])
         app = served(Path(args.preset), args.port, None)
         if args.no_software_economies:
-            app.trace_stride = 1
+            first_measured(app)
         page = browser.new_page(viewport={"width": 1400, "height": 900})
         page.add_init_script(COUNTER)
         page.goto(app.url)

@@ -18,6 +18,7 @@ from pathlib import Path
 
 import torch
 
+import workbench.ui.app as page_module
 from workbench.benches.ui import _browser_tab, _replans_per_s, _settle
 from workbench.planning.sim_spec import SimSpec
 from workbench.presets import load_preset
@@ -68,6 +69,19 @@ def main() -> None:
     print(f"browser tab: {connected}; replans/s at K={app.live.config.samples_per_tile}, unpaced, drawing:")
     for part, values in rates.items():
         print(f"  {part}: {statistics.fmean(values):.2f}")
+
+
+def unchanged_page(response: object, redraws_per_s: int) -> object:
+    """viser's answer to a page request as it is: no software tab's script in it."""
+    return response
+
+
+def first_measured(app: WorkbenchApp) -> None:
+    """Serve the page as the first drawing measurements saw it, before the software tab's
+    economies: no frame-cap script (so viser's own pixel ratio) and the traces joined at
+    every planned step. Call it before the tab loads the page."""
+    page_module.with_frame_cap = unchanged_page  # read by the app's page answer at each request
+    app.trace_stride = 1
 
 
 def draw_only(app: WorkbenchApp, readouts: object, poses: bool, shown: bool, ghosts: bool, traces: bool) -> None:

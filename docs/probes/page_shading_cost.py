@@ -20,8 +20,8 @@ import statistics
 from pathlib import Path
 
 import torch
+from page_drawing_parts import first_measured
 
-import workbench.ui.app as page_module
 from workbench.benches.ui import _browser_tab, _replans_per_s, _settle
 from workbench.planning.sim_spec import SimSpec
 from workbench.presets import load_preset
@@ -39,7 +39,6 @@ def main() -> None:
     parser.add_argument("--port", type=int, default=8095)
     args = parser.parse_args()
     torch.set_num_threads(1)  # MuJoCo's pool owns the cores, as in the CLI
-    page_module.with_frame_cap = lambda response, redraws_per_s: response  # viser's page as it is
     app = WorkbenchApp(
         load_preset(Path(args.preset)),
         SimSpec(),
@@ -48,7 +47,7 @@ def main() -> None:
         adaptive_samples=False,
         idle_without_clients=False,
     )
-    app.trace_stride = 1
+    first_measured(app)
     rates: dict[str, list[float]] = {name: [] for name in LIGHTING}
     app.start()
     url = app.url if args.pixel_ratio is None else f"{app.url}?fixedDpr={args.pixel_ratio}"

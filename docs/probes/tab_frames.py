@@ -32,7 +32,7 @@ from collections.abc import Callable
 from pathlib import Path
 
 import torch
-from page_drawing_parts import PARTS, draw_only
+from page_drawing_parts import PARTS, draw_only, first_measured, unchanged_page
 from playwright.sync_api import sync_playwright
 
 import workbench.ui.app as page_module
@@ -50,7 +50,7 @@ FRAMES = """(seconds) => new Promise((done) => {
   };
   requestAnimationFrame(count);
 })"""
-CAP = {"cap off": lambda response, redraws_per_s: response, "cap on": with_frame_cap}
+CAP = {"cap off": unchanged_page, "cap on": with_frame_cap}
 
 
 def hide_plan(app: page_module.WorkbenchApp) -> None:
@@ -58,14 +58,9 @@ def hide_plan(app: page_module.WorkbenchApp) -> None:
     app.show_ghosts.value = app.show_rollouts.value = False
 
 
-def traces_at_every_step(app: page_module.WorkbenchApp) -> None:
-    """The traces as the page drew them before the CPU backend's stride."""
-    app.trace_stride = 1
-
-
 # name -> (the page requests' answer, an adjustment of the app)
 ECONOMY = {
-    "before: no script, traces at every step": (CAP["cap off"], traces_at_every_step),
+    "before: no script, traces at every step": (unchanged_page, first_measured),
     "now: frame cap, half pixel ratio, traces at the stride": (with_frame_cap, lambda app: None),
 }
 
@@ -137,9 +132,8 @@ def main() -> None:
         browser = driver.chromium.launch(executable_path=chromium, args=["--no-sandbox", "--use-gl=swiftshader"])
         settings = args.settings.split(",")
         if "parts" in settings:
-            page_module.with_frame_cap = CAP["cap off"]
             app = served(Path(args.preset), args.port, None)
-            traces_at_every_step(app)  # the parts as they were measured
+            first_measured(app)  # the parts as they were measured
             page = browser.new_page(viewport={"width": 1400, "height": 900})
             page.goto(app.url)
             page.wait_for_timeout(8000)  # the page's load and the first plans
